@@ -1,0 +1,366 @@
+//! The whole controller of Figure 1: guidance, heading MPC, MBD predictor, surge MPC.
+//! One value owns every buffer; [`Controller::step`] allocates nothing and never panics on
+//! bad input: it reports a status.
+
+use crate::guidance::{Guidance, GuidanceConfig, GuidanceError, GuidanceOutput, MAX_WAYPOINTS};
+use crate::heading::HeadingMpc;
+use crate::model::{SurgeCoefficients, Vessel, VesselParams};
+use crate::mpc::{MpcStep, MpcTuning};
+use crate::qp::{QpInfo, QpSettings, QpStatus};
+use crate::real::Real;
+use crate::surge::{added_resistance, SurgeMethod, SurgeModelForm, SurgeMpc};
+
+/// Capacity of the speed schedule.
+pub const MAX_SPEED_STEPS: usize = 16;
+
+/// The paper's horizons: heading Np = 70, Nu = 30; surge Npu = 30, Nuu = 5.
+pub const PAPER_NP: usize = 70;
+pub const PAPER_NU: usize = 30;
+pub const PAPER_NPU: usize = 30;
+pub const PAPER_NUU: usize = 5;
+
+/// The controller with the paper's sizes.
+pub type PaperController<T> = Controller<T, PAPER_NP, PAPER_NU, PAPER_NPU, PAPER_NUU>;
+
+/// Everything the controller is configured with.
+#[derive(Clone, Debug)]
+pub struct ControllerConfig<T> {
+    pub params: VesselParams<T>,
+    /// Sample time Ts, s.
+    pub ts: T,
+    pub method: SurgeMethod,
+    /// Way-points (NED, m).
+    pub waypoints: heapless::Vec<[T; 2], MAX_WAYPOINTS>,
+    /// Commanded speed steps [t, u_d], ascending in t.
+    pub speed: heapless::Vec<[T; 2], MAX_SPEED_STEPS>,
+    pub guidance: GuidanceConfig<T>,
+    pub heading: MpcTuning<T>,
+    pub surge: MpcTuning<T>,
+    pub surge_model: SurgeModelForm,
+    pub qp: QpSettings<T>,
+}
+
+/// Why a configuration was refused.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ConfigError {
+    Guidance(GuidanceError),
+    /// The mass matrix is singular.
+    Model,
+    /// Ts not positive and finite.
+    SampleTime,
+    /// The speed schedule is empty, not ascending, or not finite.
+    SpeedSchedule,
+    /// A tuning value is not positive and finite (which one: "heading" or "surge").
+    Tuning(&'static str),
+    /// The heading or surge Hessian could not be set up.
+    Qp(&'static str, QpStatus),
+}
+
+/// A measurement of the full state at time t.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Measurement<T> {
+    pub t: T,
+    pub x: T,
+    pub y: T,
+    pub psi: T,
+    pub u: T,
+    pub v: T,
+    pub r: T,
+}
+
+/// The actuator command [tau_x, tau_z] of eq (5).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Command<T> {
+    pub tau_x: T,
+    pub tau_z: T,
+}
+
+/// How a step went.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum StepStatus {
+    /// Both QPs optimal.
+    #[default]
+    Ok,
+    /// A QP was not optimal; its increment came from the fallback (shifted plan, clamped).
+    QpFallback,
+    /// The measurement held a NaN or infinite value: a safe command was returned and the
+    /// controller state was not touched.
+    InvalidMeasurement,
+    /// An operating-point change could not be set up; the previous models stay in use.
+    ReconfigureFailed,
+}
+
+/// A source of time for per-stage timing (a monotonic clock on the host, a cycle counter on
+/// an MCU, or [`NoClock`]).
+pub trait Clock {
+    fn now_ns(&mut self) -> u64;
+}
+
+/// A clock that always reads 0 (no timing).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NoClock;
+
+impl Clock for NoClock {
+    fn now_ns(&mut self) -> u64 {
+        0
+    }
+}
+
+/// What one tick computed, beside the command.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Telemetry<T> {
+    pub guidance: GuidanceOutput<T>,
+    pub u_d: T,
+    /// The added resistance pc_k used at this tick (0 for SMPC).
+    pub pc: T,
+    pub heading_qp: QpInfo,
+    pub surge_qp: QpInfo,
+    pub heading_fallback: bool,
+    pub surge_fallback: bool,
+    /// The MPC models were re-linearized at this tick (operating-point change).
+    pub reconfigured: bool,
+    pub waypoints_reached: usize,
+    pub heading_solve_ns: u64,
+    pub predictor_ns: u64,
+    pub surge_solve_ns: u64,
+}
+
+/// The result of one tick.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct StepOutput<T> {
+    pub command: Command<T>,
+    pub status: StepStatus,
+    pub telemetry: Telemetry<T>,
+}
+
+/// The MBD / SMPC path-following controller with heading horizons NP, NU and surge
+/// horizons NPU, NUU.
+#[derive(Clone, Debug)]
+pub struct Controller<T, const NP: usize, const NU: usize, const NPU: usize, const NUU: usize> {
+    config: ControllerConfig<T>,
+    vessel: Vessel<T>,
+    coeffs: SurgeCoefficients<T>,
+    guidance: Guidance<T>,
+    heading: HeadingMpc<T, NP, NU>,
+    surge: SurgeMpc<T, NPU, NUU>,
+    /// MBD's predicted added resistance over the surge horizon.
+    pc: [T; NPU],
+    last: Command<T>,
+}
+
+impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usize>
+    Controller<T, NP, NU, NPU, NUU>
+{
+    /// Builds the controller: derives the model coefficients, linearizes and discretizes at
+    /// the first commanded speed, and factors both Hessians.
+    pub fn new(config: ControllerConfig<T>) -> Result<Self, ConfigError> {
+        if !(config.ts > T::zero() && config.ts.is_finite()) {
+            return Err(ConfigError::SampleTime);
+        }
+        let speed_ok = !config.speed.is_empty()
+            && config.speed.iter().all(|s| s[0].is_finite() && s[1].is_finite())
+            && config.speed.windows(2).all(|w| w[0][0] < w[1][0]);
+        if !speed_ok {
+            return Err(ConfigError::SpeedSchedule);
+        }
+        let tuning_ok = |t: &MpcTuning<T>| {
+            [t.q, t.r, t.tau_max, t.dtau_max]
+                .iter()
+                .all(|v| v.is_finite() && *v > T::zero())
+        };
+        if !tuning_ok(&config.heading) {
+            return Err(ConfigError::Tuning("heading"));
+        }
+        if !tuning_ok(&config.surge) {
+            return Err(ConfigError::Tuning("surge"));
+        }
+        let vessel = Vessel::new(config.params).ok_or(ConfigError::Model)?;
+        let coeffs = vessel.surge_coefficients();
+        let guidance =
+            Guidance::new(config.guidance, &config.waypoints, config.ts).map_err(ConfigError::Guidance)?;
+        let mut ctl = Controller {
+            heading: HeadingMpc::new(config.qp),
+            surge: SurgeMpc::new(config.qp),
+            config,
+            vessel,
+            coeffs,
+            guidance,
+            pc: [T::zero(); NPU],
+            last: Command::default(),
+        };
+        let u0 = ctl.config.speed.first().map_or(T::zero(), |s| s[1]);
+        ctl.configure_models(u0)?;
+        Ok(ctl)
+    }
+
+    /// Linearizes both MPCs at the operating speed u0 and factors their Hessians.
+    fn configure_models(&mut self, u0: T) -> Result<(), ConfigError> {
+        let c = &self.config;
+        let s = self.heading.configure(&self.vessel, u0, c.ts, c.heading);
+        if s != QpStatus::Optimal {
+            return Err(ConfigError::Qp("heading", s));
+        }
+        let s = self
+            .surge
+            .configure(&self.coeffs, c.surge_model, u0, c.ts, c.surge);
+        if s != QpStatus::Optimal {
+            return Err(ConfigError::Qp("surge", s));
+        }
+        Ok(())
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &ControllerConfig<T> {
+        &self.config
+    }
+
+    /// The surge coefficients of eq (6a) derived from the model.
+    pub fn surge_coefficients(&self) -> &SurgeCoefficients<T> {
+        &self.coeffs
+    }
+
+    /// The vessel model the controller was built on.
+    pub fn vessel(&self) -> &Vessel<T> {
+        &self.vessel
+    }
+
+    /// The heading MPC.
+    pub fn heading(&self) -> &HeadingMpc<T, NP, NU> {
+        &self.heading
+    }
+
+    /// The surge MPC.
+    pub fn surge(&self) -> &SurgeMpc<T, NPU, NUU> {
+        &self.surge
+    }
+
+    /// The guidance.
+    pub fn guidance(&self) -> &Guidance<T> {
+        &self.guidance
+    }
+
+    /// The predicted added resistance sequence of the last MBD step.
+    pub fn added_resistance_plan(&self) -> &[T; NPU] {
+        &self.pc
+    }
+
+    /// The last command.
+    pub fn last_command(&self) -> Command<T> {
+        self.last
+    }
+
+    /// The commanded speed at time t: the last step at or before t (the first before any).
+    pub fn commanded_speed(&self, t: T) -> T {
+        let mut u_d = self.config.speed.first().map_or(T::zero(), |s| s[1]);
+        for s in self.config.speed.iter() {
+            if s[0] <= t {
+                u_d = s[1];
+            }
+        }
+        u_d
+    }
+
+    /// A command that respects the rate limits and moves toward zero: returned when the
+    /// measurement cannot be used.
+    fn safe_command(&self) -> Command<T> {
+        let toward_zero = |tau: T, rate: T| {
+            let t = tau - tau.max(-rate).min(rate);
+            if t.is_finite() {
+                t
+            } else {
+                T::zero()
+            }
+        };
+        Command {
+            tau_x: toward_zero(self.last.tau_x, self.config.surge.dtau_max),
+            tau_z: toward_zero(self.last.tau_z, self.config.heading.dtau_max),
+        }
+    }
+
+    /// One control tick: measurement -> guidance -> heading MPC -> MBD predictor -> surge
+    /// MPC -> command (the data path of shared/notes/design.md).
+    pub fn step<C: Clock>(&mut self, m: &Measurement<T>, clock: &mut C) -> StepOutput<T> {
+        let mut out = StepOutput::default();
+        let finite = [m.t, m.x, m.y, m.psi, m.u, m.v, m.r]
+            .iter()
+            .all(|v| v.is_finite());
+        if !finite {
+            out.status = StepStatus::InvalidMeasurement;
+            out.command = self.safe_command();
+            self.last = out.command;
+            log::warn!("controller: measurement with a non-finite value, safe command");
+            return out;
+        }
+
+        // Operating point: re-linearize when the commanded speed changes.
+        let u_d = self.commanded_speed(m.t);
+        out.telemetry.u_d = u_d;
+        if u_d != self.heading.operating_speed() || u_d != self.surge.operating_speed() {
+            let (old_h, old_s) = (self.heading.clone(), self.surge.clone());
+            if self.configure_models(u_d).is_err() {
+                self.heading = old_h;
+                self.surge = old_s;
+                out.status = StepStatus::ReconfigureFailed;
+                log::warn!("controller: re-linearization at the new speed failed; keeping the old models");
+            } else {
+                out.telemetry.reconfigured = true;
+            }
+        }
+
+        // Guidance, eqs (7), (12).
+        let g = self.guidance.step(m.x, m.y, m.u, m.v);
+        out.telemetry.guidance = g;
+        out.telemetry.waypoints_reached = self.guidance.waypoints_reached();
+
+        // Heading MPC, eqs (16)-(20).
+        let t0 = clock.now_ns();
+        let h: MpcStep<T> = self.heading.step(m.v, m.r, m.psi, g.psi_d, self.last.tau_z);
+        let t1 = clock.now_ns();
+        out.telemetry.heading_qp = h.qp;
+        out.telemetry.heading_fallback = h.fallback;
+        out.telemetry.heading_solve_ns = t1.saturating_sub(t0);
+
+        // MBD predictor, section 3.2 steps (1)-(3).
+        let pc: &[T] = match self.config.method {
+            SurgeMethod::Mbd => {
+                added_resistance(
+                    &self.heading,
+                    &self.coeffs,
+                    m.v,
+                    m.r,
+                    m.psi,
+                    self.last.tau_z,
+                    &mut self.pc,
+                );
+                &self.pc
+            }
+            SurgeMethod::Smpc => &[],
+        };
+        out.telemetry.pc = pc.first().copied().unwrap_or(T::zero());
+        let t2 = clock.now_ns();
+        out.telemetry.predictor_ns = t2.saturating_sub(t1);
+
+        // Surge MPC, eqs (24) / (28).
+        let s = self.surge.step(m.u, u_d, self.last.tau_x, pc);
+        let t3 = clock.now_ns();
+        out.telemetry.surge_qp = s.qp;
+        out.telemetry.surge_fallback = s.fallback;
+        out.telemetry.surge_solve_ns = t3.saturating_sub(t2);
+
+        if (h.fallback || s.fallback) && out.status == StepStatus::Ok {
+            out.status = StepStatus::QpFallback;
+            log::warn!(
+                "controller: QP fallback at t = {} (heading {:?}, surge {:?})",
+                m.t.as_f64(),
+                h.qp.status,
+                s.qp.status
+            );
+        }
+        out.command = Command {
+            tau_x: s.tau,
+            tau_z: h.tau,
+        };
+        self.last = out.command;
+        out
+    }
+}

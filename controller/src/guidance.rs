@@ -1,0 +1,208 @@
+//! Section 2.2 and eq (12): way-point legs, the cross-track error and LOS guidance.
+
+use crate::real::{wrap_angle, Real};
+
+/// Capacity of the way-point list.
+pub const MAX_WAYPOINTS: usize = 32;
+
+/// How the sideslip angle beta of eq (12) is obtained.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BetaMode {
+    /// beta = atan2(v, u) fed back raw each tick, as the paper writes eq (12).
+    Measured,
+    /// atan2(v, u) through a first-order low-pass filter with time constant `beta_time_constant`.
+    Filtered,
+    /// No sideslip compensation.
+    Zero,
+    /// Adaptive LOS (Fossen, Pettersen, Galeazzi 2015): beta estimated from the cross-track error.
+    Adaptive,
+}
+
+impl BetaMode {
+    /// The scenario-file name.
+    pub const fn name(self) -> &'static str {
+        match self {
+            BetaMode::Measured => "measured",
+            BetaMode::Filtered => "filtered",
+            BetaMode::Zero => "zero",
+            BetaMode::Adaptive => "adaptive",
+        }
+    }
+    /// Looks a mode up by its scenario-file name.
+    pub fn from_name(s: &str) -> Option<Self> {
+        match s {
+            "measured" => Some(BetaMode::Measured),
+            "filtered" => Some(BetaMode::Filtered),
+            "zero" => Some(BetaMode::Zero),
+            "adaptive" => Some(BetaMode::Adaptive),
+            _ => None,
+        }
+    }
+}
+
+/// Guidance parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GuidanceConfig<T> {
+    /// Lookahead distance Delta of eq (12), m.
+    pub delta: T,
+    /// Switch to the next leg when the along-track distance left is below this, m.
+    pub switch_distance: T,
+    pub beta_mode: BetaMode,
+    /// Time constant of the beta filter, s.
+    pub beta_time_constant: T,
+    /// Adaptation gain of the adaptive mode, 1/(m s).
+    pub adaptive_gain: T,
+}
+
+/// Why a way-point list was refused.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GuidanceError {
+    TooFewWaypoints,
+    TooManyWaypoints,
+    /// Way-points `index` and `index + 1` coincide.
+    ZeroLengthLeg {
+        index: usize,
+    },
+    NonFinite,
+}
+
+/// The guidance output of one tick.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct GuidanceOutput<T> {
+    /// Desired heading psi_d, eq (12).
+    pub psi_d: T,
+    /// Cross-track error y_e, eq (7).
+    pub y_e: T,
+    /// Along-track distance from the leg's start.
+    pub x_e: T,
+    /// Path angle gamma_p of the current leg.
+    pub gamma_p: T,
+    /// The sideslip compensation used.
+    pub beta: T,
+    /// Index of the current leg (from way-point `leg` to `leg + 1`).
+    pub leg: usize,
+}
+
+/// A way-point path and the LOS guidance along it.
+#[derive(Clone, Debug)]
+pub struct Guidance<T> {
+    config: GuidanceConfig<T>,
+    waypoints: heapless::Vec<[T; 2], MAX_WAYPOINTS>,
+    leg: usize,
+    reached: usize,
+    finished: bool,
+    beta_state: T,
+    ts: T,
+}
+
+impl<T: Real> Guidance<T> {
+    /// Guidance along `waypoints` (NED, m), ticking every `ts` seconds.
+    pub fn new(config: GuidanceConfig<T>, waypoints: &[[T; 2]], ts: T) -> Result<Self, GuidanceError> {
+        if waypoints.len() < 2 {
+            return Err(GuidanceError::TooFewWaypoints);
+        }
+        let mut list = heapless::Vec::new();
+        for (i, w) in waypoints.iter().enumerate() {
+            if !(w[0].is_finite() && w[1].is_finite()) {
+                return Err(GuidanceError::NonFinite);
+            }
+            if let Some(prev) = list.last() {
+                let p: &[T; 2] = prev;
+                if (w[0] - p[0]).abs() + (w[1] - p[1]).abs() <= T::zero() {
+                    return Err(GuidanceError::ZeroLengthLeg { index: i - 1 });
+                }
+            }
+            list.push(*w).map_err(|_| GuidanceError::TooManyWaypoints)?;
+        }
+        Ok(Guidance {
+            config,
+            waypoints: list,
+            leg: 0,
+            reached: 0,
+            finished: false,
+            beta_state: T::zero(),
+            ts,
+        })
+    }
+
+    /// The way-points.
+    pub fn waypoints(&self) -> &[[T; 2]] {
+        &self.waypoints
+    }
+
+    /// Way-points after the start that the vessel has reached (switched past; the last one
+    /// when the along-track distance left on the final leg fell below the switch distance).
+    pub fn waypoints_reached(&self) -> usize {
+        self.reached
+    }
+
+    /// The current leg.
+    pub fn leg(&self) -> usize {
+        self.leg
+    }
+
+    /// eq (7) and the along-track distance for leg `leg` at (x, y): (x_e, y_e, gamma_p, length).
+    fn leg_frame(&self, leg: usize, x: T, y: T) -> (T, T, T, T) {
+        let (p0, p1) = match (self.waypoints.get(leg), self.waypoints.get(leg + 1)) {
+            (Some(a), Some(b)) => (*a, *b),
+            _ => ([T::zero(); 2], [T::one(), T::zero()]),
+        };
+        let (dx, dy) = (p1[0] - p0[0], p1[1] - p0[1]);
+        // gamma_p = atan2(dy, dx), not tan^-1 of the ratio, which fails on south and west legs.
+        let gamma = dy.atan2(dx);
+        let (s, c) = (gamma.sin(), gamma.cos());
+        let (ex, ey) = (x - p0[0], y - p0[1]);
+        // eq (7): y_e = -(x - x_k) sin gamma_p + (y - y_k) cos gamma_p.
+        let y_e = -ex * s + ey * c;
+        let x_e = ex * c + ey * s;
+        let length = (dx * dx + dy * dy).sqrt();
+        (x_e, y_e, gamma, length)
+    }
+
+    /// One guidance tick at position (x, y) with body velocities (u, v).
+    pub fn step(&mut self, x: T, y: T, u: T, v: T) -> GuidanceOutput<T> {
+        let last_leg = self.waypoints.len() - 2;
+        let (mut x_e, mut y_e, mut gamma, mut length) = self.leg_frame(self.leg, x, y);
+        // Leg switching (not in the paper): when the along-track distance left is below R.
+        while length - x_e < self.config.switch_distance && !self.finished {
+            if self.leg < last_leg {
+                self.leg += 1;
+                self.reached += 1;
+                (x_e, y_e, gamma, length) = self.leg_frame(self.leg, x, y);
+            } else {
+                // The final way-point: reached, and the vessel holds the final leg's line.
+                self.reached += 1;
+                self.finished = true;
+            }
+        }
+        let measured = v.atan2(u);
+        let beta = match self.config.beta_mode {
+            BetaMode::Measured => measured,
+            BetaMode::Zero => T::zero(),
+            BetaMode::Filtered => {
+                let k = self.ts / (self.config.beta_time_constant + self.ts);
+                self.beta_state += k * (measured - self.beta_state);
+                self.beta_state
+            }
+            BetaMode::Adaptive => {
+                // ALOS: beta_hat' = gamma U Delta / sqrt(Delta^2 + (y_e + Delta beta_hat)^2) y_e.
+                let d = self.config.delta;
+                let speed = (u * u + v * v).sqrt();
+                let e = y_e + d * self.beta_state;
+                let rate = self.config.adaptive_gain * speed * d / (d * d + e * e).sqrt() * y_e;
+                self.beta_state += self.ts * rate;
+                self.beta_state
+            }
+        };
+        // eq (12) with the signs of model.md: psi_d = gamma_p - beta - atan(y_e / Delta).
+        let psi_d = wrap_angle(gamma - beta - (y_e / self.config.delta).atan());
+        GuidanceOutput {
+            psi_d,
+            y_e,
+            x_e,
+            gamma_p: gamma,
+            beta,
+            leg: self.leg,
+        }
+    }
+}

@@ -1,0 +1,70 @@
+//! Section 3.1: the heading MPC, eqs (13) to (20).
+
+use crate::discretize::zoh3;
+use crate::model::Vessel;
+use crate::mpc::{IncrementalMpc, LinearModel, MpcStep, MpcTuning};
+use crate::qp::{QpSettings, QpStatus};
+use crate::real::{wrap_angle, Real};
+
+/// The heading MPC with prediction horizon NP and control horizon NU (the paper: 70, 30).
+#[derive(Clone, Debug)]
+pub struct HeadingMpc<T, const NP: usize, const NU: usize> {
+    mpc: IncrementalMpc<T, 3, NP, NU>,
+    /// The surge speed the sway-yaw model is linearized at.
+    u0: T,
+}
+
+impl<T: Real, const NP: usize, const NU: usize> HeadingMpc<T, NP, NU> {
+    /// An unconfigured heading MPC.
+    pub fn new(settings: QpSettings<T>) -> Self {
+        HeadingMpc {
+            mpc: IncrementalMpc::new(settings),
+            u0: T::zero(),
+        }
+    }
+
+    /// eq (13) linearized at (u0, 0, 0), eq (14) discretized exactly over Ts, eq (15)
+    /// augmented, eq (20) Hessian factored. Called again when the operating point changes.
+    pub fn configure(&mut self, vessel: &Vessel<T>, u0: T, ts: T, tuning: MpcTuning<T>) -> QpStatus {
+        let (ac, bc) = vessel.sway_yaw_linearization(u0);
+        let Some((ad, bd)) = zoh3(&ac, &bc, ts) else {
+            return QpStatus::InvalidInput;
+        };
+        let model = LinearModel {
+            ad: [
+                [ad[(0, 0)], ad[(0, 1)], ad[(0, 2)]],
+                [ad[(1, 0)], ad[(1, 1)], ad[(1, 2)]],
+                [ad[(2, 0)], ad[(2, 1)], ad[(2, 2)]],
+            ],
+            bd: [bd[0], bd[1], bd[2]],
+            // eq (15b): psi = C z.
+            c: [T::zero(), T::zero(), T::one()],
+            e: [T::zero(); 3],
+            angle_state: Some(2),
+        };
+        self.u0 = u0;
+        self.mpc.configure(model, tuning)
+    }
+
+    /// The operating point of the current model.
+    pub fn operating_speed(&self) -> T {
+        self.u0
+    }
+
+    /// eqs (16)-(20): one step toward the reference heading psi_d. The heading error is
+    /// wrapped: the reference is psi + wrap(psi_d - psi), so the cost never sees a 2 pi jump.
+    pub fn step(&mut self, v: T, r: T, psi: T, psi_d: T, tau_z_prev: T) -> MpcStep<T> {
+        let reference = psi + wrap_angle(psi_d - psi);
+        self.mpc.step(&[v, r, psi], tau_z_prev, reference, &[])
+    }
+
+    /// The underlying incremental MPC (QP data, plan, disturbance estimate).
+    pub fn mpc(&self) -> &IncrementalMpc<T, 3, NP, NU> {
+        &self.mpc
+    }
+
+    /// Forgets the disturbance estimate and the previous sample.
+    pub fn reset(&mut self) {
+        self.mpc.reset();
+    }
+}

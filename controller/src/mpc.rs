@@ -1,0 +1,332 @@
+//! The incremental (velocity-form) linear MPC that both controllers share: the heading MPC
+//! of eqs (15)-(20) and the surge MPC of eqs (22)-(25) and (26)-(29) are one formulation
+//! with different models and sizes.
+//!
+//! The paper augments the sampled model x_{k+1} = Ad x_k + Bd tau_k with the last input,
+//! z = [x; tau_{k-1}], A = [[Ad, Bd], [0, 1]], B = [Bd; 1] (eq (15a), eq (22a)), and corrects the
+//! prediction with the disturbance d_k = z_k - (A z_{k-1} + B dtau_{k-1}) (eq (19), eq (23)).
+//! The tau row of that model is exact (tau is known), so its part of d is always zero; the
+//! code keeps x and tau_{k-1} apart instead of building the augmented matrices, which is the
+//! same model with less arithmetic. With the increments held at zero after the control
+//! horizon Nu, the output's response to the increments is the lower-triangular Toeplitz
+//! matrix Theta of eq (18), whose entries are the step-response coefficients
+//! s_m = c' sum_{i<=m} Ad^i Bd. The free response P z_k + E d_k of eq (18) is rolled out
+//! recursively, so neither P nor E is stored.
+//!
+//! An optional known input sequence w_j (MBD's predicted added resistance pc, an
+//! acceleration) enters the state update through a gain vector e:
+//! x_{k+j+1} = Ad x_{k+j} + Bd tau_{k+j} + e w_j + d_k.
+
+use crate::qp::{ActiveSetQp, QpInfo, QpSettings, QpStatus, RowStructure};
+use crate::real::{wrap_angle, Real};
+
+/// The sampled linear model of one MPC: state x (NS), scalar input tau, scalar output c'x.
+#[derive(Clone, Copy, Debug)]
+pub struct LinearModel<T, const NS: usize> {
+    pub ad: [[T; NS]; NS],
+    pub bd: [T; NS],
+    /// Output row C (eq (15b), eq (22b)).
+    pub c: [T; NS],
+    /// Gain of the known input sequence (zero where there is none).
+    pub e: [T; NS],
+    /// Index of a state that is an angle: its disturbance residual is wrapped to (-pi, pi].
+    pub angle_state: Option<usize>,
+}
+
+impl<T: Real, const NS: usize> LinearModel<T, NS> {
+    /// x_{k+1} = Ad x + Bd tau + e w.
+    pub fn propagate(&self, x: &[T; NS], tau: T, w: T) -> [T; NS] {
+        let mut out = [T::zero(); NS];
+        for (i, o) in out.iter_mut().enumerate() {
+            let mut s = self.bd[i] * tau + self.e[i] * w;
+            for j in 0..NS {
+                s += self.ad[i][j] * x[j];
+            }
+            *o = s;
+        }
+        out
+    }
+}
+
+/// Weights and input limits of one MPC: cost q |y - y_ref|^2 + r |dtau|^2 (eq (16), eq (24))
+/// subject to |dtau| <= dtau_max (eq (17a), eq (25a)) and |tau| <= tau_max (eq (17b), eq (25b)).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MpcTuning<T> {
+    pub q: T,
+    pub r: T,
+    pub tau_max: T,
+    pub dtau_max: T,
+}
+
+/// What one MPC step produced.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct MpcStep<T> {
+    /// The input to apply, tau_k = tau_{k-1} + dtau_k.
+    pub tau: T,
+    /// The first increment dtau_k.
+    pub dtau: T,
+    pub qp: QpInfo,
+    /// True if the QP did not return an optimal plan and the increment was clamped instead.
+    pub fallback: bool,
+}
+
+/// The incremental MPC with prediction horizon NP and control horizon NU.
+#[derive(Clone, Debug)]
+pub struct IncrementalMpc<T, const NS: usize, const NP: usize, const NU: usize> {
+    model: LinearModel<T, NS>,
+    tuning: MpcTuning<T>,
+    /// Step-response coefficients s_m, m = 0..NP-1: the entries of Theta in eq (18).
+    step_response: [T; NP],
+    qp: ActiveSetQp<T, NU, NU>,
+    configured: bool,
+    /// eq (19) / eq (23): the disturbance estimate, held over the horizon.
+    disturbance: [T; NS],
+    x_prev: [T; NS],
+    tau_applied_prev: T,
+    known_prev: T,
+    have_prev: bool,
+    /// Data of the last QP (for export and diagnostics).
+    f: [T; NU],
+    tau_prev: T,
+    plan: [T; NU],
+}
+
+impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<T, NS, NP, NU> {
+    /// An MPC with no model yet; [`configure`](Self::configure) it before stepping.
+    pub fn new(settings: QpSettings<T>) -> Self {
+        let z = T::zero();
+        IncrementalMpc {
+            model: LinearModel {
+                ad: [[z; NS]; NS],
+                bd: [z; NS],
+                c: [z; NS],
+                e: [z; NS],
+                angle_state: None,
+            },
+            tuning: MpcTuning {
+                q: T::one(),
+                r: T::one(),
+                tau_max: T::one(),
+                dtau_max: T::one(),
+            },
+            step_response: [z; NP],
+            qp: ActiveSetQp::new(settings),
+            configured: false,
+            disturbance: [z; NS],
+            x_prev: [z; NS],
+            tau_applied_prev: z,
+            known_prev: z,
+            have_prev: false,
+            f: [z; NU],
+            tau_prev: z,
+            plan: [z; NU],
+        }
+    }
+
+    /// Sets the model and tuning, and builds and factors the Hessian S = Theta' Q Theta + R
+    /// of eq (20). The disturbance estimate is kept (it carries over an operating-point change).
+    pub fn configure(&mut self, model: LinearModel<T, NS>, tuning: MpcTuning<T>) -> QpStatus {
+        self.model = model;
+        self.tuning = tuning;
+        self.configured = false;
+        // s_m = c' sum_{i<=m} Ad^i Bd.
+        let mut x = model.bd;
+        let mut acc = [T::zero(); NS];
+        for m in 0..NP {
+            for i in 0..NS {
+                acc[i] += x[i];
+            }
+            self.step_response[m] = dot(&model.c, &acc);
+            x = model.propagate(&x, T::zero(), T::zero());
+        }
+        let mut h = [[T::zero(); NU]; NU];
+        self.hessian_into(&mut h);
+        let status = self
+            .qp
+            .setup(&h, &[[T::zero(); NU]; NU], RowStructure::CumulativeSum);
+        self.configured = status == QpStatus::Optimal;
+        status
+    }
+
+    /// eq (20): S = Theta' Q Theta + R with Q = q I, R = r I; Theta[j][i] = s_{j-i} for j >= i.
+    pub fn hessian_into(&self, h: &mut [[T; NU]; NU]) {
+        for i in 0..NU {
+            for l in i..NU {
+                let mut s = T::zero();
+                for j in l..NP {
+                    s += self.step_response[j - i] * self.step_response[j - l];
+                }
+                let v = self.tuning.q * s + if i == l { self.tuning.r } else { T::zero() };
+                h[i][l] = v;
+                h[l][i] = v;
+            }
+        }
+    }
+
+    /// The constraint matrix of the last QP: row i is the cumulative sum of increments 0..=i.
+    pub fn constraint_matrix_into(&self, a: &mut [[T; NU]; NU]) {
+        for (i, row) in a.iter_mut().enumerate() {
+            for (j, v) in row.iter_mut().enumerate() {
+                *v = if j <= i { T::one() } else { T::zero() };
+            }
+        }
+    }
+
+    /// The linear term f of the last QP.
+    pub fn linear_term(&self) -> &[T; NU] {
+        &self.f
+    }
+
+    /// The bounds of the last QP: (lb, ub, lbA, ubA) of eqs (17) / (25) and (29).
+    pub fn bounds(&self) -> ([T; NU], [T; NU], [T; NU], [T; NU]) {
+        let t = &self.tuning;
+        (
+            [-t.dtau_max; NU],
+            [t.dtau_max; NU],
+            [-t.tau_max - self.tau_prev; NU],
+            [t.tau_max - self.tau_prev; NU],
+        )
+    }
+
+    /// The optimal increment sequence of the last step (dtau*).
+    pub fn plan(&self) -> &[T; NU] {
+        &self.plan
+    }
+
+    /// The model in use.
+    pub fn model(&self) -> &LinearModel<T, NS> {
+        &self.model
+    }
+
+    /// The tuning in use.
+    pub fn tuning(&self) -> &MpcTuning<T> {
+        &self.tuning
+    }
+
+    /// The disturbance estimate d_k of the last step.
+    pub fn disturbance(&self) -> &[T; NS] {
+        &self.disturbance
+    }
+
+    /// The step-response coefficients (the entries of Theta).
+    pub fn step_response(&self) -> &[T; NP] {
+        &self.step_response
+    }
+
+    /// Forgets the disturbance estimate and the previous sample (a restart).
+    pub fn reset(&mut self) {
+        self.disturbance = [T::zero(); NS];
+        self.have_prev = false;
+        self.qp.clear_working_set();
+        self.plan = [T::zero(); NU];
+    }
+
+    /// One MPC step: x_k measured, tau_prev the input applied over the last interval, the
+    /// output reference y_ref held over the horizon, and the known input sequence (zeros
+    /// for none; entries past its end hold its last value).
+    pub fn step(&mut self, x: &[T; NS], tau_prev: T, y_ref: T, known: &[T]) -> MpcStep<T> {
+        let known_at = |j: usize| -> T {
+            match known.get(j) {
+                Some(v) => *v,
+                None => known.last().copied().unwrap_or(T::zero()),
+            }
+        };
+        // eq (19) / eq (23) / eq (27): d_k = x_k - (Ad x_{k-1} + Bd tau_{k-1} + e w_{k-1}).
+        if self.have_prev {
+            let pred = self
+                .model
+                .propagate(&self.x_prev, self.tau_applied_prev, self.known_prev);
+            for i in 0..NS {
+                let mut res = x[i] - pred[i];
+                if self.model.angle_state == Some(i) {
+                    res = wrap_angle(res);
+                }
+                self.disturbance[i] = res;
+            }
+        }
+        // eq (18): free response P z_k + E d_k, rolled out; err_j = y_{k+j+1} - y_ref.
+        let mut err = [T::zero(); NP];
+        let mut xf = *x;
+        for (j, e) in err.iter_mut().enumerate() {
+            let mut next = self.model.propagate(&xf, tau_prev, known_at(j));
+            for i in 0..NS {
+                next[i] += self.disturbance[i];
+            }
+            xf = next;
+            *e = dot(&self.model.c, &xf) - y_ref;
+        }
+        // eq (20): f = Theta' Q (P z_k + E d_k - y_ref).
+        for i in 0..NU {
+            let mut s = T::zero();
+            for j in i..NP {
+                s += self.step_response[j - i] * err[j];
+            }
+            self.f[i] = self.tuning.q * s;
+        }
+        self.tau_prev = tau_prev;
+        let (lb, ub, lba, uba) = self.bounds();
+        let info = if self.configured {
+            self.qp.solve(&self.f, &lb, &ub, &lba, &uba, true)
+        } else {
+            QpInfo {
+                status: QpStatus::NotSetUp,
+                ..QpInfo::default()
+            }
+        };
+        let mut out = MpcStep {
+            qp: info,
+            ..MpcStep::default()
+        };
+        if info.status == QpStatus::Optimal {
+            self.plan = *self.qp.solution();
+            out.dtau = self.plan[0];
+        } else {
+            // Fallback: the previous plan shifted by one tick, clamped to the limits.
+            let candidate = if NU > 1 { self.plan[1] } else { T::zero() };
+            let candidate = if candidate.is_finite() {
+                candidate
+            } else {
+                T::zero()
+            };
+            let t = &self.tuning;
+            let dtau = candidate.max(-t.dtau_max).min(t.dtau_max);
+            let tau = (tau_prev + dtau).max(-t.tau_max).min(t.tau_max);
+            out.dtau = tau - tau_prev;
+            out.fallback = true;
+            self.plan.copy_within(1.., 0);
+            if let Some(last) = self.plan.last_mut() {
+                *last = T::zero();
+            }
+            self.qp.clear_working_set();
+        }
+        out.tau = tau_prev + out.dtau;
+        self.x_prev = *x;
+        self.tau_applied_prev = out.tau;
+        self.known_prev = known_at(0);
+        self.have_prev = true;
+        out
+    }
+
+    /// Rolls the last plan out through the model (with the disturbance estimate, as eq (15a)
+    /// does): states x_{k+1}, ..., x_{k+K} from x_k, for MBD's step (1) in section 3.2.
+    pub fn predict_states<const K: usize>(&self, x: &[T; NS], tau_prev: T, out: &mut [[T; NS]; K]) {
+        let mut xs = *x;
+        let mut tau = tau_prev;
+        for (j, o) in out.iter_mut().enumerate() {
+            if let Some(d) = self.plan.get(j) {
+                tau += *d;
+            }
+            let mut next = self.model.propagate(&xs, tau, T::zero());
+            for i in 0..NS {
+                next[i] += self.disturbance[i];
+            }
+            xs = next;
+            *o = xs;
+        }
+    }
+}
+
+#[inline]
+fn dot<T: Real, const N: usize>(a: &[T; N], b: &[T; N]) -> T {
+    a.iter().zip(b.iter()).fold(T::zero(), |s, (x, y)| s + *x * *y)
+}

@@ -1,0 +1,792 @@
+//! A dense dual active-set QP solver, written for the condensed MPC problems of eqs (20)
+//! and (28):
+//!
+//! ```text
+//! minimize 0.5 x'Hx + f'x   subject to   lb <= x <= ub,   lbA <= A x <= ubA
+//! ```
+//!
+//! with H symmetric positive definite and fixed between ticks (only f and the bounds change).
+//!
+//! The method is the dual active-set method of Goldfarb and Idnani in the form DAQP uses
+//! (Arnstrom, Bemporad, Axehill 2022): with the Cholesky factor H = R'R, the substitution
+//! u = R (x - x_unc), where x_unc = -H^-1 f is the unconstrained optimum, turns the problem
+//! into a least-distance problem `min 0.5 |u|^2 s.t. a_i u <= d_i` whose rows a_i (the
+//! constraint rows times R^-1, normalized) depend on H and A only. Its dual is solved by a
+//! primal active-set method on the multipliers, keeping an LDL' factor of the Gram matrix of
+//! the working set that is updated by one row per added constraint and downdated by a rank-one
+//! update per removed one.
+//!
+//! What is known about these problems is used where it pays:
+//! - `setup` factors H once (the Hessian is constant per operating point); a solve does two
+//!   triangular products for x_unc and nothing else of O(n^3);
+//! - the early exit: if x_unc is feasible it is the optimum, at O(n^2) cost;
+//! - the warm start keeps the last working set *and its LDL' factor* (the Gram matrix does not
+//!   depend on f or the bounds), so a tick whose active set did not change is one solve;
+//! - the constraint rows of both MPCs are cumulative sums (tau_{k+j} = tau_{k-1} + sum of the
+//!   increments, eqs (17b), (25b)): with [`RowStructure::CumulativeSum`] A x is a prefix sum.
+//!
+//! Degeneracy: a constraint that is linearly dependent on the working set is brought in by
+//! exchanging it against the working-set member that its dual ray blocks first; a dual ray
+//! with no blocking member proves the problem infeasible. After a run of zero-length dual
+//! steps the entering rule switches from "most violated" to "lowest index" (Bland's rule),
+//! which cannot cycle. An iteration cap bounds the work in any case. Every failure is a
+//! [`QpStatus`], never a panic.
+
+use crate::real::Real;
+
+/// The outcome of a solve.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum QpStatus {
+    /// KKT conditions met to the tolerances.
+    Optimal,
+    /// The iteration cap was reached; the returned x is the last primal iterate, which
+    /// may violate constraints.
+    IterationLimit,
+    /// The constraints admit no point (lower above upper, or a dual ray).
+    Infeasible,
+    /// H is not positive definite (its Cholesky factorization failed).
+    NonConvex,
+    /// A NaN or infinite value in the data where a finite one is required.
+    InvalidInput,
+    /// `solve` was called before a successful `setup`.
+    #[default]
+    NotSetUp,
+}
+
+/// The structure of the general constraint rows A.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RowStructure {
+    /// Any dense M x N matrix.
+    Dense,
+    /// Row i is [1, 1, ..., 1 (i + 1 ones), 0, ..., 0]: the cumulative sum of the increments.
+    CumulativeSum,
+}
+
+/// Solver settings; tolerances are scaled from the float type's epsilon by default.
+#[derive(Clone, Copy, Debug)]
+pub struct QpSettings<T> {
+    /// Largest number of working-set changes per solve.
+    pub max_iter: u16,
+    /// Largest accepted constraint violation, in the normalized (u-space) metric.
+    pub primal_tol: T,
+    /// A multiplier below -dual_tol counts as negative.
+    pub dual_tol: T,
+    /// A new working-set row whose squared distance from the span of the others is below
+    /// this is linearly dependent.
+    pub pivot_tol: T,
+    /// Zero-length dual steps in a row after which the entering rule turns to Bland's.
+    pub bland_after: u16,
+}
+
+impl<T: Real> Default for QpSettings<T> {
+    fn default() -> Self {
+        let sqrt_eps = T::EPS.sqrt();
+        QpSettings {
+            max_iter: 400,
+            primal_tol: sqrt_eps * T::of(1e-2),
+            dual_tol: sqrt_eps * T::of(1e-2),
+            pivot_tol: T::EPS * T::of(1e3),
+            bland_after: 8,
+        }
+    }
+}
+
+/// What a solve did.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct QpInfo {
+    pub status: QpStatus,
+    /// Working-set changes (constraints added plus removed).
+    pub iterations: u16,
+    /// The unconstrained optimum was feasible: no active-set iteration was needed.
+    pub early_exit: bool,
+    /// Size of the final working set.
+    pub active: u16,
+}
+
+/// A constraint of the problem: a bound on x_i (`id < N`) or general row `id - N`.
+type ConstraintId = u16;
+
+/// The solver: setup data, workspace and result in one fixed-size value (no heap).
+#[derive(Clone, Debug)]
+pub struct ActiveSetQp<T, const N: usize, const M: usize> {
+    settings: QpSettings<T>,
+    ready: bool,
+    structure: RowStructure,
+    /// R^-1 with H = R'R, upper triangular.
+    rinv: [[T; N]; N],
+    /// The general rows A (kept for A x in the dense case).
+    a: [[T; N]; M],
+    /// Rows of A R^-1, normalized to unit length.
+    mrow: [[T; N]; M],
+    /// 1 / |row i of R^-1|: the scale of bound i.
+    bound_scale: [T; N],
+    /// 1 / |A_i R^-1|: the scale of row i (0 for an all-zero row).
+    row_scale: [T; M],
+    /// This solve's bounds.
+    lb: [T; N],
+    ub: [T; N],
+    lba: [T; M],
+    uba: [T; M],
+    /// The unconstrained optimum -H^-1 f.
+    x_unc: [T; N],
+    /// The primal iterate x = x_unc + R^-1 u.
+    x: [T; N],
+    /// u = -sum over the working set of lambda_k a_k.
+    u: [T; N],
+    /// Working set: constraint ids, sides (+1 upper, -1 lower), multipliers.
+    nw: usize,
+    w_id: [ConstraintId; N],
+    w_sign: [i8; N],
+    lam: [T; N],
+    lam_star: [T; N],
+    /// Normalized right-hand sides d_k of the working set.
+    w_rhs: [T; N],
+    /// LDL' of the Gram matrix of the working set (unit lower L, diagonal D).
+    ldl_l: [[T; N]; N],
+    ldl_d: [T; N],
+    /// Scratch vectors.
+    tmp_g: [T; N],
+    tmp_p: [T; N],
+}
+
+impl<T: Real, const N: usize, const M: usize> Default for ActiveSetQp<T, N, M> {
+    fn default() -> Self {
+        Self::new(QpSettings::default())
+    }
+}
+
+impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
+    /// An empty solver; call [`setup`](Self::setup) before solving.
+    pub fn new(settings: QpSettings<T>) -> Self {
+        let z = T::zero();
+        ActiveSetQp {
+            settings,
+            ready: false,
+            structure: RowStructure::Dense,
+            rinv: [[z; N]; N],
+            a: [[z; N]; M],
+            mrow: [[z; N]; M],
+            bound_scale: [z; N],
+            row_scale: [z; M],
+            lb: [z; N],
+            ub: [z; N],
+            lba: [z; M],
+            uba: [z; M],
+            x_unc: [z; N],
+            x: [z; N],
+            u: [z; N],
+            nw: 0,
+            w_id: [0; N],
+            w_sign: [0; N],
+            lam: [z; N],
+            lam_star: [z; N],
+            w_rhs: [z; N],
+            ldl_l: [[z; N]; N],
+            ldl_d: [z; N],
+            tmp_g: [z; N],
+            tmp_p: [z; N],
+        }
+    }
+
+    /// The settings in force.
+    pub fn settings(&self) -> &QpSettings<T> {
+        &self.settings
+    }
+
+    /// Replaces the settings (takes effect at the next solve).
+    pub fn set_settings(&mut self, settings: QpSettings<T>) {
+        self.settings = settings;
+    }
+
+    /// Factors H and precomputes the normalized constraint rows. Done once per Hessian.
+    /// With `RowStructure::CumulativeSum`, `a` is ignored (the rows are implied) and M <= N
+    /// is required. Clears the working set.
+    pub fn setup(&mut self, h: &[[T; N]; N], a: &[[T; N]; M], structure: RowStructure) -> QpStatus {
+        self.ready = false;
+        self.nw = 0;
+        self.structure = structure;
+        if structure == RowStructure::CumulativeSum && M > N {
+            return QpStatus::InvalidInput;
+        }
+        if h.iter().flatten().any(|v| !v.is_finite()) {
+            return QpStatus::InvalidInput;
+        }
+        // Rows of A.
+        for (i, row) in self.a.iter_mut().enumerate() {
+            for (j, v) in row.iter_mut().enumerate() {
+                *v = match structure {
+                    RowStructure::Dense => a[i][j],
+                    RowStructure::CumulativeSum => {
+                        if j <= i {
+                            T::one()
+                        } else {
+                            T::zero()
+                        }
+                    }
+                };
+                if !v.is_finite() {
+                    return QpStatus::InvalidInput;
+                }
+            }
+        }
+        // Cholesky H = L L' (lower triangle of H used), stored in rinv's transpose slot.
+        let mut l = [[T::zero(); N]; N];
+        for j in 0..N {
+            let mut s = h[j][j];
+            for k in 0..j {
+                s -= l[j][k] * l[j][k];
+            }
+            let tol = T::EPS * T::of(N as f64) * h[j][j].abs().max(T::one());
+            if !(s > tol) {
+                return QpStatus::NonConvex;
+            }
+            let djj = s.sqrt();
+            l[j][j] = djj;
+            for i in j + 1..N {
+                let mut s = h[i][j];
+                for k in 0..j {
+                    s -= l[i][k] * l[j][k];
+                }
+                l[i][j] = s / djj;
+            }
+        }
+        // L^-1 (lower), then R^-1 = (L')^-1 = (L^-1)'.
+        let mut linv = [[T::zero(); N]; N];
+        for j in 0..N {
+            linv[j][j] = T::one() / l[j][j];
+            for i in j + 1..N {
+                let mut s = T::zero();
+                for k in j..i {
+                    s += l[i][k] * linv[k][j];
+                }
+                linv[i][j] = -s / l[i][i];
+            }
+        }
+        for i in 0..N {
+            for j in 0..N {
+                self.rinv[i][j] = linv[j][i];
+            }
+        }
+        // Bound rows: row i of R^-1.
+        for i in 0..N {
+            let n2: T = self.rinv[i][i..].iter().fold(T::zero(), |s, v| s + *v * *v);
+            self.bound_scale[i] = T::one() / n2.sqrt();
+        }
+        // General rows: A R^-1, normalized.
+        for i in 0..M {
+            let mut n2 = T::zero();
+            for j in 0..N {
+                let mut s = T::zero();
+                for k in 0..=j {
+                    s += self.a[i][k] * self.rinv[k][j];
+                }
+                self.mrow[i][j] = s;
+                n2 += s * s;
+            }
+            let scale = if n2 > T::zero() {
+                T::one() / n2.sqrt()
+            } else {
+                T::zero()
+            };
+            self.row_scale[i] = scale;
+            for v in self.mrow[i].iter_mut() {
+                *v *= scale;
+            }
+        }
+        self.ready = true;
+        QpStatus::Optimal
+    }
+
+    /// Solves for a new linear term and new bounds. `warm` starts from the working set of
+    /// the previous solve (with its factorization); otherwise from the empty set.
+    pub fn solve(
+        &mut self,
+        f: &[T; N],
+        lb: &[T; N],
+        ub: &[T; N],
+        lba: &[T; M],
+        uba: &[T; M],
+        warm: bool,
+    ) -> QpInfo {
+        let mut info = QpInfo::default();
+        if !self.ready {
+            info.status = QpStatus::NotSetUp;
+            return info;
+        }
+        if !warm {
+            self.nw = 0;
+        }
+        // Data checks: finite f, no NaN bounds, lower <= upper.
+        for i in 0..N {
+            if !f[i].is_finite() || lb[i].isnan() || ub[i].isnan() {
+                info.status = QpStatus::InvalidInput;
+                self.nw = 0;
+                return info;
+            }
+            if lb[i] > ub[i] {
+                info.status = QpStatus::Infeasible;
+                self.nw = 0;
+                return info;
+            }
+        }
+        for i in 0..M {
+            if lba[i].isnan() || uba[i].isnan() {
+                info.status = QpStatus::InvalidInput;
+                self.nw = 0;
+                return info;
+            }
+            // An all-zero row constrains nothing but 0 itself.
+            let zero_row_bad = self.row_scale[i] == T::zero() && (lba[i] > T::zero() || uba[i] < T::zero());
+            if lba[i] > uba[i] || zero_row_bad {
+                info.status = QpStatus::Infeasible;
+                self.nw = 0;
+                return info;
+            }
+        }
+        self.lb = *lb;
+        self.ub = *ub;
+        self.lba = *lba;
+        self.uba = *uba;
+
+        // x_unc = -R^-1 R^-T f.
+        let mut t = [T::zero(); N];
+        for (j, tj) in t.iter_mut().enumerate() {
+            // (R^-T f)_j = sum_i rinv[i][j] f_i, rinv upper: i <= j.
+            let mut s = T::zero();
+            for i in 0..=j {
+                s += self.rinv[i][j] * f[i];
+            }
+            *tj = s;
+        }
+        for i in 0..N {
+            let mut s = T::zero();
+            for j in i..N {
+                s += self.rinv[i][j] * t[j];
+            }
+            self.x_unc[i] = -s;
+        }
+
+        // Early exit: the unconstrained optimum is feasible (checked against every
+        // constraint, so the warm working set is set aside for the check).
+        self.x = self.x_unc;
+        let warm_size = self.nw;
+        self.nw = 0;
+        if self.most_violated(false).is_none() {
+            self.u = [T::zero(); N];
+            info.status = QpStatus::Optimal;
+            info.early_exit = true;
+            return info;
+        }
+
+        // Warm start: keep the working set and its factor, refresh the right-hand sides,
+        // start the multipliers at zero (dual feasible). A member whose bound is no longer
+        // finite leaves the set.
+        self.nw = warm_size;
+        let mut k = 0;
+        while k < self.nw {
+            let d = self.rhs(self.w_id[k], self.w_sign[k]);
+            if d.is_finite() {
+                self.w_rhs[k] = d;
+                self.lam[k] = T::zero();
+                k += 1;
+            } else {
+                self.remove_from_working_set(k);
+            }
+        }
+
+        let mut degenerate_run: u16 = 0;
+        loop {
+            if info.iterations >= self.settings.max_iter {
+                info.status = QpStatus::IterationLimit;
+                break;
+            }
+            self.solve_lambda_star();
+            // Partial step toward lambda* if it has a negative component.
+            let mut blocking: Option<usize> = None;
+            let mut alpha = T::one();
+            for k in 0..self.nw {
+                if self.lam_star[k] < -self.settings.dual_tol {
+                    let denom = self.lam[k] - self.lam_star[k];
+                    let ak = if denom > T::zero() {
+                        self.lam[k] / denom
+                    } else {
+                        T::zero()
+                    };
+                    if blocking.is_none() || ak < alpha {
+                        alpha = ak;
+                        blocking = Some(k);
+                    }
+                }
+            }
+            if let Some(kb) = blocking {
+                for k in 0..self.nw {
+                    self.lam[k] += alpha * (self.lam_star[k] - self.lam[k]);
+                }
+                self.remove_from_working_set(kb);
+                info.iterations += 1;
+                if alpha <= T::EPS {
+                    degenerate_run = degenerate_run.saturating_add(1);
+                } else {
+                    degenerate_run = 0;
+                }
+                continue;
+            }
+            // Full step: lambda = lambda*, then look for a violated constraint.
+            for k in 0..self.nw {
+                self.lam[k] = self.lam_star[k].max(T::zero());
+            }
+            self.update_primal();
+            let bland = degenerate_run >= self.settings.bland_after;
+            let Some((id, sign)) = self.most_violated(bland) else {
+                info.status = QpStatus::Optimal;
+                break;
+            };
+            info.iterations += 1;
+            match self.add_to_working_set(id, sign) {
+                AddOutcome::Added => {}
+                AddOutcome::Exchanged(degenerate) => {
+                    if degenerate {
+                        degenerate_run = degenerate_run.saturating_add(1);
+                    }
+                }
+                AddOutcome::Infeasible => {
+                    info.status = QpStatus::Infeasible;
+                    break;
+                }
+            }
+        }
+        if info.status != QpStatus::Optimal {
+            self.update_primal();
+        }
+        info.active = self.nw as u16;
+        info
+    }
+
+    /// The solution (or last iterate) of the last solve.
+    pub fn solution(&self) -> &[T; N] {
+        &self.x
+    }
+
+    /// The unconstrained optimum -H^-1 f of the last solve.
+    pub fn unconstrained_solution(&self) -> &[T; N] {
+        &self.x_unc
+    }
+
+    /// Signed Lagrange multipliers in the original problem's scaling: H x + f + sum
+    /// mu_i e_i + A' mu_A = 0, with mu > 0 on an active upper side and mu < 0 on a lower.
+    pub fn multipliers(&self, bounds: &mut [T; N], rows: &mut [T; M]) {
+        *bounds = [T::zero(); N];
+        *rows = [T::zero(); M];
+        for k in 0..self.nw {
+            let id = self.w_id[k] as usize;
+            let s = T::of(self.w_sign[k] as f64);
+            if id < N {
+                bounds[id] = s * self.lam[k] * self.bound_scale[id];
+            } else if let Some(r) = rows.get_mut(id - N) {
+                *r = s * self.lam[k] * self.row_scale[id - N];
+            }
+        }
+    }
+
+    /// The working set: (constraint id, side) pairs, bound ids first-come.
+    /// Id `i < N` is the bound on x_i, `N + j` the general row j; side +1 is upper.
+    pub fn working_set(&self) -> impl Iterator<Item = (usize, i8)> + '_ {
+        self.w_id[..self.nw]
+            .iter()
+            .zip(self.w_sign[..self.nw].iter())
+            .map(|(i, s)| (*i as usize, *s))
+    }
+
+    /// Forgets the working set (the next warm solve starts cold).
+    pub fn clear_working_set(&mut self) {
+        self.nw = 0;
+    }
+
+    // ---- the steps of the method ------------------------------------------------------
+
+    /// A x for general row i at the current primal iterate.
+    #[inline]
+    fn row_value(&self, i: usize, x: &[T; N]) -> T {
+        match self.structure {
+            RowStructure::CumulativeSum => x[..=i].iter().fold(T::zero(), |s, v| s + *v),
+            RowStructure::Dense => self.a[i]
+                .iter()
+                .zip(x.iter())
+                .fold(T::zero(), |s, (a, v)| s + *a * *v),
+        }
+    }
+
+    /// The normalized right-hand side d of constraint `id` on side `sign` (a_i u <= d_i).
+    fn rhs(&self, id: ConstraintId, sign: i8) -> T {
+        let id = id as usize;
+        let (value, lo, hi, scale) = if id < N {
+            (self.x_unc[id], self.lb[id], self.ub[id], self.bound_scale[id])
+        } else {
+            let i = id - N;
+            (
+                self.row_value(i, &self.x_unc),
+                self.lba[i],
+                self.uba[i],
+                self.row_scale[i],
+            )
+        };
+        if sign > 0 {
+            (hi - value) * scale
+        } else {
+            -(lo - value) * scale
+        }
+    }
+
+    /// Row a of constraint id (normalized, unsigned) dotted with a vector in u-space.
+    #[inline]
+    fn row_dot(&self, id: ConstraintId, w: &[T; N]) -> T {
+        let id = id as usize;
+        if id < N {
+            let s = self.rinv[id][id..]
+                .iter()
+                .zip(w[id..].iter())
+                .fold(T::zero(), |s, (a, b)| s + *a * *b);
+            s * self.bound_scale[id]
+        } else {
+            self.mrow[id - N]
+                .iter()
+                .zip(w.iter())
+                .fold(T::zero(), |s, (a, b)| s + *a * *b)
+        }
+    }
+
+    /// Writes the normalized unsigned row of constraint id into `out`.
+    fn row_into(&self, id: ConstraintId, out: &mut [T; N]) {
+        let id = id as usize;
+        if id < N {
+            for j in 0..N {
+                out[j] = if j >= id {
+                    self.rinv[id][j] * self.bound_scale[id]
+                } else {
+                    T::zero()
+                };
+            }
+        } else {
+            *out = self.mrow[id - N];
+        }
+    }
+
+    /// Solves G_W lambda* = -d_W with the LDL' factor.
+    fn solve_lambda_star(&mut self) {
+        let n = self.nw;
+        for i in 0..n {
+            let mut s = -self.w_rhs[i];
+            for k in 0..i {
+                s -= self.ldl_l[i][k] * self.lam_star[k];
+            }
+            self.lam_star[i] = s;
+        }
+        for i in 0..n {
+            self.lam_star[i] /= self.ldl_d[i];
+        }
+        for i in (0..n).rev() {
+            let mut s = self.lam_star[i];
+            for k in i + 1..n {
+                s -= self.ldl_l[k][i] * self.lam_star[k];
+            }
+            self.lam_star[i] = s;
+        }
+    }
+
+    /// u = -sum lambda_k s_k a_k, x = x_unc + R^-1 u.
+    fn update_primal(&mut self) {
+        let mut u = [T::zero(); N];
+        let mut row = [T::zero(); N];
+        for k in 0..self.nw {
+            self.row_into(self.w_id[k], &mut row);
+            let c = self.lam[k] * T::of(self.w_sign[k] as f64);
+            for j in 0..N {
+                u[j] -= c * row[j];
+            }
+        }
+        self.u = u;
+        for i in 0..N {
+            let mut s = T::zero();
+            for j in i..N {
+                s += self.rinv[i][j] * u[j];
+            }
+            self.x[i] = self.x_unc[i] + s;
+        }
+    }
+
+    /// The constraint (not in the working set) with the largest normalized violation at
+    /// the primal iterate self.x, or with `bland` the violated one of lowest id.
+    fn most_violated(&self, bland: bool) -> Option<(ConstraintId, i8)> {
+        let tol = self.settings.primal_tol;
+        let mut best: Option<(ConstraintId, i8)> = None;
+        let mut worst = tol;
+        let in_ws = |id: usize| self.w_id[..self.nw].iter().any(|w| *w as usize == id);
+        let mut consider = |id: usize, value: T, lo: T, hi: T, scale: T| -> bool {
+            let up = (value - hi) * scale;
+            let down = (lo - value) * scale;
+            let (viol, sign) = if up >= down { (up, 1i8) } else { (down, -1i8) };
+            if viol > worst && !in_ws(id) {
+                best = Some((id as ConstraintId, sign));
+                if bland {
+                    return true;
+                }
+                worst = viol;
+            }
+            false
+        };
+        for i in 0..N {
+            if consider(i, self.x[i], self.lb[i], self.ub[i], self.bound_scale[i]) {
+                return best;
+            }
+        }
+        match self.structure {
+            RowStructure::CumulativeSum => {
+                let mut acc = T::zero();
+                for i in 0..M {
+                    acc += self.x[i];
+                    if consider(N + i, acc, self.lba[i], self.uba[i], self.row_scale[i]) {
+                        return best;
+                    }
+                }
+            }
+            RowStructure::Dense => {
+                for i in 0..M {
+                    let v = self.row_value(i, &self.x);
+                    if consider(N + i, v, self.lba[i], self.uba[i], self.row_scale[i]) {
+                        return best;
+                    }
+                }
+            }
+        }
+        best
+    }
+
+    /// Adds constraint (id, sign) to the working set with multiplier 0, or, if its row is
+    /// linearly dependent on the working set, exchanges it against the member its dual
+    /// ray blocks first.
+    fn add_to_working_set(&mut self, id: ConstraintId, sign: i8) -> AddOutcome {
+        let mut exchanged = None;
+        // At most N exchanges can be needed; bound the loop for safety.
+        for _ in 0..=N {
+            let n = self.nw;
+            // g_k = a_k . a_j (signed), and the new row's own squared norm.
+            let mut row = [T::zero(); N];
+            self.row_into(id, &mut row);
+            let sj = T::of(sign as f64);
+            let gamma = row.iter().fold(T::zero(), |s, v| s + *v * *v);
+            for k in 0..n {
+                self.tmp_g[k] = sj * T::of(self.w_sign[k] as f64) * self.row_dot(self.w_id[k], &row);
+            }
+            // Forward solve L y = g; r = D^-1 y; pivot = gamma - y' D^-1 y.
+            let mut pivot = gamma;
+            for i in 0..n {
+                let mut s = self.tmp_g[i];
+                for k in 0..i {
+                    s -= self.ldl_l[i][k] * self.tmp_g[k];
+                }
+                self.tmp_g[i] = s;
+            }
+            for i in 0..n {
+                let r = self.tmp_g[i] / self.ldl_d[i];
+                pivot -= r * self.tmp_g[i];
+                self.tmp_p[i] = r;
+            }
+            if n < N && pivot > self.settings.pivot_tol * gamma {
+                for k in 0..n {
+                    self.ldl_l[n][k] = self.tmp_p[k];
+                }
+                self.ldl_l[n][n] = T::one();
+                self.ldl_d[n] = pivot;
+                self.w_id[n] = id;
+                self.w_sign[n] = sign;
+                self.lam[n] = exchanged.map_or(T::zero(), |(t, _)| t);
+                self.w_rhs[n] = self.rhs(id, sign);
+                self.nw = n + 1;
+                return match exchanged {
+                    None => AddOutcome::Added,
+                    Some((_, degenerate)) => AddOutcome::Exchanged(degenerate),
+                };
+            }
+            // Dependent: a_j = sum p_k a_k with p = L^-T r.
+            for i in (0..n).rev() {
+                let mut s = self.tmp_p[i];
+                for k in i + 1..n {
+                    s -= self.ldl_l[k][i] * self.tmp_p[k];
+                }
+                self.tmp_p[i] = s;
+            }
+            // Raise lambda_j by t, lower lambda_W by t p: blocked by the first lambda_k -> 0.
+            let mut blocking: Option<usize> = None;
+            let mut t = T::zero();
+            for k in 0..n {
+                if self.tmp_p[k] > self.settings.pivot_tol {
+                    let tk = self.lam[k] / self.tmp_p[k];
+                    if blocking.is_none() || tk < t {
+                        t = tk;
+                        blocking = Some(k);
+                    }
+                }
+            }
+            let Some(kb) = blocking else {
+                return AddOutcome::Infeasible;
+            };
+            for k in 0..n {
+                self.lam[k] -= t * self.tmp_p[k];
+            }
+            self.lam[kb] = T::zero();
+            let carried = exchanged.map_or(T::zero(), |(t0, _)| t0);
+            exchanged = Some((carried + t, t <= T::EPS));
+            self.remove_from_working_set(kb);
+        }
+        AddOutcome::Infeasible
+    }
+
+    /// Removes working-set member p: a rank-one update of the trailing block of the LDL'
+    /// factor (Gill, Golub, Murray, Saunders, method C1), then the row and column are dropped.
+    fn remove_from_working_set(&mut self, p: usize) {
+        let n = self.nw;
+        if p >= n {
+            return;
+        }
+        // Trailing block update with w = L[p+1.., p], alpha = D[p].
+        let mut alpha = self.ldl_d[p];
+        let mut w = [T::zero(); N];
+        for i in p + 1..n {
+            w[i] = self.ldl_l[i][p];
+        }
+        for j in p + 1..n {
+            let pj = w[j];
+            let dj = self.ldl_d[j] + alpha * pj * pj;
+            let beta = pj * alpha / dj;
+            alpha = self.ldl_d[j] * alpha / dj;
+            self.ldl_d[j] = dj;
+            for i in j + 1..n {
+                w[i] -= pj * self.ldl_l[i][j];
+                self.ldl_l[i][j] += beta * w[i];
+            }
+        }
+        // Drop row and column p.
+        for i in p + 1..n {
+            for j in 0..p {
+                self.ldl_l[i - 1][j] = self.ldl_l[i][j];
+            }
+            for j in p + 1..=i {
+                self.ldl_l[i - 1][j - 1] = self.ldl_l[i][j];
+            }
+            self.ldl_d[i - 1] = self.ldl_d[i];
+            self.w_id[i - 1] = self.w_id[i];
+            self.w_sign[i - 1] = self.w_sign[i];
+            self.lam[i - 1] = self.lam[i];
+            self.lam_star[i - 1] = self.lam_star[i];
+            self.w_rhs[i - 1] = self.w_rhs[i];
+        }
+        self.nw = n - 1;
+    }
+}
+
+enum AddOutcome {
+    Added,
+    /// Added after exchanging out dependent members; true if the exchange was a zero step.
+    Exchanged(bool),
+    Infeasible,
+}

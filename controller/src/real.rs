@@ -1,0 +1,60 @@
+//! The float type the controller runs in.
+//!
+//! One trait carries the numeric type through the whole crate (as Clarabel's `FloatT`
+//! does): `f64` on the host, `f32` on the Cortex-M4F whose FPU is single precision.
+//! Elementary functions come from nalgebra's `RealField`, which in `no_std` builds is
+//! backed by `libm`.
+
+use nalgebra::RealField;
+
+/// A real scalar the controller can be instantiated with (`f32` or `f64`).
+pub trait Real: RealField + Copy + core::fmt::Debug + Default {
+    /// Machine epsilon of the type; every solver tolerance is scaled from it.
+    const EPS: Self;
+    /// Converts a constant written in f64 (parameters, tolerances).
+    fn of(x: f64) -> Self;
+    /// Widens to f64 (telemetry, logging).
+    fn as_f64(self) -> f64;
+    /// True for NaN.
+    #[allow(clippy::eq_op)]
+    #[inline(always)]
+    fn isnan(self) -> bool {
+        self != self
+    }
+}
+
+impl Real for f64 {
+    const EPS: Self = f64::EPSILON;
+    #[inline(always)]
+    fn of(x: f64) -> Self {
+        x
+    }
+    #[inline(always)]
+    fn as_f64(self) -> f64 {
+        self
+    }
+}
+
+impl Real for f32 {
+    const EPS: Self = f32::EPSILON;
+    #[inline(always)]
+    fn of(x: f64) -> Self {
+        x as f32
+    }
+    #[inline(always)]
+    fn as_f64(self) -> f64 {
+        self as f64
+    }
+}
+
+/// Wraps an angle to (-pi, pi].
+#[inline]
+pub fn wrap_angle<T: Real>(a: T) -> T {
+    let two_pi = T::two_pi();
+    let mut w = a - two_pi * ((a + T::pi()) / two_pi).floor();
+    // floor puts the result in [-pi, pi); map -pi to +pi for a half-open (-pi, pi].
+    if w <= -T::pi() {
+        w += two_pi;
+    }
+    w
+}
