@@ -1,1 +1,13 @@
+//! The std side of the project: the CyberShip II plant, disturbances, scenarios, metrics
+//! and files, behind the `plant` command-line tool.
 
+pub mod error;
+pub mod metrics;
+pub mod output;
+pub mod replay;
+pub mod scenario;
+pub mod sim;
+
+pub use error::PlantError;
+pub use scenario::Scenario;
+pub use sim::{simulate, Precision, SimOptions, SimResult};

@@ -1,1 +1,291 @@
-fn main() {}
+//! `plant`: the CyberShip II simulator and the paper's experiment (see `plant --help`).
+
+use clap::{Parser, Subcommand, ValueEnum};
+use controller::{ParamSet, SurgeMethod, VesselParams, VesselState};
+use plant::metrics::{summarize, Summary};
+use plant::output::{ensure_dir, write_summary, write_trajectory};
+use plant::replay::{read_inputs, replay, write_states};
+use plant::scenario::{Scenario, BUILTIN};
+use plant::{simulate, PlantError, Precision, SimOptions};
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "plant",
+    version,
+    about = "CyberShip II path following with MPC: standard surge MPC (SMPC) against model-based decoupling (MBD)"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ControllerArg {
+    Mbd,
+    Smpc,
+}
+
+impl ControllerArg {
+    fn method(self) -> SurgeMethod {
+        match self {
+            ControllerArg::Mbd => SurgeMethod::Mbd,
+            ControllerArg::Smpc => SurgeMethod::Smpc,
+        }
+    }
+    fn name(self) -> &'static str {
+        match self {
+            ControllerArg::Mbd => "mbd",
+            ControllerArg::Smpc => "smpc",
+        }
+    }
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum PrecisionArg {
+    F64,
+    F32,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// List the built-in scenarios, or print one as TOML.
+    Scenarios {
+        /// Print this built-in scenario as a TOML scenario file.
+        #[arg(long, value_name = "NAME")]
+        show: Option<String>,
+    },
+    /// Run one scenario closed-loop in-process; writes trajectory.csv and summary.json.
+    Simulate {
+        /// A built-in scenario name or a TOML scenario file.
+        #[arg(long, value_name = "NAME|FILE.toml")]
+        scenario: String,
+        #[arg(long, value_enum)]
+        controller: ControllerArg,
+        /// Float type of the controller (the plant stays f64).
+        #[arg(long, value_enum, default_value = "f64")]
+        precision: PrecisionArg,
+        /// Overrides the scenario's disturbance seed.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Output directory [default: out/<scenario>-<controller>].
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// Write every QP (heading and surge, each tick) as JSON lines to FILE.
+        #[arg(long, value_name = "FILE")]
+        dump_qp: Option<PathBuf>,
+    },
+    /// Run SMPC and MBD on the same scenario and print a table of their metrics.
+    Compare {
+        /// A built-in scenario name or a TOML scenario file.
+        #[arg(long, value_name = "NAME|FILE.toml")]
+        scenario: String,
+        /// Overrides the scenario's disturbance seed.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Output directory [default: out/compare-<scenario>].
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+    },
+    /// Open-loop plant only: replay an input CSV (t,tau_x,tau_z), zero-order hold, RK4 at 0.01 s.
+    Replay {
+        /// Input CSV with header t,tau_x,tau_z.
+        #[arg(long, value_name = "FILE.csv")]
+        inputs: PathBuf,
+        /// Output CSV with header t,x,y,psi,u,v,r.
+        #[arg(long, value_name = "FILE.csv")]
+        out: PathBuf,
+        /// Initial state x,y,psi,u,v,r [default: all zero].
+        #[arg(long, value_name = "x,y,psi,u,v,r")]
+        x0: Option<String>,
+        /// Vessel parameter set: cs2 or cs2-table-literal.
+        #[arg(long, value_name = "NAME", default_value = "cs2")]
+        params: String,
+    },
+}
+
+fn main() -> ExitCode {
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("plant: error: {e}");
+            ExitCode::from(e.code as u8)
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<(), PlantError> {
+    match cli.command {
+        Command::Scenarios { show } => scenarios(show),
+        Command::Simulate {
+            scenario,
+            controller,
+            precision,
+            seed,
+            out,
+            dump_qp,
+        } => {
+            let sc = Scenario::load(&scenario)?;
+            let out = out.unwrap_or_else(|| PathBuf::from(format!("out/{}-{}", sc.name, controller.name())));
+            let precision = match precision {
+                PrecisionArg::F64 => Precision::F64,
+                PrecisionArg::F32 => Precision::F32,
+            };
+            let summary = simulate_to(&sc, controller, precision, seed, &out, dump_qp.as_deref())?;
+            println!(
+                "{} {} ({}): {} of {} way-points, speed dip max {:.4} m/s, cross-track RMS {:.3} m, final {:.4} m, {} violations -> {}",
+                summary.scenario,
+                summary.controller,
+                summary.precision,
+                summary.waypoints_reached,
+                sc.waypoints.len() - 1,
+                summary.speed_dip_max,
+                summary.cross_track_rmse,
+                summary.cross_track_final,
+                summary.constraint_violations,
+                out.display()
+            );
+            Ok(())
+        }
+        Command::Compare { scenario, seed, out } => {
+            let sc = Scenario::load(&scenario)?;
+            let out = out.unwrap_or_else(|| PathBuf::from(format!("out/compare-{}", sc.name)));
+            let smpc = simulate_to(&sc, ControllerArg::Smpc, Precision::F64, seed, &out.join("smpc"), None)?;
+            let mbd = simulate_to(&sc, ControllerArg::Mbd, Precision::F64, seed, &out.join("mbd"), None)?;
+            let (md, csv) = comparison_table(&sc, &smpc, &mbd);
+            std::fs::write(out.join("table.md"), &md)
+                .map_err(|e| PlantError::run(format!("cannot write table.md: {e}")))?;
+            std::fs::write(out.join("table.csv"), &csv)
+                .map_err(|e| PlantError::run(format!("cannot write table.csv: {e}")))?;
+            print!("{md}");
+            println!("-> {}", out.display());
+            Ok(())
+        }
+        Command::Replay {
+            inputs,
+            out,
+            x0,
+            params,
+        } => {
+            let set = ParamSet::from_name(&params).ok_or_else(|| {
+                PlantError::usage(format!("--params must be cs2 or cs2-table-literal, got '{params}'"))
+            })?;
+            let x0 = match x0 {
+                None => VesselState::default(),
+                Some(s) => parse_x0(&s)?,
+            };
+            let rows = read_inputs(&inputs)?;
+            let states = replay(&rows, x0, VesselParams::named(set))?;
+            write_states(&out, &states)?;
+            println!("replayed {} input rows -> {}", rows.len(), out.display());
+            Ok(())
+        }
+    }
+}
+
+fn scenarios(show: Option<String>) -> Result<(), PlantError> {
+    match show {
+        Some(name) => {
+            let sc = Scenario::builtin(&name).ok_or_else(|| {
+                PlantError::usage(format!("unknown built-in scenario '{name}' (one of {})", BUILTIN.join(", ")))
+            })?;
+            print!("{}", sc.to_toml());
+        }
+        None => {
+            for name in BUILTIN {
+                let sc = Scenario::builtin(name).expect("built-in");
+                println!("{name:<12} {}", sc.description);
+            }
+        }
+    }
+    Ok(())
+}
+
+fn parse_x0(s: &str) -> Result<VesselState<f64>, PlantError> {
+    let vals: Vec<&str> = s.split(',').map(str::trim).collect();
+    if vals.len() != 6 {
+        return Err(PlantError::usage(format!(
+            "--x0 needs six comma-separated numbers x,y,psi,u,v,r, got {} in '{s}'",
+            vals.len()
+        )));
+    }
+    let mut a = [0.0; 6];
+    for (i, v) in vals.iter().enumerate() {
+        a[i] = v
+            .parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite())
+            .ok_or_else(|| PlantError::usage(format!("--x0: '{v}' (field {}) is not a finite number", i + 1)))?;
+    }
+    Ok(VesselState::from_array(a))
+}
+
+fn simulate_to(
+    sc: &Scenario,
+    controller: ControllerArg,
+    precision: Precision,
+    seed: Option<u64>,
+    out: &Path,
+    dump_qp: Option<&Path>,
+) -> Result<Summary, PlantError> {
+    ensure_dir(out)?;
+    let mut dump = match dump_qp {
+        Some(p) => Some(BufWriter::new(std::fs::File::create(p).map_err(|e| {
+            PlantError::usage(format!("--dump-qp: cannot create {}: {e}", p.display()))
+        })?)),
+        None => None,
+    };
+    let result = simulate(
+        sc,
+        SimOptions {
+            method: controller.method(),
+            precision,
+            seed,
+            dump_qp: dump.as_mut().map(|w| w as &mut dyn std::io::Write),
+        },
+    )?;
+    if let Some(mut w) = dump {
+        std::io::Write::flush(&mut w).map_err(|e| PlantError::run(format!("--dump-qp: {e}")))?;
+    }
+    write_trajectory(&out.join("trajectory.csv"), &result.rows)?;
+    let summary = summarize(sc, controller.name(), precision.name(), &result, true);
+    write_summary(&out.join("summary.json"), &summary)?;
+    Ok(summary)
+}
+
+fn fmt_list(v: &[f64]) -> String {
+    v.iter().map(|x| format!("{x:.4}")).collect::<Vec<_>>().join(" / ")
+}
+
+/// The SMPC-against-MBD table as Markdown and CSV.
+fn comparison_table(sc: &Scenario, smpc: &Summary, mbd: &Summary) -> (String, String) {
+    type Getter = fn(&Summary) -> String;
+    let rows: [(&str, Getter); 13] = [
+        ("waypoints reached", |s| s.waypoints_reached.to_string()),
+        ("speed dip per turn (m/s)", |s| fmt_list(&s.speed_dip_per_turn)),
+        ("speed dip max (m/s)", |s| format!("{:.4}", s.speed_dip_max)),
+        ("speed overshoot per turn (m/s)", |s| fmt_list(&s.speed_overshoot_per_turn)),
+        ("speed overshoot max (m/s)", |s| format!("{:.4}", s.speed_overshoot_max)),
+        ("speed RMS (m/s)", |s| format!("{:.4}", s.speed_rmse)),
+        ("cross-track RMS (m)", |s| format!("{:.4}", s.cross_track_rmse)),
+        ("cross-track max after turn (m)", |s| format!("{:.3}", s.cross_track_max_after_turn)),
+        ("cross-track final (m)", |s| format!("{:.4}", s.cross_track_final)),
+        ("heading RMS (rad)", |s| format!("{:.4}", s.heading_rmse)),
+        ("constraint violations", |s| s.constraint_violations.to_string()),
+        ("QP iterations max (heading/surge)", |s| {
+            format!("{}/{}", s.qp_iterations_max.heading, s.qp_iterations_max.surge)
+        }),
+        ("QP fallbacks", |s| s.qp_fallbacks.to_string()),
+    ];
+    let mut md = format!("### {}: SMPC against MBD\n\n| metric | SMPC | MBD |\n|---|---|---|\n", sc.name);
+    let mut csv = String::from("metric,smpc,mbd\n");
+    for (name, get) in rows {
+        md += &format!("| {name} | {} | {} |\n", get(smpc), get(mbd));
+        csv += &format!("\"{name}\",\"{}\",\"{}\"\n", get(smpc), get(mbd));
+    }
+    (md, csv)
+}

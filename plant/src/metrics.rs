@@ -1,0 +1,156 @@
+//! The metrics of summary.json, as shared/notes/design.md defines them.
+
+use crate::scenario::Scenario;
+use crate::sim::{Row, SimResult, Timing};
+use serde::Serialize;
+
+/// Start of the RMS windows, s.
+pub const RMS_FROM: f64 = 10.0;
+/// A turn's window: [t_switch - 2 s, t_switch + 40 s].
+pub const TURN_BEFORE: f64 = 2.0;
+pub const TURN_AFTER: f64 = 40.0;
+/// Samples within this long after a step down of u_d are left out of a turn's overshoot.
+pub const STEP_DOWN_EXCLUSION: f64 = 40.0;
+/// Slack of the constraint-violation count.
+pub const VIOLATION_SLACK: f64 = 1e-9;
+
+#[derive(Clone, Copy, Debug, Default, Serialize, PartialEq)]
+pub struct QpIterationsMax {
+    pub heading: u16,
+    pub surge: u16,
+}
+
+/// summary.json.
+#[derive(Clone, Debug, Serialize)]
+pub struct Summary {
+    pub scenario: String,
+    pub controller: String,
+    pub precision: String,
+    pub ticks: usize,
+    pub waypoints_reached: usize,
+    /// Times of the leg switches (the turns), s.
+    pub turn_times: Vec<f64>,
+    pub speed_dip_per_turn: Vec<f64>,
+    pub speed_dip_max: f64,
+    pub speed_overshoot_per_turn: Vec<f64>,
+    pub speed_overshoot_max: f64,
+    pub speed_rmse: f64,
+    pub cross_track_rmse: f64,
+    pub cross_track_max_after_turn: f64,
+    /// |y_e| at the last tick on each leg (before its switch; the final leg at the end).
+    pub cross_track_end_of_leg: Vec<f64>,
+    pub cross_track_final: f64,
+    pub heading_rmse: f64,
+    pub constraint_violations: usize,
+    pub qp_iterations_max: QpIterationsMax,
+    /// Ticks on which a QP was not optimal and the fallback command was used.
+    pub qp_fallbacks: usize,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub timing: Option<Timing>,
+}
+
+fn wrap(a: f64) -> f64 {
+    let w = (a + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
+    if w <= -std::f64::consts::PI {
+        w + 2.0 * std::f64::consts::PI
+    } else {
+        w
+    }
+}
+
+fn rms<I: Iterator<Item = f64>>(it: I) -> f64 {
+    let (mut s, mut n) = (0.0, 0usize);
+    for v in it {
+        s += v * v;
+        n += 1;
+    }
+    if n == 0 {
+        0.0
+    } else {
+        (s / n as f64).sqrt()
+    }
+}
+
+/// Computes the summary of a run.
+pub fn summarize(
+    scenario: &Scenario,
+    controller: &str,
+    precision: &str,
+    result: &SimResult,
+    with_timing: bool,
+) -> Summary {
+    let rows = &result.rows;
+    // Turns: the ticks where the leg index changes.
+    let switches: Vec<usize> = (1..rows.len()).filter(|&k| rows[k].leg != rows[k - 1].leg).collect();
+    let turn_times: Vec<f64> = switches.iter().map(|&k| rows[k].t).collect();
+    // Step-downs of the commanded speed.
+    let step_downs: Vec<f64> = (1..rows.len())
+        .filter(|&k| rows[k].u_d < rows[k - 1].u_d)
+        .map(|k| rows[k].t)
+        .collect();
+    let excluded = |t: f64| step_downs.iter().any(|&ts| t >= ts && t < ts + STEP_DOWN_EXCLUSION);
+    let window = |ts: f64| rows.iter().filter(move |r| r.t >= ts - TURN_BEFORE && r.t <= ts + TURN_AFTER);
+    let mut dips = Vec::new();
+    let mut overshoots = Vec::new();
+    let mut yemax_after = 0.0f64;
+    for &ts in &turn_times {
+        // A step down of u_d makes u > u_d for a while: that is left out of the overshoot
+        // only (design.md); the speed is above the command then, so it cannot fake a dip.
+        let dip = window(ts).map(|r| r.u_d - r.u).fold(0.0, f64::max);
+        let over = window(ts).filter(|r| !excluded(r.t)).map(|r| r.u - r.u_d).fold(0.0, f64::max);
+        dips.push(dip);
+        overshoots.push(over);
+        let ye = rows
+            .iter()
+            .filter(|r| r.t >= ts && r.t <= ts + TURN_AFTER)
+            .map(|r| r.y_e.abs())
+            .fold(0.0, f64::max);
+        yemax_after = yemax_after.max(ye);
+    }
+    let mut end_of_leg: Vec<f64> = switches.iter().map(|&k| rows[k - 1].y_e.abs()).collect();
+    if let Some(last) = rows.last() {
+        end_of_leg.push(last.y_e.abs());
+    }
+    let late = || rows.iter().filter(|r| r.t >= RMS_FROM);
+    let (h, s) = (&scenario.heading, &scenario.surge);
+    let violations = (0..rows.len())
+        .filter(|&k| violates(rows, k, h.tau_max, h.dtau_max, s.tau_max, s.dtau_max))
+        .count();
+    let qp_max = QpIterationsMax {
+        heading: rows.iter().map(|r| r.qp_iter_heading).max().unwrap_or(0),
+        surge: rows.iter().map(|r| r.qp_iter_surge).max().unwrap_or(0),
+    };
+    Summary {
+        scenario: scenario.name.clone(),
+        controller: controller.into(),
+        precision: precision.into(),
+        ticks: rows.len(),
+        waypoints_reached: result.waypoints_reached,
+        turn_times,
+        speed_dip_max: dips.iter().copied().fold(0.0, f64::max),
+        speed_dip_per_turn: dips,
+        speed_overshoot_max: overshoots.iter().copied().fold(0.0, f64::max),
+        speed_overshoot_per_turn: overshoots,
+        speed_rmse: rms(late().map(|r| r.u - r.u_d)),
+        cross_track_rmse: rms(late().map(|r| r.y_e)),
+        cross_track_max_after_turn: yemax_after,
+        cross_track_end_of_leg: end_of_leg,
+        cross_track_final: rows.last().map_or(0.0, |r| r.y_e.abs()),
+        heading_rmse: rms(late().map(|r| wrap(r.psi_d - r.psi))),
+        constraint_violations: violations,
+        qp_iterations_max: qp_max,
+        qp_fallbacks: result.qp_fallbacks,
+        timing: with_timing.then_some(result.timing),
+    }
+}
+
+/// A constraint violation at tick k: |tau_z| > tau_z max, |dtau_z| > dtau_z max, |tau_x| >
+/// tau_x max or |dtau_x| > dtau_x max, beyond 1e-9. The first tick's increment is from 0.
+fn violates(rows: &[Row], k: usize, tz: f64, dtz: f64, tx: f64, dtx: f64) -> bool {
+    let r = &rows[k];
+    let (px, pz) = if k == 0 { (0.0, 0.0) } else { (rows[k - 1].tau_x, rows[k - 1].tau_z) };
+    r.tau_z.abs() > tz + VIOLATION_SLACK
+        || (r.tau_z - pz).abs() > dtz + VIOLATION_SLACK
+        || r.tau_x.abs() > tx + VIOLATION_SLACK
+        || (r.tau_x - px).abs() > dtx + VIOLATION_SLACK
+}

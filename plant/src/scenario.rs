@@ -1,0 +1,427 @@
+//! Scenarios: the built-in ones of shared/notes/model.md and TOML files with the same fields
+//! (shared/notes/design.md). Every field but `name`, `duration`, `waypoints` and `speed` has
+//! a default; an unknown field or a bad value is an error that names the field.
+
+use crate::error::PlantError;
+use controller::controller::{PAPER_NP, PAPER_NPU, PAPER_NU, PAPER_NUU};
+use controller::guidance::MAX_WAYPOINTS;
+use controller::{
+    BetaMode, ControllerConfig, GuidanceConfig, MpcTuning, ParamSet, QpSettings, Real, SurgeMethod,
+    SurgeModelForm, VesselParams, VesselState,
+};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// A scenario: path, speed schedule, initial state, tuning, disturbance.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    pub name: String,
+    /// One line for `plant scenarios`.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub description: String,
+    /// Simulated time, s.
+    pub duration: f64,
+    /// Controller sample time, s.
+    #[serde(default = "default_ts")]
+    pub ts: f64,
+    /// Vessel parameter set: "cs2" (Iz = 1.76) or "cs2-table-literal" (Iz = 17.6).
+    #[serde(default = "default_params")]
+    pub params: String,
+    /// Way-points [x, y], NED, m.
+    pub waypoints: Vec<[f64; 2]>,
+    /// Commanded speed steps [t, u_d].
+    pub speed: Vec<[f64; 2]>,
+    #[serde(default)]
+    pub initial: Initial,
+    #[serde(default)]
+    pub guidance: GuidanceSection,
+    #[serde(default)]
+    pub heading: MpcSection,
+    #[serde(default = "MpcSection::surge_default")]
+    pub surge: MpcSection,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub disturbance: Option<Disturbance>,
+}
+
+fn default_ts() -> f64 {
+    0.1
+}
+fn default_params() -> String {
+    "cs2".into()
+}
+
+/// Initial state; omitted fields are zero.
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Initial {
+    pub x: f64,
+    pub y: f64,
+    pub psi: f64,
+    pub u: f64,
+    pub v: f64,
+    pub r: f64,
+}
+
+/// LOS guidance, eq (12), and leg switching.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct GuidanceSection {
+    /// Lookahead distance Delta, m.
+    pub delta: f64,
+    /// Leg switch when the along-track distance left is below this, m.
+    pub switch_distance: f64,
+    /// "measured" | "filtered" | "zero" | "adaptive".
+    pub beta: String,
+    /// Time constant of the "filtered" beta, s.
+    pub beta_time_constant: f64,
+    /// Gain of the "adaptive" beta.
+    pub adaptive_gain: f64,
+}
+
+impl Default for GuidanceSection {
+    fn default() -> Self {
+        GuidanceSection {
+            delta: 8.0,
+            switch_distance: 4.0,
+            // The default by measurement (see the README): "measured" makes the loop spin
+            // on 90 deg turns, "filtered" is underdamped at 2 s and loses SMPC's path on
+            // `sharp` at 5 s, "zero" leaves an offset under a steady sway force; the
+            // adaptive LOS converges on every built-in scenario and removes that offset.
+            beta: "adaptive".into(),
+            beta_time_constant: 5.0,
+            adaptive_gain: 0.005,
+        }
+    }
+}
+
+/// One MPC: horizons (which must equal the compiled sizes), weights, limits.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct MpcSection {
+    pub np: usize,
+    pub nu: usize,
+    pub q: f64,
+    pub r: f64,
+    pub tau_max: f64,
+    pub dtau_max: f64,
+    /// Surge only: "jacobian" or "literal" (A1 = exp(a1 Ts)).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub model: Option<String>,
+}
+
+impl Default for MpcSection {
+    /// The heading MPC of section 4: Np 70, Nu 30, Q = R = I, |tau_z| <= 1, |dtau_z| <= 0.5.
+    fn default() -> Self {
+        MpcSection {
+            np: PAPER_NP,
+            nu: PAPER_NU,
+            q: 1.0,
+            r: 1.0,
+            tau_max: 1.0,
+            dtau_max: 0.5,
+            model: None,
+        }
+    }
+}
+
+impl MpcSection {
+    /// The surge MPC of section 4: Npu 30, Nuu 5, Q = R = I, |tau_x| <= 5, no printed rate bound (+-5).
+    pub fn surge_default() -> Self {
+        MpcSection {
+            np: PAPER_NPU,
+            nu: PAPER_NUU,
+            q: 1.0,
+            r: 1.0,
+            tau_max: 5.0,
+            dtau_max: 5.0,
+            model: Some("jacobian".into()),
+        }
+    }
+}
+
+/// Band-limited white noise plus a constant force (section 4's disturbances 1 and 2).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Disturbance {
+    /// Noise power P: samples N(0, P / Ts) held for one controller tick.
+    pub noise_power: f64,
+    /// Weights of the noise on surge, sway, yaw.
+    pub noise_channels: [f64; 3],
+    /// Constant force: surge N, sway N, yaw N m.
+    pub constant: [f64; 3],
+    pub seed: u64,
+}
+
+impl Default for Disturbance {
+    fn default() -> Self {
+        Disturbance {
+            noise_power: 0.0025,
+            noise_channels: [1.0, 1.0, 0.0],
+            constant: [0.0, 0.0, 0.0],
+            seed: 1,
+        }
+    }
+}
+
+const PAPER_PATH: [[f64; 2]; 5] = [[0.0, 0.0], [15.0, 0.0], [75.0, 60.0], [75.0, 145.0], [45.0, 175.0]];
+const SHARP_PATH: [[f64; 2]; 5] = [[0.0, 0.0], [15.0, 0.0], [15.0, 105.0], [100.0, 105.0], [100.0, 85.0]];
+
+/// The names of the built-in scenarios, in listing order.
+pub const BUILTIN: [&str; 6] = ["paper", "paper-dist1", "paper-dist2", "sharp", "sharp-dist1", "sharp-dist2"];
+
+impl Scenario {
+    fn base(name: &str, description: &str, path: &[[f64; 2]]) -> Self {
+        Scenario {
+            name: name.into(),
+            description: description.into(),
+            duration: 400.0,
+            ts: default_ts(),
+            params: default_params(),
+            waypoints: path.to_vec(),
+            speed: vec![[0.0, 0.8], [200.0, 0.6]],
+            initial: Initial {
+                u: 0.5,
+                ..Initial::default()
+            },
+            guidance: GuidanceSection::default(),
+            heading: MpcSection::default(),
+            surge: MpcSection::surge_default(),
+            disturbance: None,
+        }
+    }
+
+    /// A built-in scenario by name.
+    pub fn builtin(name: &str) -> Option<Self> {
+        let dist1 = Disturbance {
+            constant: [0.3, 0.0, 0.0],
+            ..Disturbance::default()
+        };
+        let dist2 = Disturbance::default();
+        let s = match name {
+            "paper" => Self::base(name, "section 4: three 45 deg turns, no disturbance", &PAPER_PATH),
+            "paper-dist1" => Scenario {
+                disturbance: Some(dist1),
+                ..Self::base(name, "paper path, disturbance 1: noise power 0.0025 + 0.3 N on surge", &PAPER_PATH)
+            },
+            "paper-dist2" => Scenario {
+                disturbance: Some(dist2),
+                ..Self::base(name, "paper path, disturbance 2: noise power 0.0025 only", &PAPER_PATH)
+            },
+            "sharp" => Self::base(name, "three 90 deg turns, no disturbance", &SHARP_PATH),
+            "sharp-dist1" => Scenario {
+                disturbance: Some(dist1),
+                ..Self::base(name, "sharp path, disturbance 1: noise + 0.3 N on surge", &SHARP_PATH)
+            },
+            "sharp-dist2" => Scenario {
+                disturbance: Some(dist2),
+                ..Self::base(name, "sharp path, disturbance 2: noise only", &SHARP_PATH)
+            },
+            _ => return None,
+        };
+        Some(s)
+    }
+
+    /// A built-in name, or a path to a TOML file.
+    pub fn load(name_or_file: &str) -> Result<Self, PlantError> {
+        if let Some(s) = Self::builtin(name_or_file) {
+            return Ok(s);
+        }
+        let path = Path::new(name_or_file);
+        if !name_or_file.ends_with(".toml") && !path.exists() {
+            return Err(PlantError::usage(format!(
+                "unknown scenario '{name_or_file}': not a built-in ({}) and not a .toml file",
+                BUILTIN.join(", ")
+            )));
+        }
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| PlantError::usage(format!("cannot read scenario file {}: {e}", path.display())))?;
+        // toml's message names the field (unknown, missing, or of the wrong type) and the line.
+        let s: Scenario = toml::from_str(&text)
+            .map_err(|e| PlantError::usage(format!("scenario file {}: {e}", path.display())))?;
+        s.validate()
+            .map_err(|e| PlantError::usage(format!("scenario file {}: {e}", path.display())))?;
+        Ok(s)
+    }
+
+    /// The scenario as TOML (what `plant scenarios --show` prints).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).unwrap_or_else(|e| format!("# cannot serialize: {e}\n"))
+    }
+
+    /// Checks every value; the error names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        let pos = |name: &str, v: f64| -> Result<(), String> {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(format!("`{name}` must be positive and finite, got {v}"))
+            }
+        };
+        pos("duration", self.duration)?;
+        pos("ts", self.ts)?;
+        if self.duration < self.ts {
+            return Err(format!("`duration` ({}) is shorter than `ts` ({})", self.duration, self.ts));
+        }
+        if ParamSet::from_name(&self.params).is_none() {
+            return Err(format!(
+                "`params` must be \"cs2\" or \"cs2-table-literal\", got \"{}\"",
+                self.params
+            ));
+        }
+        if self.waypoints.len() < 2 {
+            return Err(format!("`waypoints` needs at least 2 points, got {}", self.waypoints.len()));
+        }
+        if self.waypoints.len() > MAX_WAYPOINTS {
+            return Err(format!(
+                "`waypoints` holds {} points, more than the capacity of {MAX_WAYPOINTS}",
+                self.waypoints.len()
+            ));
+        }
+        for (i, w) in self.waypoints.iter().enumerate() {
+            if !(w[0].is_finite() && w[1].is_finite()) {
+                return Err(format!("`waypoints[{i}]` is not finite"));
+            }
+            if i > 0 && *w == self.waypoints[i - 1] {
+                return Err(format!("`waypoints[{i}]` repeats waypoints[{}] (a zero-length leg)", i - 1));
+            }
+        }
+        if self.speed.is_empty() {
+            return Err("`speed` needs at least one [t, u_d] step".into());
+        }
+        if self.speed.len() > controller::controller::MAX_SPEED_STEPS {
+            return Err(format!(
+                "`speed` holds {} steps, more than the capacity of {}",
+                self.speed.len(),
+                controller::controller::MAX_SPEED_STEPS
+            ));
+        }
+        for (i, s) in self.speed.iter().enumerate() {
+            if !(s[0].is_finite() && s[1].is_finite()) {
+                return Err(format!("`speed[{i}]` is not finite"));
+            }
+            if i > 0 && s[0] <= self.speed[i - 1][0] {
+                return Err(format!("`speed[{i}]`: times must be strictly ascending"));
+            }
+        }
+        let i = &self.initial;
+        for (n, v) in [("x", i.x), ("y", i.y), ("psi", i.psi), ("u", i.u), ("v", i.v), ("r", i.r)] {
+            if !v.is_finite() {
+                return Err(format!("`initial.{n}` is not finite"));
+            }
+        }
+        let g = &self.guidance;
+        pos("guidance.delta", g.delta)?;
+        pos("guidance.switch_distance", g.switch_distance)?;
+        pos("guidance.beta_time_constant", g.beta_time_constant)?;
+        if !(g.adaptive_gain.is_finite() && g.adaptive_gain >= 0.0) {
+            return Err(format!("`guidance.adaptive_gain` must be >= 0, got {}", g.adaptive_gain));
+        }
+        if BetaMode::from_name(&g.beta).is_none() {
+            return Err(format!(
+                "`guidance.beta` must be \"measured\", \"filtered\", \"zero\" or \"adaptive\", got \"{}\"",
+                g.beta
+            ));
+        }
+        for (sec, m, np, nu) in [
+            ("heading", &self.heading, PAPER_NP, PAPER_NU),
+            ("surge", &self.surge, PAPER_NPU, PAPER_NUU),
+        ] {
+            if m.np != np || m.nu != nu {
+                return Err(format!(
+                    "`{sec}.np`/`{sec}.nu` = {}/{} do not match the compiled sizes {np}/{nu}",
+                    m.np, m.nu
+                ));
+            }
+            pos(&format!("{sec}.q"), m.q)?;
+            pos(&format!("{sec}.r"), m.r)?;
+            pos(&format!("{sec}.tau_max"), m.tau_max)?;
+            pos(&format!("{sec}.dtau_max"), m.dtau_max)?;
+        }
+        if self.heading.model.is_some() {
+            return Err("`heading.model` is not a field (only `surge.model` is)".into());
+        }
+        match self.surge.model.as_deref() {
+            None | Some("jacobian") | Some("literal") => {}
+            Some(other) => {
+                return Err(format!(
+                    "`surge.model` must be \"jacobian\" or \"literal\", got \"{other}\""
+                ))
+            }
+        }
+        if let Some(d) = &self.disturbance {
+            if !(d.noise_power.is_finite() && d.noise_power >= 0.0) {
+                return Err(format!("`disturbance.noise_power` must be >= 0, got {}", d.noise_power));
+            }
+            if d.noise_channels.iter().chain(d.constant.iter()).any(|v| !v.is_finite()) {
+                return Err("`disturbance.noise_channels`/`constant` must be finite".into());
+            }
+        }
+        Ok(())
+    }
+
+    /// Number of controller ticks in the run.
+    pub fn ticks(&self) -> usize {
+        (self.duration / self.ts).round() as usize
+    }
+
+    /// The parameter set.
+    pub fn param_set(&self) -> ParamSet {
+        ParamSet::from_name(&self.params).unwrap_or(ParamSet::Cs2)
+    }
+
+    /// The initial vessel state.
+    pub fn initial_state(&self) -> VesselState<f64> {
+        let i = &self.initial;
+        VesselState {
+            x: i.x,
+            y: i.y,
+            psi: i.psi,
+            u: i.u,
+            v: i.v,
+            r: i.r,
+        }
+    }
+
+    /// The controller configuration of this scenario in float type T.
+    pub fn controller_config<T: Real>(&self, method: SurgeMethod) -> Result<ControllerConfig<T>, String> {
+        self.validate()?;
+        let c = T::of;
+        let mut waypoints = heapless::Vec::new();
+        for w in &self.waypoints {
+            waypoints.push([c(w[0]), c(w[1])]).map_err(|_| "`waypoints`: too many".to_string())?;
+        }
+        let mut speed = heapless::Vec::new();
+        for s in &self.speed {
+            speed.push([c(s[0]), c(s[1])]).map_err(|_| "`speed`: too many steps".to_string())?;
+        }
+        let tuning = |m: &MpcSection| MpcTuning {
+            q: c(m.q),
+            r: c(m.r),
+            tau_max: c(m.tau_max),
+            dtau_max: c(m.dtau_max),
+        };
+        let g = &self.guidance;
+        Ok(ControllerConfig {
+            params: VesselParams::<f64>::named(self.param_set()).cast(),
+            ts: c(self.ts),
+            method,
+            waypoints,
+            speed,
+            guidance: GuidanceConfig {
+                delta: c(g.delta),
+                switch_distance: c(g.switch_distance),
+                beta_mode: BetaMode::from_name(&g.beta).unwrap_or(BetaMode::Filtered),
+                beta_time_constant: c(g.beta_time_constant),
+                adaptive_gain: c(g.adaptive_gain),
+            },
+            heading: tuning(&self.heading),
+            surge: tuning(&self.surge),
+            surge_model: match self.surge.model.as_deref() {
+                Some("literal") => SurgeModelForm::Literal,
+                _ => SurgeModelForm::Jacobian,
+            },
+            qp: QpSettings::default(),
+        })
+    }
+}
