@@ -139,11 +139,11 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
             self.step_response[m] = dot(&model.c, &acc);
             x = model.propagate(&x, T::zero(), T::zero());
         }
-        let mut h = [[T::zero(); NU]; NU];
-        self.hessian_into(&mut h);
+        let mut r = [[T::zero(); NU]; NU];
+        self.hessian_factor_into(&mut r);
         let status = self
             .qp
-            .setup(&h, &[[T::zero(); NU]; NU], RowStructure::CumulativeSum);
+            .setup_factored(&r, &[[T::zero(); NU]; NU], RowStructure::CumulativeSum);
         self.configured = status == QpStatus::Optimal;
         status
     }
@@ -159,6 +159,42 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
                 let v = self.tuning.q * s + if i == l { self.tuning.r } else { T::zero() };
                 h[i][l] = v;
                 h[l][i] = v;
+            }
+        }
+    }
+
+    /// The upper-triangular factor R of S = R'R (eq (20)), from the square root
+    /// S = [sqrt(q) Theta; sqrt(r) I]' [sqrt(q) Theta; sqrt(r) I]: start from sqrt(r) I and
+    /// fold in the rows of sqrt(q) Theta one by one with Givens rotations. Never forms S, so
+    /// its accuracy follows cond(R), not cond(S) = cond(R)^2 (3.9e6 for the paper's heading QP).
+    pub fn hessian_factor_into(&self, r: &mut [[T; NU]; NU]) {
+        let sr = self.tuning.r.sqrt();
+        let sq = self.tuning.q.sqrt();
+        for (i, row) in r.iter_mut().enumerate() {
+            for (j, v) in row.iter_mut().enumerate() {
+                *v = if i == j { sr } else { T::zero() };
+            }
+        }
+        for j in 0..NP {
+            // Row j of Theta: s_{j-i} for i <= j.
+            let mut w = [T::zero(); NU];
+            for (i, wi) in w.iter_mut().enumerate() {
+                if i <= j {
+                    *wi = sq * self.step_response[j - i];
+                }
+            }
+            for i in 0..NU {
+                if w[i] == T::zero() {
+                    continue;
+                }
+                let rho = (r[i][i] * r[i][i] + w[i] * w[i]).sqrt();
+                let (c, s) = (r[i][i] / rho, w[i] / rho);
+                r[i][i] = rho;
+                for k in i + 1..NU {
+                    let (a, b) = (r[i][k], w[k]);
+                    r[i][k] = c * a + s * b;
+                    w[k] = c * b - s * a;
+                }
             }
         }
     }

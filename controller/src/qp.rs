@@ -211,10 +211,63 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         if h.iter().flatten().any(|v| !v.is_finite()) {
             return QpStatus::InvalidInput;
         }
-        // Rows of A.
+        if let Err(status) = self.store_rows(a) {
+            return status;
+        }
+        // Cholesky H = R'R (upper R; the upper triangle of H is used).
+        let mut r = [[T::zero(); N]; N];
+        for j in 0..N {
+            let mut s = h[j][j];
+            for k in 0..j {
+                s -= r[k][j] * r[k][j];
+            }
+            // A pivot at or below the rounding level of the diagonal: not positive definite.
+            if !(s > T::EPS * h[j][j].abs()) {
+                return QpStatus::NonConvex;
+            }
+            let rjj = s.sqrt();
+            r[j][j] = rjj;
+            for i in j + 1..N {
+                let mut s = h[j][i];
+                for k in 0..j {
+                    s -= r[k][j] * r[k][i];
+                }
+                r[j][i] = s / rjj;
+            }
+        }
+        self.setup_rows(&r)
+    }
+
+    /// Like [`setup`](Self::setup), but given the upper-triangular Cholesky factor R of
+    /// H = R'R directly. The MPCs build R from the square root of the Hessian by Givens
+    /// rotations, which in f32 keeps the accuracy that forming H = Theta'Theta + rI and
+    /// factoring it would lose (its condition number is the square of the factor's).
+    pub fn setup_factored(&mut self, r: &[[T; N]; N], a: &[[T; N]; M], structure: RowStructure) -> QpStatus {
+        self.ready = false;
+        self.nw = 0;
+        self.structure = structure;
+        if structure == RowStructure::CumulativeSum && M > N {
+            return QpStatus::InvalidInput;
+        }
+        if r.iter().flatten().any(|v| !v.is_finite()) {
+            return QpStatus::InvalidInput;
+        }
+        for i in 0..N {
+            if !(r[i][i] > T::zero()) {
+                return QpStatus::NonConvex;
+            }
+        }
+        if let Err(status) = self.store_rows(a) {
+            return status;
+        }
+        self.setup_rows(r)
+    }
+
+    /// Copies (or, for cumulative sums, generates) the general rows.
+    fn store_rows(&mut self, a: &[[T; N]; M]) -> Result<(), QpStatus> {
         for (i, row) in self.a.iter_mut().enumerate() {
             for (j, v) in row.iter_mut().enumerate() {
-                *v = match structure {
+                *v = match self.structure {
                     RowStructure::Dense => a[i][j],
                     RowStructure::CumulativeSum => {
                         if j <= i {
@@ -225,46 +278,27 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
                     }
                 };
                 if !v.is_finite() {
-                    return QpStatus::InvalidInput;
+                    return Err(QpStatus::InvalidInput);
                 }
             }
         }
-        // Cholesky H = L L' (lower triangle of H used), stored in rinv's transpose slot.
-        let mut l = [[T::zero(); N]; N];
+        Ok(())
+    }
+
+    /// From the factor R: R^-1 and the normalized constraint rows.
+    fn setup_rows(&mut self, r: &[[T; N]; N]) -> QpStatus {
+        // R^-1 by back substitution, column by column (upper triangular).
         for j in 0..N {
-            let mut s = h[j][j];
-            for k in 0..j {
-                s -= l[j][k] * l[j][k];
-            }
-            let tol = T::EPS * T::of(N as f64) * h[j][j].abs().max(T::one());
-            if !(s > tol) {
-                return QpStatus::NonConvex;
-            }
-            let djj = s.sqrt();
-            l[j][j] = djj;
-            for i in j + 1..N {
-                let mut s = h[i][j];
-                for k in 0..j {
-                    s -= l[i][k] * l[j][k];
+            for i in (0..N).rev() {
+                let mut s = if i == j { T::one() } else { T::zero() };
+                if i > j {
+                    self.rinv[i][j] = T::zero();
+                    continue;
                 }
-                l[i][j] = s / djj;
-            }
-        }
-        // L^-1 (lower), then R^-1 = (L')^-1 = (L^-1)'.
-        let mut linv = [[T::zero(); N]; N];
-        for j in 0..N {
-            linv[j][j] = T::one() / l[j][j];
-            for i in j + 1..N {
-                let mut s = T::zero();
-                for k in j..i {
-                    s += l[i][k] * linv[k][j];
+                for k in i + 1..=j {
+                    s -= r[i][k] * self.rinv[k][j];
                 }
-                linv[i][j] = -s / l[i][i];
-            }
-        }
-        for i in 0..N {
-            for j in 0..N {
-                self.rinv[i][j] = linv[j][i];
+                self.rinv[i][j] = s / r[i][i];
             }
         }
         // Bound rows: row i of R^-1.

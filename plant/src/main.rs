@@ -154,8 +154,22 @@ fn run(cli: Cli) -> Result<(), PlantError> {
         Command::Compare { scenario, seed, out } => {
             let sc = Scenario::load(&scenario)?;
             let out = out.unwrap_or_else(|| PathBuf::from(format!("out/compare-{}", sc.name)));
-            let smpc = simulate_to(&sc, ControllerArg::Smpc, Precision::F64, seed, &out.join("smpc"), None)?;
-            let mbd = simulate_to(&sc, ControllerArg::Mbd, Precision::F64, seed, &out.join("mbd"), None)?;
+            let smpc = simulate_to(
+                &sc,
+                ControllerArg::Smpc,
+                Precision::F64,
+                seed,
+                &out.join("smpc"),
+                None,
+            )?;
+            let mbd = simulate_to(
+                &sc,
+                ControllerArg::Mbd,
+                Precision::F64,
+                seed,
+                &out.join("mbd"),
+                None,
+            )?;
             let (md, csv) = comparison_table(&sc, &smpc, &mbd);
             std::fs::write(out.join("table.md"), &md)
                 .map_err(|e| PlantError::run(format!("cannot write table.md: {e}")))?;
@@ -172,7 +186,9 @@ fn run(cli: Cli) -> Result<(), PlantError> {
             params,
         } => {
             let set = ParamSet::from_name(&params).ok_or_else(|| {
-                PlantError::usage(format!("--params must be cs2 or cs2-table-literal, got '{params}'"))
+                PlantError::usage(format!(
+                    "--params must be cs2 or cs2-table-literal, got '{params}'"
+                ))
             })?;
             let x0 = match x0 {
                 None => VesselState::default(),
@@ -191,7 +207,10 @@ fn scenarios(show: Option<String>) -> Result<(), PlantError> {
     match show {
         Some(name) => {
             let sc = Scenario::builtin(&name).ok_or_else(|| {
-                PlantError::usage(format!("unknown built-in scenario '{name}' (one of {})", BUILTIN.join(", ")))
+                PlantError::usage(format!(
+                    "unknown built-in scenario '{name}' (one of {})",
+                    BUILTIN.join(", ")
+                ))
             })?;
             print!("{}", sc.to_toml());
         }
@@ -215,11 +234,9 @@ fn parse_x0(s: &str) -> Result<VesselState<f64>, PlantError> {
     }
     let mut a = [0.0; 6];
     for (i, v) in vals.iter().enumerate() {
-        a[i] = v
-            .parse::<f64>()
-            .ok()
-            .filter(|x| x.is_finite())
-            .ok_or_else(|| PlantError::usage(format!("--x0: '{v}' (field {}) is not a finite number", i + 1)))?;
+        a[i] = v.parse::<f64>().ok().filter(|x| x.is_finite()).ok_or_else(|| {
+            PlantError::usage(format!("--x0: '{v}' (field {}) is not a finite number", i + 1))
+        })?;
     }
     Ok(VesselState::from_array(a))
 }
@@ -258,7 +275,10 @@ fn simulate_to(
 }
 
 fn fmt_list(v: &[f64]) -> String {
-    v.iter().map(|x| format!("{x:.4}")).collect::<Vec<_>>().join(" / ")
+    v.iter()
+        .map(|x| format!("{x:.4}"))
+        .collect::<Vec<_>>()
+        .join(" / ")
 }
 
 /// The SMPC-against-MBD table as Markdown and CSV.
@@ -268,11 +288,17 @@ fn comparison_table(sc: &Scenario, smpc: &Summary, mbd: &Summary) -> (String, St
         ("waypoints reached", |s| s.waypoints_reached.to_string()),
         ("speed dip per turn (m/s)", |s| fmt_list(&s.speed_dip_per_turn)),
         ("speed dip max (m/s)", |s| format!("{:.4}", s.speed_dip_max)),
-        ("speed overshoot per turn (m/s)", |s| fmt_list(&s.speed_overshoot_per_turn)),
-        ("speed overshoot max (m/s)", |s| format!("{:.4}", s.speed_overshoot_max)),
+        ("speed overshoot per turn (m/s)", |s| {
+            fmt_list(&s.speed_overshoot_per_turn)
+        }),
+        ("speed overshoot max (m/s)", |s| {
+            format!("{:.4}", s.speed_overshoot_max)
+        }),
         ("speed RMS (m/s)", |s| format!("{:.4}", s.speed_rmse)),
         ("cross-track RMS (m)", |s| format!("{:.4}", s.cross_track_rmse)),
-        ("cross-track max after turn (m)", |s| format!("{:.3}", s.cross_track_max_after_turn)),
+        ("cross-track max after turn (m)", |s| {
+            format!("{:.3}", s.cross_track_max_after_turn)
+        }),
         ("cross-track final (m)", |s| format!("{:.4}", s.cross_track_final)),
         ("heading RMS (rad)", |s| format!("{:.4}", s.heading_rmse)),
         ("constraint violations", |s| s.constraint_violations.to_string()),
@@ -281,7 +307,10 @@ fn comparison_table(sc: &Scenario, smpc: &Summary, mbd: &Summary) -> (String, St
         }),
         ("QP fallbacks", |s| s.qp_fallbacks.to_string()),
     ];
-    let mut md = format!("### {}: SMPC against MBD\n\n| metric | SMPC | MBD |\n|---|---|---|\n", sc.name);
+    let mut md = format!(
+        "### {}: SMPC against MBD\n\n| metric | SMPC | MBD |\n|---|---|---|\n",
+        sc.name
+    );
     let mut csv = String::from("metric,smpc,mbd\n");
     for (name, get) in rows {
         md += &format!("| {name} | {} | {} |\n", get(smpc), get(mbd));

@@ -81,15 +81,24 @@ pub fn summarize(
 ) -> Summary {
     let rows = &result.rows;
     // Turns: the ticks where the leg index changes.
-    let switches: Vec<usize> = (1..rows.len()).filter(|&k| rows[k].leg != rows[k - 1].leg).collect();
+    let switches: Vec<usize> = (1..rows.len())
+        .filter(|&k| rows[k].leg != rows[k - 1].leg)
+        .collect();
     let turn_times: Vec<f64> = switches.iter().map(|&k| rows[k].t).collect();
     // Step-downs of the commanded speed.
     let step_downs: Vec<f64> = (1..rows.len())
         .filter(|&k| rows[k].u_d < rows[k - 1].u_d)
         .map(|k| rows[k].t)
         .collect();
-    let excluded = |t: f64| step_downs.iter().any(|&ts| t >= ts && t < ts + STEP_DOWN_EXCLUSION);
-    let window = |ts: f64| rows.iter().filter(move |r| r.t >= ts - TURN_BEFORE && r.t <= ts + TURN_AFTER);
+    let excluded = |t: f64| {
+        step_downs
+            .iter()
+            .any(|&ts| t >= ts && t < ts + STEP_DOWN_EXCLUSION)
+    };
+    let window = |ts: f64| {
+        rows.iter()
+            .filter(move |r| r.t >= ts - TURN_BEFORE && r.t <= ts + TURN_AFTER)
+    };
     let mut dips = Vec::new();
     let mut overshoots = Vec::new();
     let mut yemax_after = 0.0f64;
@@ -97,7 +106,10 @@ pub fn summarize(
         // A step down of u_d makes u > u_d for a while: that is left out of the overshoot
         // only (design.md); the speed is above the command then, so it cannot fake a dip.
         let dip = window(ts).map(|r| r.u_d - r.u).fold(0.0, f64::max);
-        let over = window(ts).filter(|r| !excluded(r.t)).map(|r| r.u - r.u_d).fold(0.0, f64::max);
+        let over = window(ts)
+            .filter(|r| !excluded(r.t))
+            .map(|r| r.u - r.u_d)
+            .fold(0.0, f64::max);
         dips.push(dip);
         overshoots.push(over);
         let ye = rows
@@ -148,7 +160,11 @@ pub fn summarize(
 /// tau_x max or |dtau_x| > dtau_x max, beyond 1e-9. The first tick's increment is from 0.
 fn violates(rows: &[Row], k: usize, tz: f64, dtz: f64, tx: f64, dtx: f64) -> bool {
     let r = &rows[k];
-    let (px, pz) = if k == 0 { (0.0, 0.0) } else { (rows[k - 1].tau_x, rows[k - 1].tau_z) };
+    let (px, pz) = if k == 0 {
+        (0.0, 0.0)
+    } else {
+        (rows[k - 1].tau_x, rows[k - 1].tau_z)
+    };
     r.tau_z.abs() > tz + VIOLATION_SLACK
         || (r.tau_z - pz).abs() > dtz + VIOLATION_SLACK
         || r.tau_x.abs() > tx + VIOLATION_SLACK

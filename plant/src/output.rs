@@ -9,8 +9,12 @@ use std::path::Path;
 /// round-trip float formatting (the same run gives the same bytes).
 pub fn write_trajectory(path: &Path, rows: &[Row]) -> Result<(), PlantError> {
     let err = |e: &dyn std::fmt::Display| PlantError::run(format!("cannot write {}: {e}", path.display()));
-    let mut w = csv::WriterBuilder::new().has_headers(false).from_path(path).map_err(|e| err(&e))?;
-    w.write_record(TRAJECTORY_HEADER.split(',')).map_err(|e| err(&e))?;
+    let mut w = csv::WriterBuilder::new()
+        .has_headers(false)
+        .from_path(path)
+        .map_err(|e| err(&e))?;
+    w.write_record(TRAJECTORY_HEADER.split(','))
+        .map_err(|e| err(&e))?;
     for r in rows {
         w.serialize(r).map_err(|e| err(&e))?;
     }
@@ -21,11 +25,16 @@ pub fn write_trajectory(path: &Path, rows: &[Row]) -> Result<(), PlantError> {
 pub fn write_summary(path: &Path, summary: &Summary) -> Result<(), PlantError> {
     let text = serde_json::to_string_pretty(summary)
         .map_err(|e| PlantError::run(format!("cannot encode the summary: {e}")))?;
-    std::fs::write(path, text + "\n").map_err(|e| PlantError::run(format!("cannot write {}: {e}", path.display())))
+    std::fs::write(path, text + "\n")
+        .map_err(|e| PlantError::run(format!("cannot write {}: {e}", path.display())))
 }
 
 /// Creates the output directory.
 pub fn ensure_dir(dir: &Path) -> Result<(), PlantError> {
-    std::fs::create_dir_all(dir)
-        .map_err(|e| PlantError::usage(format!("cannot create the output directory {}: {e}", dir.display())))
+    std::fs::create_dir_all(dir).map_err(|e| {
+        PlantError::usage(format!(
+            "cannot create the output directory {}: {e}",
+            dir.display()
+        ))
+    })
 }

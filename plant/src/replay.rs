@@ -42,13 +42,17 @@ pub fn read_inputs(path: &Path) -> Result<Vec<InputRow>, PlantError> {
         let mut vals = [0.0; 3];
         for (j, v) in vals.iter_mut().enumerate() {
             let field = rec.get(j).unwrap_or("");
-            *v = field.parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| {
-                PlantError::usage(format!(
-                    "{} row {line}: `{}` = \"{field}\" is not a finite number",
-                    path.display(),
-                    want[j]
-                ))
-            })?;
+            *v = field
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| {
+                    PlantError::usage(format!(
+                        "{} row {line}: `{}` = \"{field}\" is not a finite number",
+                        path.display(),
+                        want[j]
+                    ))
+                })?;
         }
         let row = InputRow {
             t: vals[0],
@@ -102,9 +106,11 @@ pub fn replay(
 pub fn write_states(path: &Path, states: &[(f64, VesselState<f64>)]) -> Result<(), PlantError> {
     let err = |e: &dyn std::fmt::Display| PlantError::run(format!("cannot write {}: {e}", path.display()));
     let mut w = csv::Writer::from_path(path).map_err(|e| err(&e))?;
-    w.write_record(["t", "x", "y", "psi", "u", "v", "r"]).map_err(|e| err(&e))?;
+    w.write_record(["t", "x", "y", "psi", "u", "v", "r"])
+        .map_err(|e| err(&e))?;
     for (t, s) in states {
-        w.serialize((t, s.x, s.y, s.psi, s.u, s.v, s.r)).map_err(|e| err(&e))?;
+        w.serialize((t, s.x, s.y, s.psi, s.u, s.v, s.r))
+            .map_err(|e| err(&e))?;
     }
     w.flush().map_err(|e| err(&e))
 }

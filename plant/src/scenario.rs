@@ -164,11 +164,30 @@ impl Default for Disturbance {
     }
 }
 
-const PAPER_PATH: [[f64; 2]; 5] = [[0.0, 0.0], [15.0, 0.0], [75.0, 60.0], [75.0, 145.0], [45.0, 175.0]];
-const SHARP_PATH: [[f64; 2]; 5] = [[0.0, 0.0], [15.0, 0.0], [15.0, 105.0], [100.0, 105.0], [100.0, 85.0]];
+const PAPER_PATH: [[f64; 2]; 5] = [
+    [0.0, 0.0],
+    [15.0, 0.0],
+    [75.0, 60.0],
+    [75.0, 145.0],
+    [45.0, 175.0],
+];
+const SHARP_PATH: [[f64; 2]; 5] = [
+    [0.0, 0.0],
+    [15.0, 0.0],
+    [15.0, 105.0],
+    [100.0, 105.0],
+    [100.0, 85.0],
+];
 
 /// The names of the built-in scenarios, in listing order.
-pub const BUILTIN: [&str; 6] = ["paper", "paper-dist1", "paper-dist2", "sharp", "sharp-dist1", "sharp-dist2"];
+pub const BUILTIN: [&str; 6] = [
+    "paper",
+    "paper-dist1",
+    "paper-dist2",
+    "sharp",
+    "sharp-dist1",
+    "sharp-dist2",
+];
 
 impl Scenario {
     fn base(name: &str, description: &str, path: &[[f64; 2]]) -> Self {
@@ -202,16 +221,28 @@ impl Scenario {
             "paper" => Self::base(name, "section 4: three 45 deg turns, no disturbance", &PAPER_PATH),
             "paper-dist1" => Scenario {
                 disturbance: Some(dist1),
-                ..Self::base(name, "paper path, disturbance 1: noise power 0.0025 + 0.3 N on surge", &PAPER_PATH)
+                ..Self::base(
+                    name,
+                    "paper path, disturbance 1: noise power 0.0025 + 0.3 N on surge",
+                    &PAPER_PATH,
+                )
             },
             "paper-dist2" => Scenario {
                 disturbance: Some(dist2),
-                ..Self::base(name, "paper path, disturbance 2: noise power 0.0025 only", &PAPER_PATH)
+                ..Self::base(
+                    name,
+                    "paper path, disturbance 2: noise power 0.0025 only",
+                    &PAPER_PATH,
+                )
             },
             "sharp" => Self::base(name, "three 90 deg turns, no disturbance", &SHARP_PATH),
             "sharp-dist1" => Scenario {
                 disturbance: Some(dist1),
-                ..Self::base(name, "sharp path, disturbance 1: noise + 0.3 N on surge", &SHARP_PATH)
+                ..Self::base(
+                    name,
+                    "sharp path, disturbance 1: noise + 0.3 N on surge",
+                    &SHARP_PATH,
+                )
             },
             "sharp-dist2" => Scenario {
                 disturbance: Some(dist2),
@@ -261,7 +292,10 @@ impl Scenario {
         pos("duration", self.duration)?;
         pos("ts", self.ts)?;
         if self.duration < self.ts {
-            return Err(format!("`duration` ({}) is shorter than `ts` ({})", self.duration, self.ts));
+            return Err(format!(
+                "`duration` ({}) is shorter than `ts` ({})",
+                self.duration, self.ts
+            ));
         }
         if ParamSet::from_name(&self.params).is_none() {
             return Err(format!(
@@ -270,7 +304,10 @@ impl Scenario {
             ));
         }
         if self.waypoints.len() < 2 {
-            return Err(format!("`waypoints` needs at least 2 points, got {}", self.waypoints.len()));
+            return Err(format!(
+                "`waypoints` needs at least 2 points, got {}",
+                self.waypoints.len()
+            ));
         }
         if self.waypoints.len() > MAX_WAYPOINTS {
             return Err(format!(
@@ -283,7 +320,10 @@ impl Scenario {
                 return Err(format!("`waypoints[{i}]` is not finite"));
             }
             if i > 0 && *w == self.waypoints[i - 1] {
-                return Err(format!("`waypoints[{i}]` repeats waypoints[{}] (a zero-length leg)", i - 1));
+                return Err(format!(
+                    "`waypoints[{i}]` repeats waypoints[{}] (a zero-length leg)",
+                    i - 1
+                ));
             }
         }
         if self.speed.is_empty() {
@@ -305,7 +345,14 @@ impl Scenario {
             }
         }
         let i = &self.initial;
-        for (n, v) in [("x", i.x), ("y", i.y), ("psi", i.psi), ("u", i.u), ("v", i.v), ("r", i.r)] {
+        for (n, v) in [
+            ("x", i.x),
+            ("y", i.y),
+            ("psi", i.psi),
+            ("u", i.u),
+            ("v", i.v),
+            ("r", i.r),
+        ] {
             if !v.is_finite() {
                 return Err(format!("`initial.{n}` is not finite"));
             }
@@ -315,7 +362,10 @@ impl Scenario {
         pos("guidance.switch_distance", g.switch_distance)?;
         pos("guidance.beta_time_constant", g.beta_time_constant)?;
         if !(g.adaptive_gain.is_finite() && g.adaptive_gain >= 0.0) {
-            return Err(format!("`guidance.adaptive_gain` must be >= 0, got {}", g.adaptive_gain));
+            return Err(format!(
+                "`guidance.adaptive_gain` must be >= 0, got {}",
+                g.adaptive_gain
+            ));
         }
         if BetaMode::from_name(&g.beta).is_none() {
             return Err(format!(
@@ -351,9 +401,16 @@ impl Scenario {
         }
         if let Some(d) = &self.disturbance {
             if !(d.noise_power.is_finite() && d.noise_power >= 0.0) {
-                return Err(format!("`disturbance.noise_power` must be >= 0, got {}", d.noise_power));
+                return Err(format!(
+                    "`disturbance.noise_power` must be >= 0, got {}",
+                    d.noise_power
+                ));
             }
-            if d.noise_channels.iter().chain(d.constant.iter()).any(|v| !v.is_finite()) {
+            if d.noise_channels
+                .iter()
+                .chain(d.constant.iter())
+                .any(|v| !v.is_finite())
+            {
                 return Err("`disturbance.noise_channels`/`constant` must be finite".into());
             }
         }
@@ -389,11 +446,15 @@ impl Scenario {
         let c = T::of;
         let mut waypoints = heapless::Vec::new();
         for w in &self.waypoints {
-            waypoints.push([c(w[0]), c(w[1])]).map_err(|_| "`waypoints`: too many".to_string())?;
+            waypoints
+                .push([c(w[0]), c(w[1])])
+                .map_err(|_| "`waypoints`: too many".to_string())?;
         }
         let mut speed = heapless::Vec::new();
         for s in &self.speed {
-            speed.push([c(s[0]), c(s[1])]).map_err(|_| "`speed`: too many steps".to_string())?;
+            speed
+                .push([c(s[0]), c(s[1])])
+                .map_err(|_| "`speed`: too many steps".to_string())?;
         }
         let tuning = |m: &MpcSection| MpcTuning {
             q: c(m.q),

@@ -169,12 +169,17 @@ pub fn simulate(scenario: &Scenario, opts: SimOptions<'_>) -> Result<SimResult, 
 }
 
 fn run<T: Real>(scenario: &Scenario, mut opts: SimOptions<'_>) -> Result<SimResult, PlantError> {
-    let config = scenario.controller_config::<T>(opts.method).map_err(PlantError::usage)?;
+    let config = scenario
+        .controller_config::<T>(opts.method)
+        .map_err(PlantError::usage)?;
     let mut ctl = Box::new(
         PaperController::<T>::new(config)
             .map_err(|e| PlantError::usage(format!("controller configuration: {e:?}")))?,
     );
-    let mut plant = Plant::new(VesselParams::named(scenario.param_set()), scenario.initial_state())?;
+    let mut plant = Plant::new(
+        VesselParams::named(scenario.param_set()),
+        scenario.initial_state(),
+    )?;
     let mut dist = DisturbanceSource::new(scenario.disturbance.clone(), scenario.ts, opts.seed)?;
     let ticks = scenario.ticks();
     let mut rows = Vec::with_capacity(ticks);
@@ -238,11 +243,17 @@ fn run<T: Real>(scenario: &Scenario, mut opts: SimOptions<'_>) -> Result<SimResu
         plant.advance(tau_x, tau_z, f, scenario.ts);
         let fs = plant.state.to_array();
         if fs.iter().any(|v| !v.is_finite()) {
-            return Err(PlantError::run(format!("the plant state became non-finite at t = {t:.1} s")));
+            return Err(PlantError::run(format!(
+                "the plant state became non-finite at t = {t:.1} s"
+            )));
         }
     }
     timing.run_wall_s = run_start.elapsed().as_secs_f64();
-    timing.tick_ns_mean = if ticks > 0 { tick_ns_sum / ticks as f64 } else { 0.0 };
+    timing.tick_ns_mean = if ticks > 0 {
+        tick_ns_sum / ticks as f64
+    } else {
+        0.0
+    };
     Ok(SimResult {
         rows,
         final_state: plant.state,

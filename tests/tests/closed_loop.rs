@@ -1,0 +1,129 @@
+//! The closed loop on the paper's scenarios: every way-point reached, zero constraint
+//! violations, the cross-track error at the end of each leg below 0.1 m.
+
+use controller::SurgeMethod;
+use plant::metrics::{summarize, Summary};
+use plant::{simulate, Precision, Scenario, SimOptions};
+
+fn run(name: &str, method: SurgeMethod) -> Summary {
+    let sc = Scenario::builtin(name).expect("built-in scenario");
+    let res = simulate(
+        &sc,
+        SimOptions {
+            method,
+            precision: Precision::F64,
+            seed: None,
+            dump_qp: None,
+        },
+    )
+    .expect("simulation runs");
+    let label = if method == SurgeMethod::Mbd { "mbd" } else { "smpc" };
+    let s = summarize(&sc, label, "f64", &res, false);
+    eprintln!(
+        "{name} {label}: reached {} dips {:?} overshoots {:?} y_e end-of-leg {:?} violations {} qp max {:?}",
+        s.waypoints_reached,
+        s.speed_dip_per_turn,
+        s.speed_overshoot_per_turn,
+        s.cross_track_end_of_leg,
+        s.constraint_violations,
+        s.qp_iterations_max
+    );
+    s
+}
+
+fn assert_follows_path(s: &Summary, waypoints_after_start: usize) {
+    assert_eq!(
+        s.waypoints_reached, waypoints_after_start,
+        "{} {}: every way-point reached",
+        s.scenario, s.controller
+    );
+    assert_eq!(
+        s.constraint_violations, 0,
+        "{} {}: constraint violations",
+        s.scenario, s.controller
+    );
+    assert_eq!(
+        s.turn_times.len(),
+        waypoints_after_start - 1,
+        "one switch per inner way-point"
+    );
+    for (leg, ye) in s.cross_track_end_of_leg.iter().enumerate() {
+        assert!(
+            *ye < 0.1,
+            "{} {}: |y_e| = {ye} m at the end of leg {leg}",
+            s.scenario,
+            s.controller
+        );
+    }
+    assert_eq!(
+        s.qp_fallbacks, 0,
+        "{} {}: every QP optimal",
+        s.scenario, s.controller
+    );
+}
+
+#[test]
+fn paper_smpc_follows_the_path() {
+    assert_follows_path(&run("paper", SurgeMethod::Smpc), 4);
+}
+
+#[test]
+fn paper_mbd_follows_the_path() {
+    assert_follows_path(&run("paper", SurgeMethod::Mbd), 4);
+}
+
+#[test]
+fn sharp_mbd_follows_the_path() {
+    assert_follows_path(&run("sharp", SurgeMethod::Mbd), 4);
+}
+
+#[test]
+fn disturbed_runs_follow_the_path() {
+    for name in ["paper-dist1", "paper-dist2"] {
+        for m in [SurgeMethod::Smpc, SurgeMethod::Mbd] {
+            assert_follows_path(&run(name, m), 4);
+        }
+    }
+}
+
+/// MBD feeds the predicted added resistance forward: it must differ from SMPC and its pc
+/// must be negative (a deceleration) in turns and zero on straight, settled legs.
+#[test]
+fn mbd_predicts_added_resistance_in_turns() {
+    let sc = Scenario::builtin("paper").unwrap();
+    let res = simulate(
+        &sc,
+        SimOptions {
+            method: SurgeMethod::Mbd,
+            precision: Precision::F64,
+            seed: None,
+            dump_qp: None,
+        },
+    )
+    .unwrap();
+    let min_pc = res.rows.iter().map(|r| r.pc).fold(f64::INFINITY, f64::min);
+    assert!(min_pc < -0.01, "pc in turns: min {min_pc}");
+    let early = res.rows.iter().find(|r| r.t == 5.0).unwrap();
+    assert!(
+        early.pc.abs() < 1e-9,
+        "pc on the straight first leg: {}",
+        early.pc
+    );
+    let smpc = simulate(
+        &sc,
+        SimOptions {
+            method: SurgeMethod::Smpc,
+            precision: Precision::F64,
+            seed: None,
+            dump_qp: None,
+        },
+    )
+    .unwrap();
+    assert!(smpc.rows.iter().all(|r| r.pc == 0.0), "SMPC has no pc");
+    let differs = res
+        .rows
+        .iter()
+        .zip(&smpc.rows)
+        .any(|(a, b)| (a.tau_x - b.tau_x).abs() > 1e-3);
+    assert!(differs, "MBD and SMPC give the same surge force");
+}
