@@ -42,7 +42,7 @@ pub fn expm<T: Real, const N: usize>(a: &SMatrix<T, N, N>) -> Option<SMatrix<T, 
     let q = PADE_DEGREE;
     for k in 1..=q {
         c = c * T::of((q - k + 1) as f64) / T::of((k * (2 * q - k + 1)) as f64);
-        power = power * x;
+        power *= x;
         let term = power * c;
         num += term;
         if k % 2 == 0 {

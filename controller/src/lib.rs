@@ -8,6 +8,11 @@
 //! ([`mpc`]) and the active-set QP solver ([`qp`]); [`controller`] wires them into one tick.
 #![no_std]
 #![deny(unsafe_code)]
+// Index loops over fixed-size matrices read like the equations they implement; the
+// iterator forms clippy suggests obscure which index runs over what.
+#![allow(clippy::needless_range_loop)]
+// `!(x > tol)` is deliberate throughout: it is also true for NaN, which must fail the test.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod controller;
 pub mod discretize;

@@ -80,8 +80,16 @@ enum Command {
     /// Run SMPC and MBD on the same scenario and print a table of their metrics.
     Compare {
         /// A built-in scenario name or a TOML scenario file.
-        #[arg(long, value_name = "NAME|FILE.toml")]
-        scenario: String,
+        #[arg(
+            long,
+            value_name = "NAME|FILE.toml",
+            required_unless_present = "all",
+            conflicts_with = "all"
+        )]
+        scenario: Option<String>,
+        /// Every built-in scenario, one report (DIR/report.md) [default DIR: out/compare-all].
+        #[arg(long)]
+        all: bool,
         /// Overrides the scenario's disturbance seed.
         #[arg(long)]
         seed: Option<u64>,
@@ -151,30 +159,31 @@ fn run(cli: Cli) -> Result<(), PlantError> {
             );
             Ok(())
         }
-        Command::Compare { scenario, seed, out } => {
-            let sc = Scenario::load(&scenario)?;
+        Command::Compare {
+            scenario,
+            all,
+            seed,
+            out,
+        } => {
+            if all {
+                let out = out.unwrap_or_else(|| PathBuf::from("out/compare-all"));
+                ensure_dir(&out)?;
+                let mut report = String::from("# SMPC against MBD on every built-in scenario\n\n");
+                for name in BUILTIN {
+                    let sc = Scenario::builtin(name).expect("built-in");
+                    report += &compare_to(&sc, seed, &out.join(name))?;
+                    report += "\n";
+                }
+                let path = out.join("report.md");
+                std::fs::write(&path, &report)
+                    .map_err(|e| PlantError::run(format!("cannot write {}: {e}", path.display())))?;
+                print!("{report}");
+                println!("-> {}", path.display());
+                return Ok(());
+            }
+            let sc = Scenario::load(scenario.as_deref().unwrap_or_default())?;
             let out = out.unwrap_or_else(|| PathBuf::from(format!("out/compare-{}", sc.name)));
-            let smpc = simulate_to(
-                &sc,
-                ControllerArg::Smpc,
-                Precision::F64,
-                seed,
-                &out.join("smpc"),
-                None,
-            )?;
-            let mbd = simulate_to(
-                &sc,
-                ControllerArg::Mbd,
-                Precision::F64,
-                seed,
-                &out.join("mbd"),
-                None,
-            )?;
-            let (md, csv) = comparison_table(&sc, &smpc, &mbd);
-            std::fs::write(out.join("table.md"), &md)
-                .map_err(|e| PlantError::run(format!("cannot write table.md: {e}")))?;
-            std::fs::write(out.join("table.csv"), &csv)
-                .map_err(|e| PlantError::run(format!("cannot write table.csv: {e}")))?;
+            let md = compare_to(&sc, seed, &out)?;
             print!("{md}");
             println!("-> {}", out.display());
             Ok(())
@@ -272,6 +281,33 @@ fn simulate_to(
     let summary = summarize(sc, controller.name(), precision.name(), &result, true);
     write_summary(&out.join("summary.json"), &summary)?;
     Ok(summary)
+}
+
+/// Runs SMPC and MBD into DIR/smpc and DIR/mbd and writes DIR/table.md and DIR/table.csv.
+fn compare_to(sc: &Scenario, seed: Option<u64>, out: &Path) -> Result<String, PlantError> {
+    let smpc = simulate_to(
+        sc,
+        ControllerArg::Smpc,
+        Precision::F64,
+        seed,
+        &out.join("smpc"),
+        None,
+    )?;
+    let mbd = simulate_to(
+        sc,
+        ControllerArg::Mbd,
+        Precision::F64,
+        seed,
+        &out.join("mbd"),
+        None,
+    )?;
+    let (md, csv) = comparison_table(sc, &smpc, &mbd);
+    for (file, text) in [("table.md", &md), ("table.csv", &csv)] {
+        let path = out.join(file);
+        std::fs::write(&path, text)
+            .map_err(|e| PlantError::run(format!("cannot write {}: {e}", path.display())))?;
+    }
+    Ok(md)
 }
 
 fn fmt_list(v: &[f64]) -> String {
