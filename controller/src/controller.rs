@@ -146,6 +146,10 @@ pub struct Controller<T, const NP: usize, const NU: usize, const NPU: usize, con
     /// MBD's predicted added resistance over the surge horizon.
     pc: [T; NPU],
     last: Command<T>,
+    /// The speed both MPCs are linearized at.
+    operating_speed: T,
+    /// A commanded speed whose re-linearization failed (not retried).
+    failed_speed: Option<T>,
 }
 
 impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usize>
@@ -187,6 +191,8 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
             guidance,
             pc: [T::zero(); NPU],
             last: Command::default(),
+            operating_speed: T::zero(),
+            failed_speed: None,
         };
         let u0 = ctl.config.speed.first().map_or(T::zero(), |s| s[1]);
         ctl.configure_models(u0)?;
@@ -206,6 +212,7 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
         if s != QpStatus::Optimal {
             return Err(ConfigError::Qp("surge", s));
         }
+        self.operating_speed = u0;
         Ok(())
     }
 
@@ -295,16 +302,22 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
         // Operating point: re-linearize when the commanded speed changes.
         let u_d = self.commanded_speed(m.t);
         out.telemetry.u_d = u_d;
-        if u_d != self.heading.operating_speed() || u_d != self.surge.operating_speed() {
-            let (old_h, old_s) = (self.heading.clone(), self.surge.clone());
-            if self.configure_models(u_d).is_err() {
-                self.heading = old_h;
-                self.surge = old_s;
-                out.status = StepStatus::ReconfigureFailed;
-                log::warn!("controller: re-linearization at the new speed failed; keeping the old models");
-            } else {
+        let at_operating_point = u_d == self.heading.operating_speed() && u_d == self.surge.operating_speed();
+        if !at_operating_point && self.failed_speed != Some(u_d) {
+            if self.configure_models(u_d).is_ok() {
                 out.telemetry.reconfigured = true;
+                self.failed_speed = None;
+            } else {
+                // Back to the operating point that worked (it set up before, so it does
+                // again), and do not retry this speed every tick.
+                let old = self.operating_speed;
+                let _ = self.configure_models(old);
+                self.failed_speed = Some(u_d);
+                log::warn!("controller: re-linearization at the new speed failed; keeping the old models");
             }
+        }
+        if self.failed_speed == Some(u_d) {
+            out.status = StepStatus::ReconfigureFailed;
         }
 
         // Guidance, eqs (7), (12).

@@ -315,7 +315,12 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
         };
         if info.status == QpStatus::Optimal {
             self.plan = *self.qp.solution();
-            out.dtau = self.plan[0];
+            // The plan meets the limits to the solver's tolerance (a few ulps); the command
+            // that goes to the actuator meets them exactly.
+            let t = &self.tuning;
+            let dtau = self.plan[0].max(-t.dtau_max).min(t.dtau_max);
+            let tau = (tau_prev + dtau).max(-t.tau_max).min(t.tau_max);
+            out.dtau = tau - tau_prev;
         } else {
             // Fallback: the previous plan shifted by one tick, clamped to the limits.
             let candidate = if NU > 1 { self.plan[1] } else { T::zero() };

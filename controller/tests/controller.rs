@@ -1,0 +1,118 @@
+//! The assembled controller: status values instead of panics, the MBD predictor's first
+//! element, and re-linearization at a speed change.
+
+use controller::controller::MAX_SPEED_STEPS;
+use controller::{
+    BetaMode, ControllerConfig, GuidanceConfig, Measurement, MpcTuning, NoClock, PaperController, ParamSet,
+    QpSettings, StepStatus, SurgeMethod, SurgeModelForm, VesselParams,
+};
+
+fn config(method: SurgeMethod) -> ControllerConfig<f64> {
+    let mut waypoints = heapless::Vec::new();
+    for w in [[0.0, 0.0], [15.0, 0.0], [75.0, 60.0]] {
+        waypoints.push(w).unwrap();
+    }
+    let mut speed: heapless::Vec<[f64; 2], MAX_SPEED_STEPS> = heapless::Vec::new();
+    speed.push([0.0, 0.8]).unwrap();
+    speed.push([5.0, 0.6]).unwrap();
+    ControllerConfig {
+        params: VesselParams::named(ParamSet::Cs2),
+        ts: 0.1,
+        method,
+        waypoints,
+        speed,
+        guidance: GuidanceConfig {
+            delta: 8.0,
+            switch_distance: 4.0,
+            beta_mode: BetaMode::Adaptive,
+            beta_time_constant: 5.0,
+            adaptive_gain: 0.005,
+        },
+        heading: MpcTuning {
+            q: 1.0,
+            r: 1.0,
+            tau_max: 1.0,
+            dtau_max: 0.5,
+        },
+        surge: MpcTuning {
+            q: 1.0,
+            r: 1.0,
+            tau_max: 5.0,
+            dtau_max: 5.0,
+        },
+        surge_model: SurgeModelForm::Jacobian,
+        qp: QpSettings::default(),
+    }
+}
+
+fn meas(t: f64) -> Measurement<f64> {
+    Measurement {
+        t,
+        x: 1.0,
+        y: 0.5,
+        psi: 0.1,
+        u: 0.7,
+        v: 0.05,
+        r: 0.02,
+    }
+}
+
+#[test]
+fn non_finite_measurements_give_a_status_and_a_finite_rate_limited_command() {
+    let mut c = PaperController::new(config(SurgeMethod::Mbd)).unwrap();
+    let ok = c.step(&meas(0.0), &mut NoClock);
+    assert_eq!(ok.status, StepStatus::Ok);
+    for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+        let mut m = meas(0.1);
+        m.v = bad;
+        let prev = c.last_command();
+        let o = c.step(&m, &mut NoClock);
+        assert_eq!(o.status, StepStatus::InvalidMeasurement);
+        assert!(o.command.tau_x.is_finite() && o.command.tau_z.is_finite());
+        assert!(
+            (o.command.tau_z - prev.tau_z).abs() <= 0.5 + 1e-12,
+            "respects the rate limit"
+        );
+        assert!(o.command.tau_x.abs() <= prev.tau_x.abs() && o.command.tau_z.abs() <= prev.tau_z.abs());
+    }
+    // And the controller carries on afterwards.
+    assert_eq!(c.step(&meas(0.2), &mut NoClock).status, StepStatus::Ok);
+}
+
+#[test]
+fn mbd_first_added_resistance_is_the_measured_one() {
+    let mut c = PaperController::new(config(SurgeMethod::Mbd)).unwrap();
+    let m = meas(0.0);
+    let o = c.step(&m, &mut NoClock);
+    let a = c.surge_coefficients();
+    let want = a.a4 * m.v * m.r + a.a5 * m.r * m.r;
+    assert!((o.telemetry.pc - want).abs() < 1e-15, "step (2) of section 3.2");
+    assert_eq!(c.added_resistance_plan()[0], o.telemetry.pc);
+    // Steps (1), (3): the rest comes from the heading plan and differs from pc_k.
+    assert!(c.added_resistance_plan()[1..]
+        .iter()
+        .any(|p| (p - want).abs() > 1e-6));
+    let mut s = PaperController::new(config(SurgeMethod::Smpc)).unwrap();
+    assert_eq!(s.step(&m, &mut NoClock).telemetry.pc, 0.0);
+}
+
+#[test]
+fn speed_change_relinearizes_both_mpcs() {
+    let mut c = PaperController::new(config(SurgeMethod::Mbd)).unwrap();
+    assert_eq!(c.heading().operating_speed(), 0.8);
+    let mut reconf = 0;
+    for k in 0..80 {
+        let o = c.step(&meas(k as f64 * 0.1), &mut NoClock);
+        assert!(
+            o.command.tau_x.abs() <= 5.0 && o.command.tau_z.abs() <= 1.0,
+            "k {k}: {:?} {:?} {:?}",
+            o.command,
+            o.status,
+            o.telemetry.heading_qp
+        );
+        reconf += o.telemetry.reconfigured as usize;
+    }
+    assert_eq!(reconf, 1, "exactly one re-linearization at t = 5 s");
+    assert_eq!(c.heading().operating_speed(), 0.6);
+    assert_eq!(c.surge().operating_speed(), 0.6);
+}
