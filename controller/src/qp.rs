@@ -112,7 +112,8 @@ pub struct ActiveSetQp<T, const N: usize, const M: usize> {
     settings: QpSettings<T>,
     ready: bool,
     structure: RowStructure,
-    /// R^-1 with H = R'R, upper triangular.
+    /// The Cholesky factor R of H = R'R, upper triangular, and its inverse.
+    r: [[T; N]; N],
     rinv: [[T; N]; N],
     /// The general rows A (kept for A x in the dense case).
     a: [[T; N]; M],
@@ -127,7 +128,8 @@ pub struct ActiveSetQp<T, const N: usize, const M: usize> {
     ub: [T; N],
     lba: [T; M],
     uba: [T; M],
-    /// The unconstrained optimum -H^-1 f.
+    /// v = R^-T f, and the unconstrained optimum x_unc = -R^-1 v = -H^-1 f.
+    v: [T; N],
     x_unc: [T; N],
     /// The primal iterate x = x_unc + R^-1 u.
     x: [T; N],
@@ -147,6 +149,10 @@ pub struct ActiveSetQp<T, const N: usize, const M: usize> {
     /// Scratch vectors.
     tmp_g: [T; N],
     tmp_p: [T; N],
+    /// Constraints found satisfied given the working set (linearly dependent on it, with
+    /// a right-hand side its members already meet): not candidates until a member leaves.
+    skip_bound: [bool; N],
+    skip_row: [bool; M],
 }
 
 impl<T: Real, const N: usize, const M: usize> Default for ActiveSetQp<T, N, M> {
@@ -163,6 +169,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             settings,
             ready: false,
             structure: RowStructure::Dense,
+            r: [[z; N]; N],
             rinv: [[z; N]; N],
             a: [[z; N]; M],
             mrow: [[z; N]; M],
@@ -172,6 +179,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             ub: [z; N],
             lba: [z; M],
             uba: [z; M],
+            v: [z; N],
             x_unc: [z; N],
             x: [z; N],
             u: [z; N],
@@ -185,6 +193,8 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             ldl_d: [z; N],
             tmp_g: [z; N],
             tmp_p: [z; N],
+            skip_bound: [false; N],
+            skip_row: [false; M],
         }
     }
 
@@ -287,6 +297,11 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
 
     /// From the factor R: R^-1 and the normalized constraint rows.
     fn setup_rows(&mut self, r: &[[T; N]; N]) -> QpStatus {
+        for i in 0..N {
+            for j in 0..N {
+                self.r[i][j] = if j >= i { r[i][j] } else { T::zero() };
+            }
+        }
         // R^-1 by back substitution, column by column (upper triangular).
         for j in 0..N {
             for i in (0..N).rev() {
@@ -381,6 +396,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         self.ub = *ub;
         self.lba = *lba;
         self.uba = *uba;
+        self.clear_skips();
 
         // x_unc = -R^-1 R^-T f.
         let mut t = [T::zero(); N];
@@ -399,6 +415,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             }
             self.x_unc[i] = -s;
         }
+        self.v = t;
 
         // Early exit: the unconstrained optimum is feasible (checked against every
         // constraint, so the warm working set is set aside for the check).
@@ -429,6 +446,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         }
 
         let mut degenerate_run: u16 = 0;
+        let mut last_added: Option<ConstraintId> = None;
         loop {
             if info.iterations >= self.settings.max_iter {
                 info.status = QpStatus::IterationLimit;
@@ -438,8 +456,13 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             // Partial step toward lambda* if it has a negative component.
             let mut blocking: Option<usize> = None;
             let mut alpha = T::one();
+            // Multipliers carry a rounding error relative to their size.
+            let lam_size = self.lam_star[..self.nw]
+                .iter()
+                .fold(T::zero(), |m, v| m.max(v.abs()));
+            let dual_tol = self.settings.dual_tol + T::of(64.0) * T::EPS * lam_size;
             for k in 0..self.nw {
-                if self.lam_star[k] < -self.settings.dual_tol {
+                if self.lam_star[k] < -dual_tol {
                     let denom = self.lam[k] - self.lam_star[k];
                     let ak = if denom > T::zero() {
                         self.lam[k] / denom
@@ -456,8 +479,15 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
                 for k in 0..self.nw {
                     self.lam[k] += alpha * (self.lam_star[k] - self.lam[k]);
                 }
+                let removed = self.w_id[kb];
                 self.remove_from_working_set(kb);
                 info.iterations += 1;
+                if alpha <= T::EPS && Some(removed) == last_added {
+                    // The constraint just added leaves again at once: its violation was
+                    // rounding. Not a candidate again until the working set shrinks.
+                    self.skip(removed);
+                }
+                last_added = None;
                 if alpha <= T::EPS {
                     degenerate_run = degenerate_run.saturating_add(1);
                 } else {
@@ -469,15 +499,16 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             for k in 0..self.nw {
                 self.lam[k] = self.lam_star[k].max(T::zero());
             }
-            self.update_primal();
+            self.update_primal(true);
             let bland = degenerate_run >= self.settings.bland_after;
             let Some((id, sign)) = self.most_violated(bland) else {
                 info.status = QpStatus::Optimal;
                 break;
             };
             info.iterations += 1;
+            last_added = Some(id);
             match self.add_to_working_set(id, sign) {
-                AddOutcome::Added => {}
+                AddOutcome::Added | AddOutcome::Satisfied => {}
                 AddOutcome::Exchanged(degenerate) => {
                     if degenerate {
                         degenerate_run = degenerate_run.saturating_add(1);
@@ -490,7 +521,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             }
         }
         if info.status != QpStatus::Optimal {
-            self.update_primal();
+            self.update_primal(false);
         }
         info.active = self.nw as u16;
         info
@@ -605,30 +636,48 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         }
     }
 
-    /// Solves G_W lambda* = -d_W with the LDL' factor.
-    fn solve_lambda_star(&mut self) {
+    /// Solves G_W y = b in place with the LDL' factor of the working set's Gram matrix.
+    fn ldl_solve(&self, b: &mut [T; N]) {
         let n = self.nw;
         for i in 0..n {
-            let mut s = -self.w_rhs[i];
+            let mut s = b[i];
             for k in 0..i {
-                s -= self.ldl_l[i][k] * self.lam_star[k];
+                s -= self.ldl_l[i][k] * b[k];
             }
-            self.lam_star[i] = s;
+            b[i] = s;
         }
         for i in 0..n {
-            self.lam_star[i] /= self.ldl_d[i];
+            b[i] /= self.ldl_d[i];
         }
         for i in (0..n).rev() {
-            let mut s = self.lam_star[i];
+            let mut s = b[i];
             for k in i + 1..n {
-                s -= self.ldl_l[k][i] * self.lam_star[k];
+                s -= self.ldl_l[k][i] * b[k];
             }
-            self.lam_star[i] = s;
+            b[i] = s;
         }
     }
 
+    /// Solves G_W lambda* = -d_W.
+    fn solve_lambda_star(&mut self) {
+        let mut b = [T::zero(); N];
+        for i in 0..self.nw {
+            b[i] = -self.w_rhs[i];
+        }
+        self.ldl_solve(&mut b);
+        self.lam_star = b;
+    }
+
     /// u = -sum lambda_k s_k a_k, x = x_unc + R^-1 u.
-    fn update_primal(&mut self) {
+    ///
+    /// With `refine` (the working set is active, after a full dual step) one step of
+    /// iterative refinement of the KKT system follows. When x_unc is far outside the
+    /// feasible set, x is the small difference of two large vectors and carries an error of
+    /// order eps |x_unc| |R^-1|, in the active constraints and in stationarity alike. The
+    /// residuals, computed from x itself (R x + v - u and bound - A x), are accurate, and
+    /// one correction solve with the factors at hand (the LDL' of the working set, R^-1)
+    /// brings x to the accuracy the conditioning allows.
+    fn update_primal(&mut self, refine: bool) {
         let mut u = [T::zero(); N];
         let mut row = [T::zero(); N];
         for k in 0..self.nw {
@@ -646,6 +695,80 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             }
             self.x[i] = self.x_unc[i] + s;
         }
+        if !refine || self.nw == 0 {
+            return;
+        }
+        // Stationarity residual in u-space, e = R x + v - u (zero in exact arithmetic).
+        let mut e = [T::zero(); N];
+        for i in 0..N {
+            let mut s = self.v[i] - self.u[i];
+            for j in i..N {
+                s += self.r[i][j] * self.x[j];
+            }
+            e[i] = s;
+        }
+        // Right-hand side rho_k + a_k e, with rho_k = s_k scale_k (bound_k - A_k x) the
+        // residual of active constraint k.
+        let mut rhs = [T::zero(); N];
+        for k in 0..self.nw {
+            let id = self.w_id[k] as usize;
+            let up = self.w_sign[k] > 0;
+            let (value, bound, scale) = if id < N {
+                (
+                    self.x[id],
+                    if up { self.ub[id] } else { self.lb[id] },
+                    self.bound_scale[id],
+                )
+            } else {
+                let i = id - N;
+                let b = if up { self.uba[i] } else { self.lba[i] };
+                (self.row_value(i, &self.x), b, self.row_scale[i])
+            };
+            let sign = T::of(self.w_sign[k] as f64);
+            rhs[k] = sign * scale * (bound - value) + sign * self.row_dot(self.w_id[k], &e);
+        }
+        // alpha = G^-1 rhs; dw = sum alpha_k a_k - e; x += R^-1 dw, u += sum alpha_k a_k,
+        // lambda -= alpha.
+        self.ldl_solve(&mut rhs);
+        let mut da = [T::zero(); N];
+        for k in 0..self.nw {
+            self.row_into(self.w_id[k], &mut row);
+            let c = rhs[k] * T::of(self.w_sign[k] as f64);
+            for j in 0..N {
+                da[j] += c * row[j];
+            }
+            self.lam[k] -= rhs[k];
+        }
+        for i in 0..N {
+            let mut s = T::zero();
+            for j in i..N {
+                s += self.rinv[i][j] * (da[j] - e[j]);
+            }
+            self.x[i] += s;
+            self.u[i] += da[i];
+        }
+    }
+
+    fn clear_skips(&mut self) {
+        self.skip_bound = [false; N];
+        self.skip_row = [false; M];
+    }
+
+    fn skip(&mut self, id: ConstraintId) {
+        let id = id as usize;
+        if id < N {
+            self.skip_bound[id] = true;
+        } else if let Some(f) = self.skip_row.get_mut(id - N) {
+            *f = true;
+        }
+    }
+
+    fn is_skipped(&self, id: usize) -> bool {
+        if id < N {
+            self.skip_bound[id]
+        } else {
+            self.skip_row.get(id - N).copied().unwrap_or(false)
+        }
     }
 
     /// The constraint (not in the working set) with the largest normalized violation at
@@ -659,7 +782,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             let up = (value - hi) * scale;
             let down = (lo - value) * scale;
             let (viol, sign) = if up >= down { (up, 1i8) } else { (down, -1i8) };
-            if viol > worst && !in_ws(id) {
+            if viol > worst && !in_ws(id) && !self.is_skipped(id) {
                 best = Some((id as ConstraintId, sign));
                 if bland {
                     return true;
@@ -749,6 +872,22 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
                 }
                 self.tmp_p[i] = s;
             }
+            // The violation of j given that the working set is active: a_j u - d_j =
+            // sum p_k d_k - d_j, from the right-hand sides alone (no rounding of x). If it is
+            // not positive, j only looked violated through rounding (a duplicate of a member,
+            // or a row through the same vertex): leave it out until the working set shrinks.
+            let d_j = self.rhs(id, sign);
+            let mut combo = T::zero();
+            let mut size = d_j.abs();
+            for k in 0..n {
+                combo += self.tmp_p[k] * self.w_rhs[k];
+                size += (self.tmp_p[k] * self.w_rhs[k]).abs();
+            }
+            let violation = combo - d_j;
+            if violation <= self.settings.primal_tol + T::of(64.0) * T::EPS * size {
+                self.skip(id);
+                return AddOutcome::Satisfied;
+            }
             // Raise lambda_j by t, lower lambda_W by t p: blocked by the first lambda_k -> 0.
             let mut blocking: Option<usize> = None;
             let mut t = T::zero();
@@ -815,11 +954,14 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             self.w_rhs[i - 1] = self.w_rhs[i];
         }
         self.nw = n - 1;
+        self.clear_skips();
     }
 }
 
 enum AddOutcome {
     Added,
+    /// Dependent on the working set and already satisfied given it: not added.
+    Satisfied,
     /// Added after exchanging out dependent members; true if the exchange was a zero step.
     Exchanged(bool),
     Infeasible,
