@@ -2,14 +2,17 @@
 
 use clap::{Parser, Subcommand, ValueEnum};
 use controller::{ParamSet, SurgeMethod, VesselParams, VesselState};
+use plant::hil::{run_hil, HilMode, HilOptions, OnFault};
 use plant::metrics::{summarize, Summary};
 use plant::output::{ensure_dir, write_summary, write_trajectory};
 use plant::replay::{read_inputs, replay, write_states};
 use plant::scenario::{Scenario, BUILTIN};
 use plant::{simulate, PlantError, Precision, SimOptions};
+use shm_bridge::WaitMode;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::time::Duration;
 
 #[derive(Parser)]
 #[command(
@@ -41,6 +44,24 @@ impl ControllerArg {
             ControllerArg::Smpc => "smpc",
         }
     }
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ModeArg {
+    Lockstep,
+    Paced,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum WaitArg {
+    Event,
+    Poll,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum OnFaultArg {
+    Stop,
+    Wait,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -94,6 +115,56 @@ enum Command {
         #[arg(long)]
         seed: Option<u64>,
         /// Output directory [default: out/compare-<scenario>].
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+    },
+    /// The plant process driving a controller-node process over iceoryx2 shared memory.
+    Hil {
+        /// A built-in scenario name or a TOML scenario file.
+        #[arg(long, value_name = "NAME|FILE.toml")]
+        scenario: String,
+        #[arg(long, value_enum)]
+        controller: ControllerArg,
+        /// lockstep: as fast as the two processes go; paced: a fixed wall-clock tick of Ts / rate-scale.
+        #[arg(long, value_enum)]
+        mode: ModeArg,
+        /// Paced: run the 10 Hz loop at this multiple of real time.
+        #[arg(long, default_value_t = 1.0)]
+        rate_scale: f64,
+        /// Start controller-node as a child process (always reaped).
+        #[arg(long, conflicts_with = "service", required_unless_present = "service")]
+        spawn_controller: bool,
+        /// Connect to a controller node started by hand: `controller-node --service NAME`.
+        #[arg(long, value_name = "NAME")]
+        service: Option<String>,
+        /// Block on iceoryx2 events, or busy-poll for the lowest latency.
+        #[arg(long, value_enum, default_value = "event")]
+        wait: WaitArg,
+        /// Float type of the spawned controller node.
+        #[arg(long, value_enum, default_value = "f64")]
+        precision: PrecisionArg,
+        /// Overrides the scenario's disturbance seed.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Lockstep: a command later than this is a deadline miss [default: Ts].
+        #[arg(long, value_name = "MS")]
+        deadline_ms: Option<f64>,
+        /// Seconds to wait for the controller node to connect.
+        #[arg(long, default_value_t = 10.0)]
+        connect_timeout: f64,
+        /// On a controller fault: stop (write the files, exit 1) or wait for a restarted node.
+        #[arg(long, value_enum, default_value = "stop")]
+        on_fault: OnFaultArg,
+        /// With --on-fault wait: seconds to wait for a restarted controller node.
+        #[arg(long, default_value_t = 30.0)]
+        reconnect_timeout: f64,
+        /// The command applied after a fault.
+        #[arg(long, value_name = "TAU_X,TAU_Z", default_value = "0,0")]
+        safe_command: String,
+        /// Ticks without any message from a live controller that make it stalled (at least 20 ms).
+        #[arg(long, default_value_t = 3)]
+        stall_ticks: u32,
+        /// Output directory [default: out/<scenario>-<controller>-hil].
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
     },
@@ -188,6 +259,102 @@ fn run(cli: Cli) -> Result<(), PlantError> {
             println!("-> {}", out.display());
             Ok(())
         }
+        Command::Hil {
+            scenario,
+            controller,
+            mode,
+            rate_scale,
+            spawn_controller,
+            service,
+            wait,
+            precision,
+            seed,
+            deadline_ms,
+            connect_timeout,
+            on_fault,
+            reconnect_timeout,
+            safe_command,
+            stall_ticks,
+            out,
+        } => {
+            let sc = Scenario::load(&scenario)?;
+            if !(rate_scale.is_finite() && rate_scale > 0.0) {
+                return Err(PlantError::usage(format!(
+                    "--rate-scale must be positive, got {rate_scale}"
+                )));
+            }
+            let safe = parse_pair(&safe_command, "--safe-command")?;
+            let deadline = deadline_ms.unwrap_or(sc.ts * 1000.0);
+            if !(deadline.is_finite() && deadline > 0.0) {
+                return Err(PlantError::usage(format!(
+                    "--deadline-ms must be positive, got {deadline}"
+                )));
+            }
+            for (name, v) in [
+                ("--connect-timeout", connect_timeout),
+                ("--reconnect-timeout", reconnect_timeout),
+            ] {
+                if !(v.is_finite() && v >= 0.0) {
+                    return Err(PlantError::usage(format!("{name} must be >= 0, got {v}")));
+                }
+            }
+            let opts = HilOptions {
+                method: controller.method(),
+                mode: match mode {
+                    ModeArg::Lockstep => HilMode::Lockstep,
+                    ModeArg::Paced => HilMode::Paced,
+                },
+                rate_scale,
+                wait: match wait {
+                    WaitArg::Event => WaitMode::Event,
+                    WaitArg::Poll => WaitMode::Poll,
+                },
+                spawn: spawn_controller,
+                service,
+                precision: match precision {
+                    PrecisionArg::F64 => "f64",
+                    PrecisionArg::F32 => "f32",
+                },
+                seed,
+                deadline: Duration::from_secs_f64(deadline / 1000.0),
+                connect_timeout: Duration::from_secs_f64(connect_timeout),
+                on_fault: match on_fault {
+                    OnFaultArg::Stop => OnFault::Stop,
+                    OnFaultArg::Wait => OnFault::Wait,
+                },
+                reconnect_timeout: Duration::from_secs_f64(reconnect_timeout),
+                safe_command: safe,
+                stall_ticks: stall_ticks.max(1),
+            };
+            let out =
+                out.unwrap_or_else(|| PathBuf::from(format!("out/{}-{}-hil", sc.name, controller.name())));
+            ensure_dir(&out)?;
+            let res = run_hil(&sc, &opts)?;
+            write_trajectory(&out.join("trajectory.csv"), &res.sim.rows)?;
+            let mut summary = summarize(&sc, controller.name(), &res.precision, &res.sim, false);
+            summary.ipc = Some(res.ipc.clone());
+            write_summary(&out.join("summary.json"), &summary)?;
+            let ipc = &res.ipc;
+            println!(
+                "{} {} hil {}: {} ticks ({:.0}/s), round trip p50 {:.1} us p99 {:.1} us, {} deadline misses, {} fault(s), {} of {} way-points -> {}",
+                summary.scenario,
+                summary.controller,
+                ipc.mode,
+                ipc.ticks,
+                ipc.ticks_per_second,
+                ipc.round_trip_ns.p50 as f64 / 1e3,
+                ipc.round_trip_ns.p99 as f64 / 1e3,
+                ipc.deadline_misses,
+                ipc.faults.len(),
+                summary.waypoints_reached,
+                sc.waypoints.len() - 1,
+                out.display()
+            );
+            match res.failed {
+                Some(why) => Err(PlantError::run(why)),
+                None => Ok(()),
+            }
+        }
         Command::Replay {
             inputs,
             out,
@@ -231,6 +398,20 @@ fn scenarios(show: Option<String>) -> Result<(), PlantError> {
         }
     }
     Ok(())
+}
+
+fn parse_pair(s: &str, name: &str) -> Result<(f64, f64), PlantError> {
+    let v: Vec<f64> = s
+        .split(',')
+        .filter_map(|p| p.trim().parse::<f64>().ok())
+        .filter(|x| x.is_finite())
+        .collect();
+    if v.len() != 2 || s.split(',').count() != 2 {
+        return Err(PlantError::usage(format!(
+            "{name} needs two comma-separated numbers, got '{s}'"
+        )));
+    }
+    Ok((v[0], v[1]))
 }
 
 fn parse_x0(s: &str) -> Result<VesselState<f64>, PlantError> {

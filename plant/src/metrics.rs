@@ -47,6 +47,9 @@ pub struct Summary {
     pub qp_fallbacks: usize,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub timing: Option<Timing>,
+    /// The shared-memory link of a `plant hil` run.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ipc: Option<crate::hil::IpcSummary>,
 }
 
 fn wrap(a: f64) -> f64 {
@@ -153,6 +156,7 @@ pub fn summarize(
         qp_iterations_max: qp_max,
         qp_fallbacks: result.qp_fallbacks,
         timing: with_timing.then_some(result.timing),
+        ipc: None,
     }
 }
 

@@ -1,5 +1,12 @@
-//! The shared-memory bridge between the `plant` process and a `controller-node` process.
+//! Plant and controller as two processes over iceoryx2 shared memory.
 //!
-//! Not built yet: the message types and iceoryx2 endpoints arrive with the bridge issue.
-//! The crate exists so the workspace layout of shared/notes/design.md holds from the start.
-#![forbid(unsafe_code)]
+//! [`messages`] holds the `#[repr(C)]`, fixed-size, plain-data messages; [`endpoint`] the
+//! plant and controller sides. The binary `controller-node` hosts the no_std
+//! `controller::Controller` unchanged (the controller crate never links iceoryx2) and
+//! answers each state with a command.
+
+pub mod endpoint;
+pub mod messages;
+
+pub use endpoint::{BridgeError, ControllerEndpoint, PlantEndpoint, WaitMode};
+pub use messages::{CommandMsg, ConfigMsg, StateMsg, STATE_END, STATE_RUN};

@@ -1,0 +1,136 @@
+//! `controller-node`: hosts the no_std controller and serves commands until the plant
+//! ends the run or dies.
+
+use clap::{Parser, ValueEnum};
+use controller::{Measurement, PaperController, Real, StepOutput};
+use shm_bridge::{CommandMsg, ControllerEndpoint, WaitMode, STATE_END};
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+#[derive(Clone, Copy, ValueEnum)]
+enum PrecisionArg {
+    F64,
+    F32,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum WaitArg {
+    Event,
+    Poll,
+}
+
+#[derive(Clone, Copy, ValueEnum, PartialEq, Eq)]
+enum FaultArg {
+    /// abort() like a crash: no cleanup of shared memory.
+    Abort,
+    /// Stop answering (sleep) without exiting.
+    Stall,
+}
+
+#[derive(Parser)]
+#[command(
+    name = "controller-node",
+    version,
+    about = "Hosts the MBD/SMPC controller behind iceoryx2 shared memory"
+)]
+struct Args {
+    /// The run's service name (printed by `plant hil`, or given to it with --service).
+    #[arg(long)]
+    service: String,
+    /// Float type of the controller.
+    #[arg(long, value_enum, default_value = "f64")]
+    precision: PrecisionArg,
+    /// How to wait for states.
+    #[arg(long, value_enum, default_value = "event")]
+    wait: WaitArg,
+    /// Give up if no plant configuration arrives within this many seconds.
+    #[arg(long, default_value_t = 30.0)]
+    connect_timeout: f64,
+    /// After this many seconds without a state, check whether the plant is gone.
+    #[arg(long, default_value_t = 1.0)]
+    idle_check: f64,
+    /// Fault injection for tests: after answering this many states, fail as --fault says.
+    #[arg(long)]
+    fault_after: Option<u64>,
+    #[arg(long, value_enum, default_value = "abort")]
+    fault: FaultArg,
+}
+
+fn main() -> ExitCode {
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
+    let args = Args::parse();
+    let result = match args.precision {
+        PrecisionArg::F64 => serve::<f64>(&args),
+        PrecisionArg::F32 => serve::<f32>(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("controller-node: error: {e}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn serve<T: Real>(args: &Args) -> Result<(), String> {
+    let (ep, cfg) = ControllerEndpoint::connect(&args.service, Duration::from_secs_f64(args.connect_timeout))
+        .map_err(|e| e.to_string())?
+        .ok_or_else(|| {
+            format!(
+                "no plant configuration on service '{}' within {} s",
+                args.service, args.connect_timeout
+            )
+        })?;
+    let wait = match args.wait {
+        WaitArg::Event => WaitMode::Event,
+        WaitArg::Poll => WaitMode::Poll,
+    };
+    let config = cfg
+        .decode::<T>()
+        .map_err(|f| format!("bad configuration field `{f}`"))?;
+    let mut ctl =
+        Box::new(PaperController::<T>::new(config).map_err(|e| format!("controller configuration: {e:?}"))?);
+    log::info!(
+        "controller-node: serving run {} on '{}'",
+        cfg.run_id,
+        args.service
+    );
+    let mut answered: u64 = 0;
+    let idle = Duration::from_secs_f64(args.idle_check);
+    loop {
+        let Some(s) = ep.wait_state(idle, wait).map_err(|e| e.to_string())? else {
+            if ep.plant_gone() {
+                log::info!("controller-node: the plant is gone; exiting");
+                return Ok(());
+            }
+            continue;
+        };
+        if s.status == STATE_END {
+            log::info!("controller-node: the plant ended the run");
+            return Ok(());
+        }
+        let m = Measurement {
+            t: T::of(s.t),
+            x: T::of(s.state[0]),
+            y: T::of(s.state[1]),
+            psi: T::of(s.state[2]),
+            u: T::of(s.state[3]),
+            v: T::of(s.state[4]),
+            r: T::of(s.state[5]),
+        };
+        let t0 = Instant::now();
+        let out: StepOutput<T> = ctl.step(&m, &mut controller::NoClock);
+        let step_ns = t0.elapsed().as_nanos() as u64;
+        ep.publish_command(&CommandMsg::from_step(s.seq, s.t, &out, step_ns))
+            .map_err(|e| e.to_string())?;
+        answered += 1;
+        if args.fault_after == Some(answered) {
+            match args.fault {
+                FaultArg::Abort => std::process::abort(),
+                FaultArg::Stall => loop {
+                    std::thread::sleep(Duration::from_secs(3600));
+                },
+            }
+        }
+    }
+}

@@ -1,0 +1,249 @@
+//! The messages that cross shared memory: `#[repr(C)]`, fixed size, plain data.
+
+use controller::controller::MAX_SPEED_STEPS;
+use controller::guidance::MAX_WAYPOINTS;
+use controller::{
+    BetaMode, ControllerConfig, GuidanceConfig, MpcTuning, ParamSet, QpSettings, Real, StepOutput,
+    StepStatus, SurgeMethod, SurgeModelForm, VesselParams,
+};
+use iceoryx2::prelude::ZeroCopySend;
+
+/// `StateMsg::status`: a state to answer.
+pub const STATE_RUN: u32 = 0;
+/// `StateMsg::status`: the run is over; the controller node exits.
+pub const STATE_END: u32 = 1;
+
+/// Plant -> controller: the measured state at tick `seq`.
+#[repr(C)]
+#[derive(ZeroCopySend, Clone, Copy, Debug, Default, PartialEq)]
+#[type_name("mbd_ship::StateMsg")]
+pub struct StateMsg {
+    pub seq: u64,
+    /// Simulated time, s.
+    pub t: f64,
+    /// x, y, psi, u, v, r.
+    pub state: [f64; 6],
+    pub status: u32,
+    pub _reserved: u32,
+}
+
+/// `CommandMsg::status` codes (the controller's `StepStatus`).
+pub fn step_status_code(s: StepStatus) -> u32 {
+    match s {
+        StepStatus::Ok => 0,
+        StepStatus::QpFallback => 1,
+        StepStatus::InvalidMeasurement => 2,
+        StepStatus::ReconfigureFailed => 3,
+    }
+}
+
+/// Controller -> plant: the command answering state `seq`, with the telemetry the plant
+/// logs in trajectory.csv.
+#[repr(C)]
+#[derive(ZeroCopySend, Clone, Copy, Debug, Default, PartialEq)]
+#[type_name("mbd_ship::CommandMsg")]
+pub struct CommandMsg {
+    pub seq: u64,
+    pub t: f64,
+    pub tau_x: f64,
+    pub tau_z: f64,
+    pub psi_d: f64,
+    pub u_d: f64,
+    pub y_e: f64,
+    pub pc: f64,
+    pub leg: u32,
+    pub waypoints_reached: u32,
+    pub qp_iter_heading: u16,
+    pub qp_iter_surge: u16,
+    /// `step_status_code` of the controller's status.
+    pub status: u32,
+    /// 32 or 64: the controller's float type.
+    pub precision_bits: u32,
+    pub _reserved: u32,
+    /// Wall time of `Controller::step` in the node, ns.
+    pub step_ns: u64,
+}
+
+impl CommandMsg {
+    /// The message for a controller step.
+    pub fn from_step<T: Real>(seq: u64, t: f64, out: &StepOutput<T>, step_ns: u64) -> Self {
+        let tm = &out.telemetry;
+        CommandMsg {
+            seq,
+            t,
+            tau_x: out.command.tau_x.as_f64(),
+            tau_z: out.command.tau_z.as_f64(),
+            psi_d: tm.guidance.psi_d.as_f64(),
+            u_d: tm.u_d.as_f64(),
+            y_e: tm.guidance.y_e.as_f64(),
+            pc: tm.pc.as_f64(),
+            leg: tm.guidance.leg as u32,
+            waypoints_reached: tm.waypoints_reached as u32,
+            qp_iter_heading: tm.heading_qp.iterations,
+            qp_iter_surge: tm.surge_qp.iterations,
+            status: step_status_code(out.status),
+            precision_bits: (core::mem::size_of::<T>() * 8) as u32,
+            _reserved: 0,
+            step_ns,
+        }
+    }
+}
+
+/// Plant -> controller, once per run (history 1, so a late or restarted node gets it): the
+/// controller configuration of the scenario.
+#[repr(C)]
+#[derive(ZeroCopySend, Clone, Copy, Debug, PartialEq)]
+#[type_name("mbd_ship::ConfigMsg")]
+pub struct ConfigMsg {
+    /// Identifies the run (a restarted node checks it is joining the same one).
+    pub run_id: u64,
+    pub ts: f64,
+    /// 0 = SMPC, 1 = MBD.
+    pub method: u32,
+    /// 0 = cs2, 1 = cs2-table-literal.
+    pub param_set: u32,
+    pub n_waypoints: u32,
+    pub n_speed: u32,
+    pub waypoints: [[f64; 2]; MAX_WAYPOINTS],
+    pub speed: [[f64; 2]; MAX_SPEED_STEPS],
+    pub delta: f64,
+    pub switch_distance: f64,
+    pub beta_time_constant: f64,
+    pub adaptive_gain: f64,
+    /// 0 measured, 1 filtered, 2 zero, 3 adaptive.
+    pub beta_mode: u32,
+    /// 0 jacobian, 1 literal.
+    pub surge_model: u32,
+    /// q, r, tau_max, dtau_max.
+    pub heading: [f64; 4],
+    pub surge: [f64; 4],
+    pub qp_max_iter: u32,
+    pub _reserved: u32,
+}
+
+fn tuning_array<T: Real>(t: &MpcTuning<T>) -> [f64; 4] {
+    [
+        t.q.as_f64(),
+        t.r.as_f64(),
+        t.tau_max.as_f64(),
+        t.dtau_max.as_f64(),
+    ]
+}
+
+fn tuning_of<T: Real>(a: &[f64; 4]) -> MpcTuning<T> {
+    MpcTuning {
+        q: T::of(a[0]),
+        r: T::of(a[1]),
+        tau_max: T::of(a[2]),
+        dtau_max: T::of(a[3]),
+    }
+}
+
+impl ConfigMsg {
+    /// Encodes a controller configuration whose vessel parameters are the named set `set`.
+    pub fn encode(run_id: u64, set: ParamSet, c: &ControllerConfig<f64>) -> Self {
+        let mut waypoints = [[0.0; 2]; MAX_WAYPOINTS];
+        for (d, s) in waypoints.iter_mut().zip(c.waypoints.iter()) {
+            *d = *s;
+        }
+        let mut speed = [[0.0; 2]; MAX_SPEED_STEPS];
+        for (d, s) in speed.iter_mut().zip(c.speed.iter()) {
+            *d = *s;
+        }
+        ConfigMsg {
+            run_id,
+            ts: c.ts,
+            method: match c.method {
+                SurgeMethod::Smpc => 0,
+                SurgeMethod::Mbd => 1,
+            },
+            param_set: match set {
+                ParamSet::Cs2 => 0,
+                ParamSet::Cs2TableLiteral => 1,
+            },
+            n_waypoints: c.waypoints.len() as u32,
+            n_speed: c.speed.len() as u32,
+            waypoints,
+            speed,
+            delta: c.guidance.delta,
+            switch_distance: c.guidance.switch_distance,
+            beta_time_constant: c.guidance.beta_time_constant,
+            adaptive_gain: c.guidance.adaptive_gain,
+            beta_mode: match c.guidance.beta_mode {
+                BetaMode::Measured => 0,
+                BetaMode::Filtered => 1,
+                BetaMode::Zero => 2,
+                BetaMode::Adaptive => 3,
+            },
+            surge_model: match c.surge_model {
+                SurgeModelForm::Jacobian => 0,
+                SurgeModelForm::Literal => 1,
+            },
+            heading: tuning_array(&c.heading),
+            surge: tuning_array(&c.surge),
+            qp_max_iter: c.qp.max_iter as u32,
+            _reserved: 0,
+        }
+    }
+
+    /// Decodes into a controller configuration in float type T; the error names the field.
+    pub fn decode<T: Real>(&self) -> Result<ControllerConfig<T>, &'static str> {
+        let set = match self.param_set {
+            0 => ParamSet::Cs2,
+            1 => ParamSet::Cs2TableLiteral,
+            _ => return Err("param_set"),
+        };
+        let mut waypoints = heapless::Vec::new();
+        for w in self.waypoints.iter().take(self.n_waypoints as usize) {
+            waypoints
+                .push([T::of(w[0]), T::of(w[1])])
+                .map_err(|_| "n_waypoints")?;
+        }
+        if waypoints.len() != self.n_waypoints as usize {
+            return Err("n_waypoints");
+        }
+        let mut speed = heapless::Vec::new();
+        for s in self.speed.iter().take(self.n_speed as usize) {
+            speed.push([T::of(s[0]), T::of(s[1])]).map_err(|_| "n_speed")?;
+        }
+        if speed.len() != self.n_speed as usize {
+            return Err("n_speed");
+        }
+        let qp = QpSettings {
+            max_iter: u16::try_from(self.qp_max_iter).map_err(|_| "qp_max_iter")?,
+            ..QpSettings::default()
+        };
+        Ok(ControllerConfig {
+            params: VesselParams::<f64>::named(set).cast(),
+            ts: T::of(self.ts),
+            method: match self.method {
+                0 => SurgeMethod::Smpc,
+                1 => SurgeMethod::Mbd,
+                _ => return Err("method"),
+            },
+            waypoints,
+            speed,
+            guidance: GuidanceConfig {
+                delta: T::of(self.delta),
+                switch_distance: T::of(self.switch_distance),
+                beta_mode: match self.beta_mode {
+                    0 => BetaMode::Measured,
+                    1 => BetaMode::Filtered,
+                    2 => BetaMode::Zero,
+                    3 => BetaMode::Adaptive,
+                    _ => return Err("beta_mode"),
+                },
+                beta_time_constant: T::of(self.beta_time_constant),
+                adaptive_gain: T::of(self.adaptive_gain),
+            },
+            heading: tuning_of(&self.heading),
+            surge: tuning_of(&self.surge),
+            surge_model: match self.surge_model {
+                0 => SurgeModelForm::Jacobian,
+                1 => SurgeModelForm::Literal,
+                _ => return Err("surge_model"),
+            },
+            qp,
+        })
+    }
+}
