@@ -1,0 +1,372 @@
+//! The plant and the controller as two real processes over real iceoryx2 shared memory:
+//! lockstep identity with the in-process run, a killed controller (detected, safe command,
+//! resumed by a restarted node), a stalled one, a killed run followed by a clean start, and
+//! a paced run. Every test uses its own service name.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+use tests::{bin, plant_bin, scratch};
+
+fn node_bin() -> &'static Path {
+    bin("shm-bridge", "controller-node")
+}
+
+fn service(name: &str) -> String {
+    format!("test-{name}-{}", std::process::id())
+}
+
+fn run(args: &[&str]) -> Output {
+    node_bin();
+    Command::new(plant_bin()).args(args).output().expect("run plant")
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+fn rows(dir: &Path) -> Vec<Vec<f64>> {
+    let mut r = csv::Reader::from_path(dir.join("trajectory.csv")).unwrap();
+    r.records()
+        .map(|x| x.unwrap().iter().map(|v| v.parse().unwrap()).collect())
+        .collect()
+}
+
+fn start_node(service: &str, extra: &[&str]) -> Child {
+    Command::new(node_bin())
+        .args(["--service", service])
+        .args(extra)
+        .stdout(Stdio::null())
+        .spawn()
+        .expect("start controller-node")
+}
+
+/// A scenario file: the paper path, `duration` seconds.
+fn short_scenario(dir: &Path, duration: f64) -> PathBuf {
+    let f = dir.join("short.toml");
+    let o = Command::new(plant_bin())
+        .args(["scenarios", "--show", "paper"])
+        .output()
+        .unwrap();
+    let toml = String::from_utf8(o.stdout)
+        .unwrap()
+        .replace("duration = 400.0", &format!("duration = {duration:.1}"));
+    std::fs::write(&f, toml).unwrap();
+    f
+}
+
+#[test]
+fn lockstep_is_byte_identical_to_simulate() {
+    let dir = scratch("hil-lockstep");
+    for scenario in ["paper", "sharp-dist1"] {
+        for ctl in ["smpc", "mbd"] {
+            let sim = dir.join(format!("{scenario}-{ctl}-sim"));
+            let hil = dir.join(format!("{scenario}-{ctl}-hil"));
+            let o = run(&[
+                "simulate",
+                "--scenario",
+                scenario,
+                "--controller",
+                ctl,
+                "--out",
+                sim.to_str().unwrap(),
+            ]);
+            assert!(o.status.success(), "{}", text(&o));
+            let o = run(&[
+                "hil",
+                "--scenario",
+                scenario,
+                "--controller",
+                ctl,
+                "--mode",
+                "lockstep",
+                "--spawn-controller",
+                "--out",
+                hil.to_str().unwrap(),
+            ]);
+            assert!(o.status.success(), "{scenario} {ctl}: {}", text(&o));
+            let a = std::fs::read(sim.join("trajectory.csv")).unwrap();
+            let b = std::fs::read(hil.join("trajectory.csv")).unwrap();
+            assert!(
+                a == b,
+                "{scenario} {ctl}: hil trajectory.csv differs from simulate"
+            );
+            let s = summary(&hil);
+            assert_eq!(s["ipc"]["mode"], "lockstep");
+            assert_eq!(s["ipc"]["deadline_misses"], 0);
+            assert_eq!(s["ipc"]["ticks"], 4000);
+            assert!(s["ipc"]["round_trip_ns"]["p50"].as_u64().unwrap() > 0);
+            assert_eq!(s["ipc"]["faults"].as_array().unwrap().len(), 0);
+        }
+    }
+}
+
+/// The controller node aborts (no cleanup, like kill -9) after answering 300 states: the
+/// plant detects it within 3 ticks, applies the safe command, writes what it has and
+/// exits 1; the trajectory up to the fault equals the in-process run's.
+#[test]
+fn a_dead_controller_is_detected_and_the_trajectory_kept() {
+    let dir = scratch("hil-dead");
+    let svc = service("dead");
+    let sim = dir.join("sim");
+    let o = run(&[
+        "simulate",
+        "--scenario",
+        "paper",
+        "--controller",
+        "mbd",
+        "--out",
+        sim.to_str().unwrap(),
+    ]);
+    assert!(o.status.success());
+    let mut node = start_node(&svc, &["--fault-after", "300", "--fault", "abort"]);
+    let hil = dir.join("hil");
+    let o = run(&[
+        "hil",
+        "--scenario",
+        "paper",
+        "--controller",
+        "mbd",
+        "--mode",
+        "lockstep",
+        "--service",
+        &svc,
+        "--out",
+        hil.to_str().unwrap(),
+        "--safe-command",
+        "0.5,0",
+    ]);
+    let _ = node.wait();
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "a fault stops the run with exit 1: {}",
+        text(&o)
+    );
+    let s = summary(&hil);
+    let f = &s["ipc"]["faults"][0];
+    assert_eq!(f["kind"], "died", "{}", s["ipc"]);
+    assert_eq!(f["last_answered_tick"], 299);
+    let detected = f["detected_after_ticks"].as_u64().unwrap();
+    assert!((1..=3).contains(&detected), "detected after {detected} ticks");
+    let fault_tick = f["tick"].as_u64().unwrap() as usize;
+    assert!(fault_tick >= 300 && fault_tick <= 302);
+    // On disk: every row up to the fault, identical to the in-process run's rows.
+    let a = std::fs::read_to_string(sim.join("trajectory.csv")).unwrap();
+    let b = std::fs::read_to_string(hil.join("trajectory.csv")).unwrap();
+    let (a, b): (Vec<&str>, Vec<&str>) = (a.lines().collect(), b.lines().collect());
+    assert_eq!(b.len(), fault_tick + 2, "header plus rows 0..=fault tick");
+    assert_eq!(a[..301], b[..301], "rows before the fault are intact");
+    let r = rows(&hil);
+    assert_eq!(
+        (r[fault_tick][7], r[fault_tick][8]),
+        (0.5, 0.0),
+        "the safe command at the fault tick"
+    );
+}
+
+/// A node that stops answering but stays alive is a stall, told apart from a death.
+#[test]
+fn a_stalled_controller_is_detected_as_stalled() {
+    let dir = scratch("hil-stall");
+    let svc = service("stall");
+    let mut node = start_node(&svc, &["--fault-after", "50", "--fault", "stall"]);
+    let hil = dir.join("hil");
+    let o = run(&[
+        "hil",
+        "--scenario",
+        "paper",
+        "--controller",
+        "smpc",
+        "--mode",
+        "lockstep",
+        "--service",
+        &svc,
+        "--deadline-ms",
+        "20",
+        "--out",
+        hil.to_str().unwrap(),
+    ]);
+    let _ = node.kill();
+    let _ = node.wait();
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    let f = &summary(&hil)["ipc"]["faults"][0];
+    assert_eq!(f["kind"], "stalled");
+    assert_eq!(f["tick"], 52, "three silent ticks: 50, 51, 52");
+    assert_eq!(f["detected_after_ticks"], 3);
+}
+
+/// kill -9 of the controller mid-run (paced): detected as dead within 3 ticks, the safe
+/// command from then on, and a controller node started again resumes the run.
+#[test]
+fn a_killed_controller_is_replaced_by_a_restarted_one() {
+    let dir = scratch("hil-restart");
+    let svc = service("restart");
+    let sc = short_scenario(&dir, 120.0);
+    let out = dir.join("hil");
+    node_bin();
+    let mut node = start_node(&svc, &[]);
+    let mut plant = Command::new(plant_bin())
+        .args([
+            "hil",
+            "--scenario",
+            sc.to_str().unwrap(),
+            "--controller",
+            "mbd",
+            "--mode",
+            "paced",
+        ])
+        .args([
+            "--rate-scale",
+            "20",
+            "--service",
+            &svc,
+            "--on-fault",
+            "wait",
+            "--reconnect-timeout",
+            "20",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    node.kill().unwrap(); // SIGKILL
+    node.wait().unwrap();
+    std::thread::sleep(Duration::from_millis(800));
+    let mut node2 = start_node(&svc, &[]);
+    let o = plant.wait_with_output().unwrap();
+    let _ = node2.wait();
+    assert!(o.status.success(), "the resumed run finishes: {}", text(&o));
+    let s = summary(&out);
+    let f = &s["ipc"]["faults"][0];
+    assert_eq!(f["kind"], "died", "{}", s["ipc"]);
+    assert!(f["detected_after_ticks"].as_u64().unwrap() <= 3);
+    let fault_tick = f["tick"].as_u64().unwrap() as usize;
+    let resumed = f["resumed_tick"]
+        .as_u64()
+        .expect("a restarted node resumed the run") as usize;
+    assert!(
+        resumed > fault_tick + 5,
+        "fault at {fault_tick}, resumed at {resumed}"
+    );
+    let r = rows(&out);
+    assert_eq!(r.len(), 1200, "the whole run is on disk");
+    for row in &r[fault_tick..resumed] {
+        assert_eq!(
+            (row[7], row[8]),
+            (0.0, 0.0),
+            "safe command while no controller answers"
+        );
+    }
+    assert!(
+        r[resumed + 5..].iter().all(|row| row[7] != 0.0),
+        "the restarted controller drives tau_x again"
+    );
+    assert_eq!(s["waypoints_reached"].as_u64().unwrap() >= 1, true);
+}
+
+/// A run whose processes are killed leaves stale shared memory; the next run on the same
+/// service name starts and finishes anyway, and a controller node whose plant died exits 0.
+#[test]
+fn a_killed_run_does_not_stop_the_next_one() {
+    let dir = scratch("hil-stale");
+    let svc = service("stale");
+    let sc = short_scenario(&dir, 60.0);
+    node_bin();
+    let mut node = start_node(&svc, &["--idle-check", "0.2"]);
+    let mut plant = Command::new(plant_bin())
+        .args([
+            "hil",
+            "--scenario",
+            sc.to_str().unwrap(),
+            "--controller",
+            "mbd",
+            "--mode",
+            "paced",
+        ])
+        .args(["--rate-scale", "10", "--service", &svc, "--out"])
+        .arg(dir.join("first"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1000));
+    plant.kill().unwrap(); // SIGKILL: the plant's shared memory stays behind
+    plant.wait().unwrap();
+    // The node notices the dead plant and exits cleanly.
+    let t0 = Instant::now();
+    let status = loop {
+        if let Some(s) = node.try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "controller-node did not exit after the plant died"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert!(
+        status.success(),
+        "controller-node exits 0 when the plant dies: {status:?}"
+    );
+    // Same service name again: starts and finishes.
+    let mut node = start_node(&svc, &[]);
+    let second = dir.join("second");
+    let o = run(&[
+        "hil",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--controller",
+        "mbd",
+        "--mode",
+        "lockstep",
+        "--service",
+        &svc,
+        "--out",
+        second.to_str().unwrap(),
+    ]);
+    let _ = node.wait();
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(rows(&second).len(), 600);
+}
+
+#[test]
+fn a_paced_run_reports_its_deadline_misses_and_jitter() {
+    let dir = scratch("hil-paced");
+    let out = dir.join("paced");
+    let o = run(&[
+        "hil",
+        "--scenario",
+        "paper",
+        "--controller",
+        "mbd",
+        "--mode",
+        "paced",
+        "--rate-scale",
+        "100",
+        "--spawn-controller",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let s = summary(&out);
+    let ipc = &s["ipc"];
+    eprintln!("paced x100: {ipc}");
+    assert_eq!(ipc["mode"], "paced");
+    assert_eq!(ipc["ticks"], 4000);
+    assert!(ipc["deadline_misses"].is_u64());
+    assert!(ipc["tick_jitter_ns"]["p99"].is_u64());
+    let tps = ipc["ticks_per_second"].as_f64().unwrap();
+    assert!(tps > 900.0 && tps < 1010.0, "paced at 1 kHz: {tps}");
+}
