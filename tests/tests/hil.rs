@@ -158,7 +158,7 @@ fn a_dead_controller_is_detected_and_the_trajectory_kept() {
     let detected = f["detected_after_ticks"].as_u64().unwrap();
     assert!((1..=3).contains(&detected), "detected after {detected} ticks");
     let fault_tick = f["tick"].as_u64().unwrap() as usize;
-    assert!(fault_tick >= 300 && fault_tick <= 302);
+    assert!((300..=302).contains(&fault_tick));
     // On disk: every row up to the fault, identical to the in-process run's rows.
     let a = std::fs::read_to_string(sim.join("trajectory.csv")).unwrap();
     let b = std::fs::read_to_string(hil.join("trajectory.csv")).unwrap();
@@ -214,7 +214,7 @@ fn a_killed_controller_is_replaced_by_a_restarted_one() {
     let out = dir.join("hil");
     node_bin();
     let mut node = start_node(&svc, &[]);
-    let mut plant = Command::new(plant_bin())
+    let plant = Command::new(plant_bin())
         .args([
             "hil",
             "--scenario",
@@ -273,7 +273,7 @@ fn a_killed_controller_is_replaced_by_a_restarted_one() {
         r[resumed + 5..].iter().all(|row| row[7] != 0.0),
         "the restarted controller drives tau_x again"
     );
-    assert_eq!(s["waypoints_reached"].as_u64().unwrap() >= 1, true);
+    assert!(s["waypoints_reached"].as_u64().unwrap() >= 1);
 }
 
 /// A run whose processes are killed leaves stale shared memory; the next run on the same
