@@ -23,7 +23,7 @@ pub const PAPER_NUU: usize = 5;
 pub type PaperController<T> = Controller<T, PAPER_NP, PAPER_NU, PAPER_NPU, PAPER_NUU>;
 
 /// Everything the controller is configured with.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct ControllerConfig<T> {
     pub params: VesselParams<T>,
     /// Sample time Ts, s.

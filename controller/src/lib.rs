@@ -22,6 +22,7 @@ pub mod model;
 pub mod mpc;
 pub mod qp;
 pub mod real;
+pub mod selftest;
 pub mod surge;
 
 pub use controller::{

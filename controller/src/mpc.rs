@@ -17,7 +17,7 @@
 //! acceleration) enters the state update through a gain vector e:
 //! x_{k+j+1} = Ad x_{k+j} + Bd tau_{k+j} + e w_j + d_k.
 
-use crate::qp::{ActiveSetQp, QpInfo, QpSettings, QpStatus, RowStructure};
+use crate::qp::{ActiveSetQp, QpInfo, QpSettings, QpStatus};
 use crate::real::{wrap_angle, Real};
 
 /// The sampled linear model of one MPC: state x (NS), scalar input tau, scalar output c'x.
@@ -139,11 +139,10 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
             self.step_response[m] = dot(&model.c, &acc);
             x = model.propagate(&x, T::zero(), T::zero());
         }
-        let mut r = [[T::zero(); NU]; NU];
-        self.hessian_factor_into(&mut r);
+        let (step_response, tuning) = (&self.step_response, &self.tuning);
         let status = self
             .qp
-            .setup_factored(&r, &[[T::zero(); NU]; NU], RowStructure::CumulativeSum);
+            .setup_factored_cumulative(|r| hessian_factor(step_response, tuning, r));
         self.configured = status == QpStatus::Optimal;
         status
     }
@@ -163,40 +162,9 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
         }
     }
 
-    /// The upper-triangular factor R of S = R'R (eq (20)), from the square root
-    /// S = [sqrt(q) Theta; sqrt(r) I]' [sqrt(q) Theta; sqrt(r) I]: start from sqrt(r) I and
-    /// fold in the rows of sqrt(q) Theta one by one with Givens rotations. Never forms S, so
-    /// its accuracy follows cond(R), not cond(S) = cond(R)^2 (3.9e6 for the paper's heading QP).
+    /// The upper-triangular factor R of S = R'R (eq (20)); see [`hessian_factor`].
     pub fn hessian_factor_into(&self, r: &mut [[T; NU]; NU]) {
-        let sr = self.tuning.r.sqrt();
-        let sq = self.tuning.q.sqrt();
-        for (i, row) in r.iter_mut().enumerate() {
-            for (j, v) in row.iter_mut().enumerate() {
-                *v = if i == j { sr } else { T::zero() };
-            }
-        }
-        for j in 0..NP {
-            // Row j of Theta: s_{j-i} for i <= j.
-            let mut w = [T::zero(); NU];
-            for (i, wi) in w.iter_mut().enumerate() {
-                if i <= j {
-                    *wi = sq * self.step_response[j - i];
-                }
-            }
-            for i in 0..NU {
-                if w[i] == T::zero() {
-                    continue;
-                }
-                let rho = (r[i][i] * r[i][i] + w[i] * w[i]).sqrt();
-                let (c, s) = (r[i][i] / rho, w[i] / rho);
-                r[i][i] = rho;
-                for k in i + 1..NU {
-                    let (a, b) = (r[i][k], w[k]);
-                    r[i][k] = c * a + s * b;
-                    w[k] = c * b - s * a;
-                }
-            }
-        }
+        hessian_factor(&self.step_response, &self.tuning, r);
     }
 
     /// The constraint matrix of the last QP: row i is the cumulative sum of increments 0..=i.
@@ -363,6 +331,46 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
             }
             xs = next;
             *o = xs;
+        }
+    }
+}
+
+/// The upper-triangular factor R of S = R'R (eq (20)), from the square root
+/// S = [sqrt(q) Theta; sqrt(r) I]' [sqrt(q) Theta; sqrt(r) I]: start from sqrt(r) I and
+/// fold in the rows of sqrt(q) Theta one by one with Givens rotations. Never forms S, so
+/// its accuracy follows cond(R), not cond(S) = cond(R)^2 (3.9e6 for the paper's heading QP).
+pub fn hessian_factor<T: Real, const NP: usize, const NU: usize>(
+    step_response: &[T; NP],
+    tuning: &MpcTuning<T>,
+    r: &mut [[T; NU]; NU],
+) {
+    let sr = tuning.r.sqrt();
+    let sq = tuning.q.sqrt();
+    for (i, row) in r.iter_mut().enumerate() {
+        for (j, v) in row.iter_mut().enumerate() {
+            *v = if i == j { sr } else { T::zero() };
+        }
+    }
+    for j in 0..NP {
+        // Row j of Theta: s_{j-i} for i <= j.
+        let mut w = [T::zero(); NU];
+        for (i, wi) in w.iter_mut().enumerate() {
+            if i <= j {
+                *wi = sq * step_response[j - i];
+            }
+        }
+        for i in 0..NU {
+            if w[i] == T::zero() {
+                continue;
+            }
+            let rho = (r[i][i] * r[i][i] + w[i] * w[i]).sqrt();
+            let (c, s) = (r[i][i] / rho, w[i] / rho);
+            r[i][i] = rho;
+            for k in i + 1..NU {
+                let (a, b) = (r[i][k], w[k]);
+                r[i][k] = c * a + s * b;
+                w[k] = c * b - s * a;
+            }
         }
     }
 }

@@ -63,7 +63,7 @@ pub enum RowStructure {
 }
 
 /// Solver settings; tolerances are scaled from the float type's epsilon by default.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct QpSettings<T> {
     /// Largest number of working-set changes per solve.
     pub max_iter: u16,
@@ -245,7 +245,8 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
                 r[j][i] = s / rjj;
             }
         }
-        self.setup_rows(&r)
+        self.r = r;
+        self.setup_rows()
     }
 
     /// Like [`setup`](Self::setup), but given the upper-triangular Cholesky factor R of
@@ -256,21 +257,33 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         self.ready = false;
         self.nw = 0;
         self.structure = structure;
-        if structure == RowStructure::CumulativeSum && M > N {
-            return QpStatus::InvalidInput;
-        }
-        if r.iter().flatten().any(|v| !v.is_finite()) {
-            return QpStatus::InvalidInput;
-        }
-        for i in 0..N {
-            if !(r[i][i] > T::zero()) {
-                return QpStatus::NonConvex;
-            }
-        }
         if let Err(status) = self.store_rows(a) {
             return status;
         }
-        self.setup_rows(r)
+        self.r = *r;
+        self.setup_rows()
+    }
+
+    /// [`setup_factored`](Self::setup_factored) for cumulative-sum rows, with R written in
+    /// place by `fill` (which gets a zeroed N x N matrix): no N x N temporary on the stack,
+    /// which matters on a microcontroller whose stack is a few KiB.
+    pub fn setup_factored_cumulative(&mut self, fill: impl FnOnce(&mut [[T; N]; N])) -> QpStatus {
+        self.ready = false;
+        self.nw = 0;
+        self.structure = RowStructure::CumulativeSum;
+        if M > N {
+            return QpStatus::InvalidInput;
+        }
+        for (i, row) in self.a.iter_mut().enumerate() {
+            for (j, v) in row.iter_mut().enumerate() {
+                *v = if j <= i { T::one() } else { T::zero() };
+            }
+        }
+        for row in self.r.iter_mut() {
+            *row = [T::zero(); N];
+        }
+        fill(&mut self.r);
+        self.setup_rows()
     }
 
     /// Copies (or, for cumulative sums, generates) the general rows.
@@ -295,13 +308,25 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         Ok(())
     }
 
-    /// From the factor R: R^-1 and the normalized constraint rows.
-    fn setup_rows(&mut self, r: &[[T; N]; N]) -> QpStatus {
+    /// From the factor R in self.r: checks, R^-1 and the normalized constraint rows.
+    fn setup_rows(&mut self) -> QpStatus {
+        if self.structure == RowStructure::CumulativeSum && M > N {
+            return QpStatus::InvalidInput;
+        }
         for i in 0..N {
             for j in 0..N {
-                self.r[i][j] = if j >= i { r[i][j] } else { T::zero() };
+                if j < i {
+                    self.r[i][j] = T::zero();
+                }
+                if !self.r[i][j].is_finite() {
+                    return QpStatus::InvalidInput;
+                }
+            }
+            if !(self.r[i][i] > T::zero()) {
+                return QpStatus::NonConvex;
             }
         }
+        let r = &self.r;
         // R^-1 by back substitution, column by column (upper triangular).
         for j in 0..N {
             for i in (0..N).rev() {

@@ -11,8 +11,20 @@ pub const TURN_BEFORE: f64 = 2.0;
 pub const TURN_AFTER: f64 = 40.0;
 /// Samples within this long after a step down of u_d are left out of a turn's overshoot.
 pub const STEP_DOWN_EXCLUSION: f64 = 40.0;
-/// Slack of the constraint-violation count.
+/// Slack of the constraint-violation count (design.md), for an f64 controller.
 pub const VIOLATION_SLACK: f64 = 1e-9;
+
+/// The violation slack at a limit for a controller in `precision`: 1e-9, or 8 ulps of the
+/// float type at the limit where that is coarser (an f32 command cannot resolve 1e-9: one
+/// ulp of 1.0 is 1.2e-7). The same rule as `controller::selftest`.
+pub fn violation_slack(precision: &str, limit: f64) -> f64 {
+    let eps = if precision == "f32" {
+        f32::EPSILON as f64
+    } else {
+        f64::EPSILON
+    };
+    VIOLATION_SLACK.max(8.0 * eps * limit)
+}
 
 #[derive(Clone, Copy, Debug, Default, Serialize, PartialEq)]
 pub struct QpIterationsMax {
@@ -128,8 +140,18 @@ pub fn summarize(
     }
     let late = || rows.iter().filter(|r| r.t >= RMS_FROM);
     let (h, s) = (&scenario.heading, &scenario.surge);
+    let lim = |l: f64| (l, violation_slack(precision, l));
     let violations = (0..rows.len())
-        .filter(|&k| violates(rows, k, h.tau_max, h.dtau_max, s.tau_max, s.dtau_max))
+        .filter(|&k| {
+            violates(
+                rows,
+                k,
+                lim(h.tau_max),
+                lim(h.dtau_max),
+                lim(s.tau_max),
+                lim(s.dtau_max),
+            )
+        })
         .count();
     let qp_max = QpIterationsMax {
         heading: rows.iter().map(|r| r.qp_iter_heading).max().unwrap_or(0),
@@ -161,16 +183,25 @@ pub fn summarize(
 }
 
 /// A constraint violation at tick k: |tau_z| > tau_z max, |dtau_z| > dtau_z max, |tau_x| >
-/// tau_x max or |dtau_x| > dtau_x max, beyond 1e-9. The first tick's increment is from 0.
-fn violates(rows: &[Row], k: usize, tz: f64, dtz: f64, tx: f64, dtx: f64) -> bool {
+/// tau_x max or |dtau_x| > dtau_x max, beyond the slack (limit, slack) of each. The first
+/// tick's increment is from 0.
+fn violates(
+    rows: &[Row],
+    k: usize,
+    tz: (f64, f64),
+    dtz: (f64, f64),
+    tx: (f64, f64),
+    dtx: (f64, f64),
+) -> bool {
     let r = &rows[k];
     let (px, pz) = if k == 0 {
         (0.0, 0.0)
     } else {
         (rows[k - 1].tau_x, rows[k - 1].tau_z)
     };
-    r.tau_z.abs() > tz + VIOLATION_SLACK
-        || (r.tau_z - pz).abs() > dtz + VIOLATION_SLACK
-        || r.tau_x.abs() > tx + VIOLATION_SLACK
-        || (r.tau_x - px).abs() > dtx + VIOLATION_SLACK
+    let over = |v: f64, (limit, slack): (f64, f64)| v > limit + slack;
+    over(r.tau_z.abs(), tz)
+        || over((r.tau_z - pz).abs(), dtz)
+        || over(r.tau_x.abs(), tx)
+        || over((r.tau_x - px).abs(), dtx)
 }

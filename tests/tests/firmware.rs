@@ -1,0 +1,59 @@
+//! The firmware on the emulated Cortex-M4F (qemu-system-arm -machine mps2-an386): its
+//! digest of the paper run must equal the host's f32 run of the same self-test. The
+//! command checksum is compared exactly: the controller uses the `libm` crate on every
+//! target and the M4F's FPU is IEEE single precision, so the f32 commands are bit-identical.
+//! Needs `rustup target add thumbv7em-none-eabihf` and qemu-system-arm (`.ci/run` installs both).
+
+use controller::selftest::{paper_config, run_paper, PAPER_TICKS};
+use controller::{NoClock, PaperController, SurgeMethod};
+use std::path::Path;
+use std::process::Command;
+
+#[test]
+fn firmware_digest_under_qemu_matches_the_host_f32_run() {
+    let fw = Path::new(env!("CARGO_MANIFEST_DIR")).join("../controller/firmware");
+    let qemu = Command::new("qemu-system-arm").arg("--version").output();
+    assert!(
+        qemu.is_ok_and(|o| o.status.success()),
+        "qemu-system-arm is not installed (apt-get install qemu-system-arm)"
+    );
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let out = Command::new(&cargo)
+        .args(["run", "--release", "--quiet"])
+        .current_dir(&fw)
+        .env_remove("CARGO_TARGET_DIR")
+        .output()
+        .expect("cargo run the firmware");
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    eprintln!("{text}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "the firmware exits 0 (every way-point, no violation)"
+    );
+    let last = text.lines().last().expect("semihosting output");
+    assert!(
+        last.starts_with("digest: "),
+        "the last line is the digest: {last}"
+    );
+    // digest: <16 hex> ticks=<n> waypoints=<n> violations=<n>
+    let f: Vec<&str> = last.split_whitespace().collect();
+    assert_eq!(f.len(), 5, "{last}");
+    assert_eq!(f[1].len(), 16);
+    let checksum = u64::from_str_radix(f[1], 16).unwrap();
+    let field = |s: &str, key: &str| s.strip_prefix(key).unwrap().parse::<u32>().unwrap();
+
+    let mut ctl = Box::new(PaperController::<f32>::new(paper_config(SurgeMethod::Mbd)).unwrap());
+    let host = run_paper(&mut ctl, PAPER_TICKS, &mut NoClock, |_, _, _| {});
+    assert_eq!(field(f[2], "ticks="), host.ticks);
+    assert_eq!(field(f[3], "waypoints="), host.waypoints_reached);
+    assert_eq!(field(f[4], "violations="), host.violations);
+    assert_eq!(
+        checksum, host.checksum,
+        "MCU and host f32 commands differ (MCU {checksum:016x}, host {:016x})",
+        host.checksum
+    );
+    // The porter's figures are printed.
+    for key in ["ram: Controller", "stack: ", "instructions per tick", "metrics: "] {
+        assert!(text.contains(key), "the firmware prints `{key}`");
+    }
+}
