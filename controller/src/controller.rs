@@ -10,6 +10,9 @@ use crate::qp::{QpInfo, QpSettings, QpStatus};
 use crate::real::Real;
 use crate::surge::{added_resistance, SurgeMethod, SurgeModelForm, SurgeMpc};
 
+/// The longest gap between two measurements, in sample times, that is not a time jump.
+pub const MAX_SAMPLE_GAP: f64 = 10.0;
+
 /// Capacity of the speed schedule.
 pub const MAX_SPEED_STEPS: usize = 16;
 
@@ -88,6 +91,11 @@ pub enum StepStatus {
     InvalidMeasurement,
     /// An operating-point change could not be set up; the previous models stay in use.
     ReconfigureFailed,
+    /// The measurement's time went backwards, repeated (less than half a sample time after
+    /// the previous one) or jumped ahead by more than [`MAX_SAMPLE_GAP`] sample times: a
+    /// safe command was returned and the disturbance estimates were reset, so the next
+    /// regular tick starts them afresh.
+    TimeJump,
 }
 
 /// A source of time for per-stage timing (a monotonic clock on the host, a cycle counter on
@@ -150,6 +158,8 @@ pub struct Controller<T, const NP: usize, const NU: usize, const NPU: usize, con
     operating_speed: T,
     /// A commanded speed whose re-linearization failed (not retried).
     failed_speed: Option<T>,
+    /// Time of the previous measurement.
+    last_t: Option<T>,
 }
 
 impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usize>
@@ -193,6 +203,7 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
             last: Command::default(),
             operating_speed: T::zero(),
             failed_speed: None,
+            last_t: None,
         };
         let u0 = ctl.config.speed.first().map_or(T::zero(), |s| s[1]);
         ctl.configure_models(u0)?;
@@ -298,6 +309,28 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
             log::warn!("controller: measurement with a non-finite value, safe command");
             return out;
         }
+        if let Some(prev) = self.last_t {
+            let dt = m.t - prev;
+            let ts = self.config.ts;
+            // Backwards or a repeat; or a gap longer than MAX_SAMPLE_GAP samples. A few missed
+            // samples (a controller node that fell behind answers the newest state) are
+            // tolerated: the disturbance estimate absorbs one irregular step.
+            if !(dt > ts * T::of(0.5) && dt < ts * T::of(MAX_SAMPLE_GAP)) {
+                self.last_t = Some(m.t);
+                self.heading.reset();
+                self.surge.reset();
+                out.status = StepStatus::TimeJump;
+                out.command = self.safe_command();
+                self.last = out.command;
+                log::warn!(
+                    "controller: time jump of {} s (Ts = {} s), safe command, estimators reset",
+                    dt.as_f64(),
+                    ts.as_f64()
+                );
+                return out;
+            }
+        }
+        self.last_t = Some(m.t);
 
         // Operating point: re-linearize when the commanded speed changes.
         let u_d = self.commanded_speed(m.t);

@@ -116,3 +116,81 @@ fn speed_change_relinearizes_both_mpcs() {
     assert_eq!(c.heading().operating_speed(), 0.6);
     assert_eq!(c.surge().operating_speed(), 0.6);
 }
+
+#[test]
+fn time_jumps_give_a_status_a_safe_command_and_a_restart() {
+    let mut c = PaperController::new(config(SurgeMethod::Mbd)).unwrap();
+    for k in 0..20 {
+        assert_eq!(c.step(&meas(k as f64 * 0.1), &mut NoClock).status, StepStatus::Ok);
+    }
+    let before = c.last_command();
+    // Backwards, repeated, and far ahead: each a TimeJump with a finite, rate-limited command.
+    for t in [1.0, 1.0 + 1e-6, 60.0] {
+        let o = c.step(&meas(t), &mut NoClock);
+        assert_eq!(o.status, StepStatus::TimeJump, "t = {t}");
+        assert!(o.command.tau_x.is_finite() && o.command.tau_z.is_finite());
+        assert!(o.command.tau_z.abs() <= before.tau_z.abs() + 1e-12);
+        assert!(
+            c.heading().mpc().disturbance().iter().all(|d| *d == 0.0),
+            "estimates reset"
+        );
+    }
+    // From the new time base on, regular ticks are Ok again; a gap of a few samples is too.
+    assert_eq!(c.step(&meas(60.1), &mut NoClock).status, StepStatus::Ok);
+    assert_eq!(
+        c.step(&meas(60.4), &mut NoClock).status,
+        StepStatus::Ok,
+        "three missed samples"
+    );
+}
+
+#[test]
+fn an_iteration_cap_of_one_falls_back_and_keeps_the_limits() {
+    let mut cfg = config(SurgeMethod::Mbd);
+    cfg.qp.max_iter = 1;
+    let mut c = PaperController::new(cfg).unwrap();
+    let mut fallbacks = 0;
+    let mut prev = controller::Command::<f64>::default();
+    // A large heading error so the heading QP needs several active-set changes.
+    for k in 0..50 {
+        let mut m = meas(k as f64 * 0.1);
+        m.psi = 2.5;
+        let o = c.step(&m, &mut NoClock);
+        fallbacks += o.telemetry.heading_fallback as usize;
+        assert!(o.command.tau_z.abs() <= 1.0 && (o.command.tau_z - prev.tau_z).abs() <= 0.5 + 1e-12);
+        assert!(o.command.tau_x.abs() <= 5.0);
+        if o.telemetry.heading_fallback {
+            assert_eq!(o.status, StepStatus::QpFallback);
+        }
+        prev = o.command;
+    }
+    assert!(
+        fallbacks > 0,
+        "max_iter = 1 must hit the cap on a hard heading QP"
+    );
+}
+
+#[test]
+fn an_infeasible_heading_qp_falls_back_to_a_clamped_command() {
+    use controller::heading::HeadingMpc;
+    use controller::qp::QpStatus;
+    use controller::{Vessel, VesselParams};
+    let vessel = Vessel::new(VesselParams::<f64>::named(ParamSet::Cs2)).unwrap();
+    let mut h = HeadingMpc::<f64, 70, 30>::new(QpSettings::default());
+    let tuning = MpcTuning {
+        q: 1.0,
+        r: 1.0,
+        tau_max: 1.0,
+        dtau_max: 0.5,
+    };
+    assert_eq!(h.configure(&vessel, 0.8, 0.1, tuning), QpStatus::Optimal);
+    // A previous tau_z of 1.8 cannot reach |tau_z| <= 1 with |dtau_z| <= 0.5: infeasible.
+    let s = h.step(0.0, 0.0, 0.0, 0.3, 1.8);
+    assert_eq!(s.qp.status, QpStatus::Infeasible);
+    assert!(s.fallback);
+    assert_eq!(s.tau, 1.0, "the fallback clamps to the magnitude limit");
+    // A feasible previous input afterwards is solved normally again.
+    let s = h.step(0.0, 0.0, 0.0, 0.3, 0.9);
+    assert_eq!(s.qp.status, QpStatus::Optimal);
+    assert!(!s.fallback);
+}

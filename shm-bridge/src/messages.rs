@@ -34,6 +34,7 @@ pub fn step_status_code(s: StepStatus) -> u32 {
         StepStatus::QpFallback => 1,
         StepStatus::InvalidMeasurement => 2,
         StepStatus::ReconfigureFailed => 3,
+        StepStatus::TimeJump => 4,
     }
 }
 
