@@ -2,6 +2,7 @@
 //! and files, behind the `plant` command-line tool.
 
 pub mod error;
+pub mod figures;
 pub mod hil;
 pub mod metrics;
 pub mod output;

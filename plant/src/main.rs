@@ -2,14 +2,15 @@
 
 use clap::{Parser, Subcommand, ValueEnum};
 use controller::{ParamSet, SurgeMethod, VesselParams, VesselState};
+use plant::figures::{write_figures, Track, FIGURES};
 use plant::hil::{run_hil, HilMode, HilOptions, OnFault};
 use plant::metrics::{summarize, Summary};
 use plant::output::{ensure_dir, write_summary, write_trajectory};
 use plant::replay::{read_inputs, replay, write_states};
 use plant::scenario::{Scenario, BUILTIN};
-use plant::{simulate, PlantError, Precision, SimOptions};
+use plant::{simulate, PlantError, Precision, SimOptions, SimResult};
 use shm_bridge::WaitMode;
-use std::io::BufWriter;
+use std::io::{BufWriter, IsTerminal};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Duration;
@@ -97,8 +98,11 @@ enum Command {
         /// Write every QP (heading and surge, each tick) as JSON lines to FILE.
         #[arg(long, value_name = "FILE")]
         dump_qp: Option<PathBuf>,
+        /// Also draw the figures of the run (PNG: path, surge, cross-track, heading, added resistance).
+        #[arg(long)]
+        plot: bool,
     },
-    /// Run SMPC and MBD on the same scenario and print a table of their metrics.
+    /// Run SMPC and MBD on the same scenario: a table of their metrics (table.md, table.csv) and PNG figures.
     Compare {
         /// A built-in scenario name or a TOML scenario file.
         #[arg(
@@ -207,6 +211,7 @@ fn run(cli: Cli) -> Result<(), PlantError> {
             seed,
             out,
             dump_qp,
+            plot,
         } => {
             let sc = Scenario::load(&scenario)?;
             let out = out.unwrap_or_else(|| PathBuf::from(format!("out/{}-{}", sc.name, controller.name())));
@@ -214,9 +219,24 @@ fn run(cli: Cli) -> Result<(), PlantError> {
                 PrecisionArg::F64 => Precision::F64,
                 PrecisionArg::F32 => Precision::F32,
             };
-            let summary = simulate_to(&sc, controller, precision, seed, &out, dump_qp.as_deref())?;
+            let (summary, result) = simulate_to(&sc, controller, precision, seed, &out, dump_qp.as_deref())?;
+            let figures = if plot {
+                let track = Track {
+                    label: match controller {
+                        ControllerArg::Mbd => "MBD",
+                        ControllerArg::Smpc => "SMPC",
+                    },
+                    rows: &result.rows,
+                    method: controller.method(),
+                    precision,
+                };
+                let files = write_figures(&sc, &[track], &out)?;
+                format!(" (and {} figures)", files.len())
+            } else {
+                String::new()
+            };
             println!(
-                "{} {} ({}): {} of {} way-points, speed dip max {:.4} m/s, cross-track RMS {:.3} m, final {:.4} m, {} violations -> {}",
+                "{} {} ({}): {} of {} way-points, speed dip max {:.4} m/s, cross-track RMS {:.3} m, final {:.4} m, {} violations -> {}{figures}",
                 summary.scenario,
                 summary.controller,
                 summary.precision,
@@ -240,11 +260,18 @@ fn run(cli: Cli) -> Result<(), PlantError> {
                 let out = out.unwrap_or_else(|| PathBuf::from("out/compare-all"));
                 ensure_dir(&out)?;
                 let mut report = String::from("# SMPC against MBD on every built-in scenario\n\n");
+                report += "Each scenario's directory holds `table.md`, `table.csv`, the figures, and \
+                           `smpc/` and `mbd/` with `trajectory.csv` and `summary.json`.\n\n";
+                let progress = progress_bar(BUILTIN.len() as u64);
                 for name in BUILTIN {
+                    progress.set_message(name);
                     let sc = Scenario::builtin(name).expect("built-in");
                     report += &compare_to(&sc, seed, &out.join(name))?;
+                    report += &figure_links(name);
                     report += "\n";
+                    progress.inc(1);
                 }
+                progress.finish_and_clear();
                 let path = out.join("report.md");
                 std::fs::write(&path, &report)
                     .map_err(|e| PlantError::run(format!("cannot write {}: {e}", path.display())))?;
@@ -256,7 +283,11 @@ fn run(cli: Cli) -> Result<(), PlantError> {
             let out = out.unwrap_or_else(|| PathBuf::from(format!("out/compare-{}", sc.name)));
             let md = compare_to(&sc, seed, &out)?;
             print!("{md}");
-            println!("-> {}", out.display());
+            println!(
+                "-> {} (table.md, table.csv, {}, smpc/, mbd/)",
+                out.display(),
+                FIGURES.map(|f| f.file).join(", ")
+            );
             Ok(())
         }
         Command::Hil {
@@ -438,7 +469,7 @@ fn simulate_to(
     seed: Option<u64>,
     out: &Path,
     dump_qp: Option<&Path>,
-) -> Result<Summary, PlantError> {
+) -> Result<(Summary, SimResult), PlantError> {
     ensure_dir(out)?;
     let mut dump = match dump_qp {
         Some(p) => Some(BufWriter::new(std::fs::File::create(p).map_err(|e| {
@@ -461,12 +492,13 @@ fn simulate_to(
     write_trajectory(&out.join("trajectory.csv"), &result.rows)?;
     let summary = summarize(sc, controller.name(), precision.name(), &result, true);
     write_summary(&out.join("summary.json"), &summary)?;
-    Ok(summary)
+    Ok((summary, result))
 }
 
-/// Runs SMPC and MBD into DIR/smpc and DIR/mbd and writes DIR/table.md and DIR/table.csv.
+/// Runs SMPC and MBD into DIR/smpc and DIR/mbd and writes DIR/table.md, DIR/table.csv and
+/// the figures.
 fn compare_to(sc: &Scenario, seed: Option<u64>, out: &Path) -> Result<String, PlantError> {
-    let smpc = simulate_to(
+    let (smpc, smpc_run) = simulate_to(
         sc,
         ControllerArg::Smpc,
         Precision::F64,
@@ -474,7 +506,7 @@ fn compare_to(sc: &Scenario, seed: Option<u64>, out: &Path) -> Result<String, Pl
         &out.join("smpc"),
         None,
     )?;
-    let mbd = simulate_to(
+    let (mbd, mbd_run) = simulate_to(
         sc,
         ControllerArg::Mbd,
         Precision::F64,
@@ -488,7 +520,47 @@ fn compare_to(sc: &Scenario, seed: Option<u64>, out: &Path) -> Result<String, Pl
         std::fs::write(&path, text)
             .map_err(|e| PlantError::run(format!("cannot write {}: {e}", path.display())))?;
     }
+    let tracks = [
+        Track {
+            label: "SMPC",
+            rows: &smpc_run.rows,
+            method: SurgeMethod::Smpc,
+            precision: Precision::F64,
+        },
+        Track {
+            label: "MBD",
+            rows: &mbd_run.rows,
+            method: SurgeMethod::Mbd,
+            precision: Precision::F64,
+        },
+    ];
+    let files = write_figures(sc, &tracks, out)?;
+    log::info!("{}: {} figures in {}", sc.name, files.len(), out.display());
     Ok(md)
+}
+
+/// The report's line of links to one scenario's tables and figures (relative to report.md).
+fn figure_links(dir: &str) -> String {
+    let mut s = format!("\nTables: [table.md]({dir}/table.md), [table.csv]({dir}/table.csv). Figures:");
+    for (i, f) in FIGURES.iter().enumerate() {
+        let name = f.file.trim_end_matches(".png").replace('_', " ");
+        s += &format!("{} [{name}]({dir}/{})", if i == 0 { "" } else { "," }, f.file);
+    }
+    s + ".\n"
+}
+
+/// A progress bar on stderr when it is a terminal; hidden otherwise.
+fn progress_bar(len: u64) -> indicatif::ProgressBar {
+    if !std::io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(len);
+    if let Ok(style) =
+        indicatif::ProgressStyle::with_template("{elapsed:>4} [{bar:30}] {pos}/{len} scenarios  {msg}")
+    {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar
 }
 
 fn fmt_list(v: &[f64]) -> String {

@@ -6,8 +6,8 @@ use crate::error::PlantError;
 use controller::controller::{PAPER_NP, PAPER_NPU, PAPER_NU, PAPER_NUU};
 use controller::guidance::MAX_WAYPOINTS;
 use controller::{
-    BetaMode, ControllerConfig, GuidanceConfig, MpcTuning, ParamSet, QpSettings, Real, SurgeMethod,
-    SurgeModelForm, VesselParams, VesselState,
+    BetaMode, ConfigError, ControllerConfig, GuidanceConfig, MpcTuning, PaperController, ParamSet,
+    QpSettings, Real, SurgeMethod, SurgeModelForm, VesselParams, VesselState,
 };
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -271,8 +271,47 @@ impl Scenario {
         let s: Scenario = toml::from_str(&text)
             .map_err(|e| PlantError::usage(format!("scenario file {}: {e}", path.display())))?;
         s.validate()
+            .and_then(|()| s.check_controller())
             .map_err(|e| PlantError::usage(format!("scenario file {}: {e}", path.display())))?;
         Ok(s)
+    }
+
+    /// Builds the f64 controller of both surge methods from this scenario, so that what
+    /// `validate` cannot see (a QP that cannot be set up with these weights) is an error of
+    /// the file, not of a run.
+    pub fn check_controller(&self) -> Result<(), String> {
+        fn build<T: Real>(sc: &Scenario, method: SurgeMethod) -> Result<(), String> {
+            let config = sc.controller_config::<T>(method)?;
+            PaperController::<T>::new(config).map(drop).map_err(|e| {
+                let what = match e {
+                    ConfigError::Guidance(g) => format!("`waypoints`: {g:?}"),
+                    ConfigError::Model => format!("`params` \"{}\": singular mass matrix", sc.params),
+                    ConfigError::SampleTime => "`ts` is out of range".into(),
+                    ConfigError::SpeedSchedule => "`speed` is out of range".into(),
+                    ConfigError::Tuning(sec) => format!(
+                        "`{sec}.q`/`{sec}.r`/`{sec}.tau_max`/`{sec}.dtau_max` are out of range"
+                    ),
+                    ConfigError::Qp(sec, status) => format!(
+                        "the {sec} QP cannot be set up ({status:?}): check `{sec}.q`, `{sec}.r` and `{sec}.tau_max`/`{sec}.dtau_max`"
+                    ),
+                };
+                format!(
+                    "{what} (building the {} controller in {})",
+                    method_name(method),
+                    std::any::type_name::<T>()
+                )
+            })
+        }
+        fn method_name(m: SurgeMethod) -> &'static str {
+            match m {
+                SurgeMethod::Mbd => "MBD",
+                SurgeMethod::Smpc => "SMPC",
+            }
+        }
+        for method in [SurgeMethod::Smpc, SurgeMethod::Mbd] {
+            build::<f64>(self, method)?;
+        }
+        Ok(())
     }
 
     /// The scenario as TOML (what `plant scenarios --show` prints).
@@ -342,6 +381,12 @@ impl Scenario {
             }
             if i > 0 && s[0] <= self.speed[i - 1][0] {
                 return Err(format!("`speed[{i}]`: times must be strictly ascending"));
+            }
+            if s[1] <= 0.0 {
+                return Err(format!(
+                    "`speed[{i}]`: the commanded speed u_d must be positive, got {}",
+                    s[1]
+                ));
             }
         }
         let i = &self.initial;

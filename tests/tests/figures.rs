@@ -1,0 +1,378 @@
+//! Figures and reports: `compare` writes every figure as a PNG of the expected size and
+//! tables holding the metrics of the runs' summary.json; `simulate --plot` draws one run;
+//! `compare --all` links every figure from report.md and stays quiet on a non-terminal;
+//! the commented example scenario file names every field and runs as the built-in it copies.
+
+use std::path::Path;
+use std::process::{Command, Output};
+use tests::{plant_bin, scratch};
+
+/// Every figure file and its pixel size (width, height).
+const EXPECTED: [(&str, u32, u32); 5] = [
+    ("path.png", 1000, 600),
+    ("surge.png", 1000, 900),
+    ("cross_track.png", 1000, 500),
+    ("heading.png", 1000, 900),
+    ("added_resistance.png", 1000, 700),
+];
+
+fn plant(args: &[&str]) -> Output {
+    Command::new(plant_bin()).args(args).output().expect("run plant")
+}
+
+fn ok(o: &Output) {
+    assert!(
+        o.status.success(),
+        "plant failed ({:?}): {}",
+        o.status.code(),
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+/// The `paper` scenario, 60 s long (its first turn is at 14 s).
+fn short_scenario(dir: &Path) -> String {
+    let o = plant(&["scenarios", "--show", "paper"]);
+    ok(&o);
+    let text = String::from_utf8(o.stdout).unwrap();
+    assert!(text.contains("duration = 400.0\n"), "{text}");
+    let text = text
+        .replace("duration = 400.0\n", "duration = 60.0\n")
+        .replace("name = \"paper\"", "name = \"short\"");
+    let file = dir.join("short.toml");
+    std::fs::write(&file, text).unwrap();
+    file.to_str().unwrap().to_string()
+}
+
+/// Checks the PNG signature and reads width and height from the IHDR chunk.
+fn png_size(path: &Path) -> (u32, u32) {
+    let b = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert!(b.len() > 33, "{}: too short for a PNG", path.display());
+    assert_eq!(&b[..8], b"\x89PNG\r\n\x1a\n", "{}: PNG signature", path.display());
+    assert_eq!(&b[8..12], &[0, 0, 0, 13], "{}: IHDR length", path.display());
+    assert_eq!(&b[12..16], b"IHDR", "{}: first chunk is IHDR", path.display());
+    let w = u32::from_be_bytes(b[16..20].try_into().unwrap());
+    let h = u32::from_be_bytes(b[20..24].try_into().unwrap());
+    assert_eq!(
+        &b[b.len() - 8..b.len() - 4],
+        b"IEND",
+        "{}: ends with IEND",
+        path.display()
+    );
+    (w, h)
+}
+
+fn check_figures(dir: &Path) {
+    for (file, w, h) in EXPECTED {
+        let path = dir.join(file);
+        assert_eq!(png_size(&path), (w, h), "{}: pixel size", path.display());
+        // A figure with axes, text and lines compresses to tens of kB; a blank one to ~1 kB.
+        let len = std::fs::metadata(&path).unwrap().len();
+        assert!(len > 20_000, "{}: {len} bytes, nothing drawn?", path.display());
+        assert!(len < 1_000_000, "{}: {len} bytes, too large", path.display());
+    }
+}
+
+fn summary(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap()
+}
+
+fn f(v: &serde_json::Value, key: &str) -> f64 {
+    v[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("summary.json: {key} is not a number"))
+}
+
+fn list(v: &serde_json::Value, key: &str) -> String {
+    v[key]
+        .as_array()
+        .unwrap_or_else(|| panic!("summary.json: {key} is not an array"))
+        .iter()
+        .map(|x| format!("{:.4}", x.as_f64().unwrap()))
+        .collect::<Vec<_>>()
+        .join(" / ")
+}
+
+/// The table rows that must hold these summaries' values, formatted as the table does.
+fn expected_rows(s: &serde_json::Value) -> Vec<(&'static str, String)> {
+    vec![
+        ("waypoints reached", s["waypoints_reached"].to_string()),
+        ("speed dip per turn (m/s)", list(s, "speed_dip_per_turn")),
+        ("speed dip max (m/s)", format!("{:.4}", f(s, "speed_dip_max"))),
+        (
+            "speed overshoot per turn (m/s)",
+            list(s, "speed_overshoot_per_turn"),
+        ),
+        (
+            "speed overshoot max (m/s)",
+            format!("{:.4}", f(s, "speed_overshoot_max")),
+        ),
+        ("speed RMS (m/s)", format!("{:.4}", f(s, "speed_rmse"))),
+        ("cross-track RMS (m)", format!("{:.4}", f(s, "cross_track_rmse"))),
+        (
+            "cross-track max after turn (m)",
+            format!("{:.3}", f(s, "cross_track_max_after_turn")),
+        ),
+        (
+            "cross-track final (m)",
+            format!("{:.4}", f(s, "cross_track_final")),
+        ),
+        ("heading RMS (rad)", format!("{:.4}", f(s, "heading_rmse"))),
+        ("constraint violations", s["constraint_violations"].to_string()),
+        (
+            "QP iterations max (heading/surge)",
+            format!(
+                "{}/{}",
+                s["qp_iterations_max"]["heading"], s["qp_iterations_max"]["surge"]
+            ),
+        ),
+        ("QP fallbacks", s["qp_fallbacks"].to_string()),
+    ]
+}
+
+#[test]
+fn compare_writes_figures_and_tables_holding_the_summaries() {
+    let dir = scratch("figures-compare");
+    let sc = short_scenario(&dir);
+    let out = dir.join("cmp");
+    let o = plant(&["compare", "--scenario", &sc, "--out", out.to_str().unwrap()]);
+    ok(&o);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let last = stdout.lines().last().unwrap_or_default();
+    assert!(
+        last.contains(out.to_str().unwrap()) && last.contains("path.png"),
+        "the last line says where the files went: {last}"
+    );
+    check_figures(&out);
+
+    let smpc = summary(&out.join("smpc/summary.json"));
+    let mbd = summary(&out.join("mbd/summary.json"));
+    assert_eq!(smpc["controller"], "smpc");
+    assert_eq!(mbd["controller"], "mbd");
+    assert_eq!(smpc["ticks"], 600);
+    assert!(
+        smpc["turn_times"].as_array().is_some_and(|t| !t.is_empty()),
+        "the short scenario has a turn, so the figures show one"
+    );
+
+    // table.csv: metric,smpc,mbd, every value as the summaries give it.
+    let mut rd = csv::Reader::from_path(out.join("table.csv")).unwrap();
+    assert_eq!(
+        rd.headers().unwrap().iter().collect::<Vec<_>>(),
+        ["metric", "smpc", "mbd"]
+    );
+    let rows: Vec<csv::StringRecord> = rd.records().map(Result::unwrap).collect();
+    let md = std::fs::read_to_string(out.join("table.md")).unwrap();
+    let (es, em) = (expected_rows(&smpc), expected_rows(&mbd));
+    assert_eq!(rows.len(), es.len(), "one row per metric");
+    for ((name, vs), (_, vm)) in es.iter().zip(&em) {
+        let row = rows
+            .iter()
+            .find(|r| &r[0] == *name)
+            .unwrap_or_else(|| panic!("table.csv lacks the row {name}"));
+        assert_eq!(&row[1], vs, "table.csv {name}, SMPC");
+        assert_eq!(&row[2], vm, "table.csv {name}, MBD");
+        let line = format!("| {name} | {vs} | {vm} |");
+        assert!(md.contains(&line), "table.md lacks `{line}`:\n{md}");
+    }
+    // The headline numbers differ between the controllers, so a swapped column would show.
+    assert_ne!(
+        format!("{:.4}", f(&smpc, "speed_dip_max")),
+        format!("{:.4}", f(&mbd, "speed_dip_max"))
+    );
+}
+
+#[test]
+fn simulate_plot_draws_the_figures_of_one_run() {
+    let dir = scratch("figures-simulate");
+    let sc = short_scenario(&dir);
+    for controller in ["smpc", "mbd"] {
+        let out = dir.join(controller);
+        let o = plant(&[
+            "simulate",
+            "--scenario",
+            &sc,
+            "--controller",
+            controller,
+            "--plot",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        ok(&o);
+        check_figures(&out);
+        assert!(out.join("trajectory.csv").exists());
+    }
+    // Without --plot: no figures.
+    let out = dir.join("noplot");
+    ok(&plant(&[
+        "simulate",
+        "--scenario",
+        &sc,
+        "--controller",
+        "mbd",
+        "--out",
+        out.to_str().unwrap(),
+    ]));
+    assert!(!out.join("path.png").exists());
+}
+
+#[test]
+fn compare_all_report_links_every_figure_and_is_quiet_off_a_terminal() {
+    let dir = scratch("figures-compare-all");
+    let out = dir.join("all");
+    let o = plant(&["compare", "--all", "--out", out.to_str().unwrap()]);
+    ok(&o);
+    assert!(
+        o.stderr.is_empty(),
+        "no progress bar (or anything else) on a stderr that is not a terminal: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    for name in [
+        "paper",
+        "paper-dist1",
+        "paper-dist2",
+        "sharp",
+        "sharp-dist1",
+        "sharp-dist2",
+    ] {
+        assert!(report.contains(&format!("### {name}: SMPC against MBD")));
+        for (file, _, _) in EXPECTED {
+            let link = format!("({name}/{file})");
+            assert!(report.contains(&link), "report.md links {link}");
+        }
+        for table in ["table.md", "table.csv"] {
+            assert!(report.contains(&format!("({name}/{table})")));
+        }
+    }
+    // Every link of the report resolves to a file.
+    let mut links = 0;
+    for part in report.split("](").skip(1) {
+        let target = &part[..part.find(')').expect("closing parenthesis")];
+        assert!(out.join(target).is_file(), "report.md links a missing {target}");
+        links += 1;
+    }
+    assert_eq!(links, 6 * (EXPECTED.len() + 2));
+    check_figures(&out.join("sharp"));
+}
+
+#[test]
+fn the_figure_list_is_the_one_tested() {
+    let got: Vec<(&str, u32, u32)> = plant::figures::FIGURES
+        .iter()
+        .map(|f| (f.file, f.width, f.height))
+        .collect();
+    assert_eq!(got, EXPECTED);
+}
+
+/// docs/scenario-example.toml: every field a scenario file can have is in it, uncommented,
+/// and it is the built-in `paper-dist1` under another name.
+#[test]
+fn example_scenario_file_names_every_field_and_is_paper_dist1() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/scenario-example.toml");
+    let example = plant::Scenario::load(path.to_str().unwrap()).unwrap_or_else(|e| panic!("{e}"));
+    let builtin = plant::Scenario::builtin("paper-dist1").unwrap();
+    assert_eq!(
+        plant::Scenario {
+            name: builtin.name.clone(),
+            description: builtin.description.clone(),
+            ..example.clone()
+        },
+        builtin,
+        "the example is paper-dist1 but for name and description"
+    );
+    let text = std::fs::read_to_string(&path).unwrap();
+    let keys = |t: &str| -> Vec<String> {
+        let mut section = String::new();
+        let mut v = Vec::new();
+        for line in t.lines() {
+            let line = line.split('#').next().unwrap().trim();
+            if let Some(s) = line.strip_prefix('[').and_then(|s| s.strip_suffix(']')) {
+                section = format!("{s}.");
+                v.push(s.to_string());
+            } else if let Some((k, _)) = line.split_once('=') {
+                v.push(format!("{section}{}", k.trim()));
+            }
+        }
+        v.sort();
+        v
+    };
+    // The serialization of the scenario has every field (none is left out for being None
+    // or empty here: paper-dist1 has a disturbance, the example a description).
+    let all = keys(&example.to_toml());
+    assert!(all.contains(&"disturbance.seed".to_string()) && all.contains(&"description".to_string()));
+    assert_eq!(keys(&text), all, "the example names every field once");
+    // Every field line carries a comment; every optional one states its default (those of
+    // [initial] in the section's comment), every required one says so.
+    let mut section = "";
+    for line in text.lines().filter(|l| !l.starts_with('#')) {
+        if line.starts_with('[') {
+            section = line.split(']').next().unwrap();
+            continue;
+        }
+        let Some((key, _)) = line.split_once('=') else {
+            continue;
+        };
+        let key = key.trim();
+        let required = ["name", "duration", "waypoints", "speed"].contains(&key);
+        let comment = if line.contains('#') {
+            line.to_string()
+        } else {
+            // waypoints and speed: the comment is on the lines above.
+            let at = text.find(line).unwrap();
+            text[..at].lines().last().unwrap_or_default().to_string()
+                + text[..at].lines().rev().nth(1).unwrap_or_default()
+        };
+        if required {
+            assert!(comment.contains("required"), "`{key}`: says it is required");
+        } else if section != "[initial" {
+            assert!(
+                comment.contains("default:"),
+                "`{key}`: the comment states the default"
+            );
+        }
+    }
+}
+
+/// The checks added with the example file: a commanded speed that is not positive, and a
+/// file that cannot be read, are errors (exit 2) that name the field and the file.
+#[test]
+fn scenario_file_errors_name_the_file() {
+    let dir = scratch("figures-bad-scenarios");
+    let base = "name = \"t\"\nduration = 5.0\nwaypoints = [[0.0, 0.0], [20.0, 0.0]]\n";
+    let cases = [
+        (
+            "zero-speed.toml",
+            format!("{base}speed = [[0.0, 0.8], [2.0, 0.0]]\n"),
+            "speed[1]",
+        ),
+        (
+            "negative.toml",
+            format!("{base}speed = [[0.0, -0.5]]\n"),
+            "speed[0]",
+        ),
+    ];
+    for (name, text, field) in &cases {
+        let file = dir.join(name);
+        std::fs::write(&file, text).unwrap();
+        for sub in ["simulate", "compare"] {
+            let mut args = vec![sub, "--scenario", file.to_str().unwrap()];
+            if sub == "simulate" {
+                args.extend(["--controller", "mbd"]);
+            }
+            let out = dir.join("o");
+            args.extend(["--out", out.to_str().unwrap()]);
+            let o = plant(&args);
+            let e = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(o.status.code(), Some(2), "{sub} {name}: {e}");
+            assert!(
+                e.contains(field) && e.contains(name),
+                "{sub} {name}: names `{field}` and the file: {e}"
+            );
+        }
+    }
+    let missing = dir.join("missing.toml");
+    let o = plant(&["compare", "--scenario", missing.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("missing.toml"));
+}
