@@ -11,6 +11,9 @@ use std::path::PathBuf;
 use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
+/// The tick at which memory is first sampled (after warm-up).
+pub const MEMORY_WARMUP_TICKS: usize = 1000;
+
 /// Ticks without any message after which a live controller is declared stalled...
 pub const STALL_TICKS: u32 = 3;
 /// ...but never after less silence than this (a paced 1 kHz tick is shorter than the
@@ -53,6 +56,8 @@ pub struct HilOptions {
     pub safe_command: (f64, f64),
     /// Ticks of silence that make a live controller stalled.
     pub stall_ticks: u32,
+    /// Keep every row for trajectory.csv and the metrics (off for soaks: constant memory).
+    pub keep_trajectory: bool,
 }
 
 /// Percentiles of a set of nanosecond samples.
@@ -63,19 +68,88 @@ pub struct Percentiles {
     pub max: u64,
 }
 
-impl Percentiles {
-    pub fn of(samples: &mut [u64]) -> Self {
-        if samples.is_empty() {
-            return Percentiles::default();
-        }
-        samples.sort_unstable();
-        let at = |q: f64| samples[((samples.len() - 1) as f64 * q).round() as usize];
-        Percentiles {
-            p50: at(0.5),
-            p99: at(0.99),
-            max: samples[samples.len() - 1],
+/// Nanosecond samples in fixed memory (a soak of 10^6 ticks must not grow): 16 buckets per
+/// octave, so p50 and p99 are exact to 1/16 octave (4.4 %, reported at the bucket's lower
+/// edge); the maximum is exact.
+pub struct Histogram {
+    counts: Vec<u64>,
+    n: u64,
+    max: u64,
+}
+
+impl Default for Histogram {
+    fn default() -> Self {
+        Histogram {
+            counts: vec![0; 64 * 16],
+            n: 0,
+            max: 0,
         }
     }
+}
+
+impl Histogram {
+    fn bucket(v: u64) -> usize {
+        if v < 16 {
+            return v as usize;
+        }
+        let octave = 63 - v.leading_zeros() as usize; // >= 4
+        let sub = ((v >> (octave - 4)) & 15) as usize;
+        octave * 16 + sub
+    }
+
+    fn lower_edge(b: usize) -> u64 {
+        if b < 64 {
+            return b as u64;
+        }
+        let (octave, sub) = (b / 16, (b % 16) as u64);
+        (16 + sub) << (octave - 4)
+    }
+
+    pub fn record(&mut self, v: u64) {
+        let b = Self::bucket(v).min(self.counts.len() - 1);
+        self.counts[b] += 1;
+        self.n += 1;
+        self.max = self.max.max(v);
+    }
+
+    fn quantile(&self, q: f64) -> u64 {
+        let target = ((self.n as f64 - 1.0) * q).round() as u64;
+        let mut seen = 0;
+        for (b, c) in self.counts.iter().enumerate() {
+            seen += c;
+            if seen > target {
+                return Self::lower_edge(b).min(self.max);
+            }
+        }
+        self.max
+    }
+
+    pub fn percentiles(&self) -> Percentiles {
+        if self.n == 0 {
+            return Percentiles::default();
+        }
+        Percentiles {
+            p50: self.quantile(0.5),
+            p99: self.quantile(0.99),
+            max: self.max,
+        }
+    }
+}
+
+/// Resident memory of a process in KiB (Linux /proc), if readable.
+pub fn rss_kib(pid: u32) -> Option<u64> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmRSS:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
+}
+
+/// Resident memory of both processes, after warm-up and at the end of the run.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct MemorySample {
+    pub plant_rss_kib_start: Option<u64>,
+    pub plant_rss_kib_end: Option<u64>,
+    pub node_rss_kib_start: Option<u64>,
+    pub node_rss_kib_end: Option<u64>,
 }
 
 /// A fault of the controller seen by the plant.
@@ -104,12 +178,20 @@ pub struct IpcSummary {
     pub deadline_misses: usize,
     /// Paced: ticks the plant itself started more than half a period late.
     pub plant_overruns: usize,
+    /// Commands for earlier states (late or out of order), dropped.
+    pub stale_commands: usize,
+    /// Repeated copies of a command, dropped.
+    pub duplicate_commands: usize,
+    /// Commands for states not sent yet, dropped.
+    pub future_commands: usize,
     pub round_trip_ns: Percentiles,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tick_jitter_ns: Option<Percentiles>,
     /// Mean wall time of Controller::step inside the node.
     pub controller_step_ns_mean: f64,
     pub ticks_per_second: f64,
+    /// Resident memory of both processes after warm-up and at the end.
+    pub memory: MemorySample,
     pub faults: Vec<Fault>,
 }
 
@@ -229,11 +311,15 @@ pub fn run_hil(scenario: &Scenario, opts: &HilOptions) -> Result<HilResult, Plan
     let ticks = scenario.ticks();
     let period = Duration::from_secs_f64(scenario.ts / opts.rate_scale.max(1e-9));
     let mut rows: Vec<Row> = Vec::with_capacity(ticks);
-    let mut round_trips = Vec::with_capacity(ticks);
-    let mut jitters = Vec::new();
+    let mut round_trips = Histogram::default();
+    let mut jitters = Histogram::default();
+    let mut memory = MemorySample::default();
+    let node_pid = child.0.as_ref().map(|c| c.id());
+    let mut done = 0usize;
     let mut faults: Vec<Fault> = Vec::new();
     let (mut misses, mut consecutive, mut silent, mut overruns) = (0usize, 0u32, 0u32, 0usize);
     let mut last_heard = Instant::now();
+    let (mut stale_commands, mut duplicate_commands, mut future_commands) = (0usize, 0usize, 0usize);
     let (mut step_ns_sum, mut answered) = (0.0f64, 0usize);
     let mut last: Option<CommandMsg> = None;
     let mut applied = (0.0, 0.0);
@@ -254,7 +340,7 @@ pub fn run_hil(scenario: &Scenario, opts: &HilOptions) -> Result<HilResult, Plan
             while Instant::now() < scheduled {
                 std::hint::spin_loop();
             }
-            jitters.push(Instant::now().saturating_duration_since(scheduled).as_nanos() as u64);
+            jitters.record(Instant::now().saturating_duration_since(scheduled).as_nanos() as u64);
         }
         let s = plant.state;
         if in_fault.is_some() {
@@ -284,13 +370,17 @@ pub fn run_hil(scenario: &Scenario, opts: &HilOptions) -> Result<HilResult, Plan
                 }
             }
         };
-        let (reply, stale) = ep.wait_command(k as u64, deadline, opts.wait).map_err(bridge)?;
-        if stale > 0 || reply.is_some() {
+        let w = ep.wait_command(k as u64, deadline, opts.wait).map_err(bridge)?;
+        let stale = w.stale;
+        stale_commands += w.stale;
+        duplicate_commands += w.duplicates;
+        future_commands += w.future;
+        if w.stale > 0 || w.reply.is_some() {
             last_heard = Instant::now();
         }
-        match reply {
+        match w.reply {
             Some(c) => {
-                round_trips.push(sent.elapsed().as_nanos() as u64);
+                round_trips.record(sent.elapsed().as_nanos() as u64);
                 consecutive = 0;
                 silent = 0;
                 if in_fault.take().is_some() {
@@ -347,7 +437,12 @@ pub fn run_hil(scenario: &Scenario, opts: &HilOptions) -> Result<HilResult, Plan
             }
         }
         let tele = last.unwrap_or_default();
-        rows.push(Row {
+        done += 1;
+        if k == ticks.min(MEMORY_WARMUP_TICKS) {
+            memory.plant_rss_kib_start = rss_kib(std::process::id());
+            memory.node_rss_kib_start = node_pid.and_then(rss_kib);
+        }
+        let row = Row {
             t,
             x: s.x,
             y: s.y,
@@ -372,7 +467,10 @@ pub fn run_hil(scenario: &Scenario, opts: &HilOptions) -> Result<HilResult, Plan
             } else {
                 0
             },
-        });
+        };
+        if opts.keep_trajectory {
+            rows.push(row);
+        }
         if let Some(since) = in_fault {
             if opts.on_fault == OnFault::Stop {
                 failed = Some(format!("controller fault at tick {k} (t = {t:.1} s)"));
@@ -400,12 +498,14 @@ pub fn run_hil(scenario: &Scenario, opts: &HilOptions) -> Result<HilResult, Plan
     let wall = start.elapsed().as_secs_f64();
     // End of run: the node exits on this (a dead plant is noticed by the node itself).
     let _ = ep.publish_state(&StateMsg {
-        seq: rows.len() as u64,
-        t: rows.len() as f64 * scenario.ts,
+        seq: done as u64,
+        t: done as f64 * scenario.ts,
         state: plant.state.to_array(),
         status: STATE_END,
         _reserved: 0,
     });
+    memory.plant_rss_kib_end = rss_kib(std::process::id());
+    memory.node_rss_kib_end = node_pid.and_then(rss_kib);
     drop(child);
     let ipc = IpcSummary {
         mode: match opts.mode {
@@ -418,17 +518,21 @@ pub fn run_hil(scenario: &Scenario, opts: &HilOptions) -> Result<HilResult, Plan
             "event".into()
         },
         service,
-        ticks: rows.len(),
+        ticks: done,
         deadline_misses: misses,
         plant_overruns: overruns,
-        round_trip_ns: Percentiles::of(&mut round_trips),
-        tick_jitter_ns: (opts.mode == HilMode::Paced).then(|| Percentiles::of(&mut jitters)),
+        stale_commands,
+        duplicate_commands,
+        future_commands,
+        round_trip_ns: round_trips.percentiles(),
+        tick_jitter_ns: (opts.mode == HilMode::Paced).then(|| jitters.percentiles()),
         controller_step_ns_mean: if answered > 0 {
             step_ns_sum / answered as f64
         } else {
             0.0
         },
-        ticks_per_second: rows.len() as f64 / wall.max(1e-9),
+        ticks_per_second: done as f64 / wall.max(1e-9),
+        memory,
         faults,
     };
     let sim = SimResult {

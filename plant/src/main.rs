@@ -168,6 +168,9 @@ enum Command {
         /// Ticks without any message from a live controller that make it stalled (at least 20 ms).
         #[arg(long, default_value_t = 3)]
         stall_ticks: u32,
+        /// Keep no rows (soak runs: constant memory); writes summary.json only.
+        #[arg(long)]
+        no_trajectory: bool,
         /// Output directory [default: out/<scenario>-<controller>-hil].
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
@@ -306,6 +309,7 @@ fn run(cli: Cli) -> Result<(), PlantError> {
             reconnect_timeout,
             safe_command,
             stall_ticks,
+            no_trajectory,
             out,
         } => {
             let sc = Scenario::load(&scenario)?;
@@ -356,13 +360,17 @@ fn run(cli: Cli) -> Result<(), PlantError> {
                 reconnect_timeout: Duration::from_secs_f64(reconnect_timeout),
                 safe_command: safe,
                 stall_ticks: stall_ticks.max(1),
+                keep_trajectory: !no_trajectory,
             };
             let out =
                 out.unwrap_or_else(|| PathBuf::from(format!("out/{}-{}-hil", sc.name, controller.name())));
             ensure_dir(&out)?;
             let res = run_hil(&sc, &opts)?;
-            write_trajectory(&out.join("trajectory.csv"), &res.sim.rows)?;
+            if !no_trajectory {
+                write_trajectory(&out.join("trajectory.csv"), &res.sim.rows)?;
+            }
             let mut summary = summarize(&sc, controller.name(), &res.precision, &res.sim, false);
+            summary.ticks = res.ipc.ticks;
             summary.ipc = Some(res.ipc.clone());
             write_summary(&out.join("summary.json"), &summary)?;
             let ipc = &res.ipc;

@@ -162,6 +162,19 @@ fn wait_until(
     }
 }
 
+/// What one wait for a command saw.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct CommandWait {
+    /// The answer to the state waited for.
+    pub reply: Option<CommandMsg>,
+    /// Answers to earlier states (late, or out of order).
+    pub stale: usize,
+    /// Further copies of the answer.
+    pub duplicates: usize,
+    /// Answers carrying a sequence number not sent yet.
+    pub future: usize,
+}
+
 /// The plant's side.
 pub struct PlantEndpoint {
     node: Node<Ipc>,
@@ -241,30 +254,37 @@ impl PlantEndpoint {
         Ok(())
     }
 
-    /// Waits for the command answering state `seq` until `deadline`. Older commands (late
-    /// answers to earlier states) are dropped but counted: they prove the controller is
-    /// alive, only slow. `None` is a deadline miss.
+    /// Waits for the command answering state `seq` until `deadline`. Commands for other
+    /// states (late answers, or out of order) are dropped but counted: they prove the
+    /// controller is alive, only slow. A second copy of the answer is a duplicate, counted
+    /// and dropped. `reply: None` is a deadline miss.
     pub fn wait_command(
         &self,
         seq: u64,
         deadline: Instant,
         mode: WaitMode,
-    ) -> Result<(Option<CommandMsg>, usize), BridgeError> {
-        let mut got = None;
-        let mut stale = 0;
+    ) -> Result<CommandWait, BridgeError> {
+        let mut w = CommandWait::default();
         let sub = &self.command_sub;
         wait_until(&self.command_ready, mode, deadline, || {
             while let Some(sample) = sub.receive().map_err(err("receive command"))? {
                 let c = *sample;
                 if c.seq == seq {
-                    got = Some(c);
+                    if w.reply.is_some() {
+                        w.duplicates += 1;
+                    } else {
+                        w.reply = Some(c);
+                    }
+                } else if c.seq < seq {
+                    w.stale += 1;
                 } else {
-                    stale += 1;
+                    // An answer to a state not sent yet: impossible from a correct node.
+                    w.future += 1;
                 }
             }
-            Ok(got.is_some())
+            Ok(w.reply.is_some())
         })?;
-        Ok((got, stale))
+        Ok(w)
     }
 
     /// Cleans up dead nodes (a killed controller); returns how many were cleaned.

@@ -8,5 +8,5 @@
 pub mod endpoint;
 pub mod messages;
 
-pub use endpoint::{BridgeError, ControllerEndpoint, PlantEndpoint, WaitMode};
+pub use endpoint::{BridgeError, CommandWait, ControllerEndpoint, PlantEndpoint, WaitMode};
 pub use messages::{CommandMsg, ConfigMsg, StateMsg, STATE_END, STATE_RUN};

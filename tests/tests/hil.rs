@@ -370,3 +370,191 @@ fn a_paced_run_reports_its_deadline_misses_and_jitter() {
     let tps = ipc["ticks_per_second"].as_f64().unwrap();
     assert!(tps > 900.0 && tps < 1010.0, "paced at 1 kHz: {tps}");
 }
+
+/// SIGSTOP freezes the node: alive but silent, so `stalled`, within 3 ticks.
+#[test]
+fn a_sigstopped_controller_is_stalled() {
+    let dir = scratch("hil-sigstop");
+    let svc = service("sigstop");
+    let sc = short_scenario(&dir, 60.0);
+    let out = dir.join("hil");
+    let mut node = Command::new(node_bin())
+        .args(["--service", &svc])
+        .env("RUST_LOG", "info")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let plant = Command::new(plant_bin())
+        .args([
+            "hil",
+            "--scenario",
+            sc.to_str().unwrap(),
+            "--controller",
+            "smpc",
+            "--mode",
+            "paced",
+        ])
+        .args(["--rate-scale", "10", "--service", &svc, "--out"])
+        .arg(&out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Stop the node only once it serves the run (its log says so).
+    let mut log = std::io::BufReader::new(node.stderr.take().unwrap());
+    let mut line = String::new();
+    loop {
+        line.clear();
+        let n = std::io::BufRead::read_line(&mut log, &mut line).unwrap();
+        assert!(n > 0, "controller-node ended before serving");
+        if line.contains("serving run") {
+            break;
+        }
+    }
+    std::thread::spawn(move || std::io::copy(&mut log, &mut std::io::sink()));
+    std::thread::sleep(Duration::from_millis(800));
+    let pid = node.id().to_string();
+    assert!(Command::new("kill")
+        .args(["-STOP", &pid])
+        .status()
+        .unwrap()
+        .success());
+    let o = plant.wait_with_output().unwrap();
+    let _ = Command::new("kill").args(["-CONT", &pid]).status();
+    let _ = node.kill();
+    let _ = node.wait();
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    let f = &summary(&out)["ipc"]["faults"][0];
+    assert_eq!(f["kind"], "stalled", "{f}");
+    assert_eq!(f["detected_after_ticks"], 3);
+}
+
+/// A node that answers every state 15 ms late on a 10 ms tick: deadline misses counted and
+/// the last command held, the late answers counted as stale, and no fault (slow, not dead).
+#[test]
+fn a_slow_controller_is_counted_not_faulted() {
+    let dir = scratch("hil-slow");
+    let svc = service("slow");
+    let sc = short_scenario(&dir, 20.0);
+    let out = dir.join("hil");
+    let mut node = start_node(&svc, &["--delay-ms", "15"]);
+    let o = run(&[
+        "hil",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--controller",
+        "mbd",
+        "--mode",
+        "paced",
+        "--rate-scale",
+        "10",
+        "--service",
+        &svc,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let _ = node.wait();
+    assert!(o.status.success(), "{}", text(&o));
+    let ipc = &summary(&out)["ipc"];
+    assert_eq!(ipc["faults"].as_array().unwrap().len(), 0, "{ipc}");
+    assert!(ipc["deadline_misses"].as_u64().unwrap() > 100, "{ipc}");
+    assert!(ipc["stale_commands"].as_u64().unwrap() > 50, "{ipc}");
+}
+
+/// Repeated and out-of-order commands (the node's fault injection) are dropped by their
+/// sequence numbers and counted: the lockstep trajectory stays byte-identical.
+#[test]
+fn repeated_and_out_of_order_commands_are_dropped_and_counted() {
+    let dir = scratch("hil-seq");
+    let sim = dir.join("sim");
+    let o = run(&[
+        "simulate",
+        "--scenario",
+        "paper",
+        "--controller",
+        "mbd",
+        "--out",
+        sim.to_str().unwrap(),
+    ]);
+    assert!(o.status.success());
+    for (fault, key) in [("duplicate", "duplicate_commands"), ("stale", "stale_commands")] {
+        let svc = service(fault);
+        let mut node = start_node(&svc, &["--fault-after", "100", "--fault", fault]);
+        let out = dir.join(fault);
+        let o = run(&[
+            "hil",
+            "--scenario",
+            "paper",
+            "--controller",
+            "mbd",
+            "--mode",
+            "lockstep",
+            "--service",
+            &svc,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let _ = node.wait();
+        assert!(o.status.success(), "{fault}: {}", text(&o));
+        let ipc = &summary(&out)["ipc"];
+        // 3,900 answers after the 100th carry the fault; a copy that arrives after the plant
+        // moved on is counted as stale rather than duplicate.
+        let dropped = ipc[key].as_u64().unwrap()
+            + ipc["stale_commands"].as_u64().unwrap() * (fault == "duplicate") as u64;
+        assert!(
+            dropped >= 3890 && ipc[key].as_u64().unwrap() > 1000,
+            "{fault}: {ipc}"
+        );
+        assert_eq!(ipc["faults"].as_array().unwrap().len(), 0);
+        assert!(
+            std::fs::read(out.join("trajectory.csv")).unwrap()
+                == std::fs::read(sim.join("trajectory.csv")).unwrap(),
+            "{fault}: the trajectory must not change"
+        );
+    }
+}
+
+/// A shortened soak (the full one is 10^6 ticks, see the README): lockstep, no deadline
+/// misses, resident memory of both processes flat between warm-up and the end.
+#[test]
+fn soak_lockstep_memory_stays_flat() {
+    let dir = scratch("hil-soak");
+    let ticks: u64 = std::env::var("SOAK_TICKS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(100_000);
+    let sc = short_scenario(&dir, ticks as f64 / 10.0);
+    let out = dir.join("soak");
+    let o = run(&[
+        "hil",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--controller",
+        "mbd",
+        "--mode",
+        "lockstep",
+        "--spawn-controller",
+        "--no-trajectory",
+        "--deadline-ms",
+        "1000",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let ipc = &summary(&out)["ipc"];
+    eprintln!("soak: {ipc}");
+    assert_eq!(ipc["ticks"].as_u64().unwrap(), ticks);
+    assert_eq!(ipc["deadline_misses"], 0, "{ipc}");
+    assert!(!out.join("trajectory.csv").exists());
+    let m = &ipc["memory"];
+    let kib = |k: &str| m[k].as_u64().unwrap_or_else(|| panic!("{k} not sampled: {m}"));
+    assert!(
+        kib("node_rss_kib_end") <= kib("node_rss_kib_start") + 64,
+        "node memory grew: {m}"
+    );
+    assert!(
+        kib("plant_rss_kib_end") <= kib("plant_rss_kib_start") + 256,
+        "plant memory grew: {m}"
+    );
+}

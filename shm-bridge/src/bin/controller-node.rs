@@ -25,6 +25,10 @@ enum FaultArg {
     Abort,
     /// Stop answering (sleep) without exiting.
     Stall,
+    /// Publish every command twice from then on (a repeated message).
+    Duplicate,
+    /// Publish a copy of the previous command before each new one (out of order).
+    Stale,
 }
 
 #[derive(Parser)]
@@ -54,6 +58,9 @@ struct Args {
     fault_after: Option<u64>,
     #[arg(long, value_enum, default_value = "abort")]
     fault: FaultArg,
+    /// Fault injection for tests: wait this long before answering each state (a slow controller).
+    #[arg(long, default_value_t = 0.0)]
+    delay_ms: f64,
 }
 
 fn main() -> ExitCode {
@@ -96,15 +103,28 @@ fn serve<T: Real>(args: &Args) -> Result<(), String> {
         args.service
     );
     let mut answered: u64 = 0;
+    let mut last_seq: Option<u64> = None;
+    let mut previous: Option<CommandMsg> = None;
+    let mut dropped: u64 = 0;
     let idle = Duration::from_secs_f64(args.idle_check);
     loop {
         let Some(s) = ep.wait_state(idle, wait).map_err(|e| e.to_string())? else {
             if ep.plant_gone() {
-                log::info!("controller-node: the plant is gone; exiting");
+                log::info!("controller-node: the plant is gone; exiting ({dropped} states dropped)");
                 return Ok(());
             }
             continue;
         };
+        if last_seq.is_some_and(|l| s.seq <= l) {
+            // A repeated or out-of-order state: answered already (or older than one that was).
+            log::warn!(
+                "controller-node: dropping state {} (last answered {:?})",
+                s.seq,
+                last_seq
+            );
+            dropped += 1;
+            continue;
+        }
         if s.status == STATE_END {
             log::info!("controller-node: the plant ended the run");
             return Ok(());
@@ -121,8 +141,22 @@ fn serve<T: Real>(args: &Args) -> Result<(), String> {
         let t0 = Instant::now();
         let out: StepOutput<T> = ctl.step(&m, &mut controller::NoClock);
         let step_ns = t0.elapsed().as_nanos() as u64;
-        ep.publish_command(&CommandMsg::from_step(s.seq, s.t, &out, step_ns))
-            .map_err(|e| e.to_string())?;
+        if args.delay_ms > 0.0 {
+            std::thread::sleep(Duration::from_secs_f64(args.delay_ms / 1000.0));
+        }
+        let cmd = CommandMsg::from_step(s.seq, s.t, &out, step_ns);
+        let injecting = args.fault_after.is_some_and(|n| answered >= n);
+        if injecting && args.fault == FaultArg::Stale {
+            if let Some(p) = previous {
+                ep.publish_command(&p).map_err(|e| e.to_string())?;
+            }
+        }
+        ep.publish_command(&cmd).map_err(|e| e.to_string())?;
+        if injecting && args.fault == FaultArg::Duplicate {
+            ep.publish_command(&cmd).map_err(|e| e.to_string())?;
+        }
+        previous = Some(cmd);
+        last_seq = Some(s.seq);
         answered += 1;
         if args.fault_after == Some(answered) {
             match args.fault {
@@ -130,6 +164,7 @@ fn serve<T: Real>(args: &Args) -> Result<(), String> {
                 FaultArg::Stall => loop {
                     std::thread::sleep(Duration::from_secs(3600));
                 },
+                FaultArg::Duplicate | FaultArg::Stale => {}
             }
         }
     }
