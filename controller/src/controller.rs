@@ -10,6 +10,17 @@ use crate::qp::{QpInfo, QpSettings, QpStatus};
 use crate::real::Real;
 use crate::surge::{added_resistance, SurgeMethod, SurgeModelForm, SurgeMpc};
 
+/// Plausibility limits of a measurement: beyond them it is refused like a NaN. A finite but
+/// absurd value (1e300 m/s) would otherwise overflow the predictions and, through the
+/// adaptive LOS integrator, poison every later tick.
+pub const MAX_POSITION: f64 = 1.0e7;
+/// m/s, for u and v.
+pub const MAX_SPEED: f64 = 50.0;
+/// rad/s.
+pub const MAX_YAW_RATE: f64 = 50.0;
+/// rad (psi may be unwrapped; 1e6 rad is ~160,000 turns).
+pub const MAX_HEADING: f64 = 1.0e6;
+
 /// The longest gap between two measurements, in sample times, that is not a time jump.
 pub const MAX_SAMPLE_GAP: f64 = 10.0;
 
@@ -86,8 +97,9 @@ pub enum StepStatus {
     Ok,
     /// A QP was not optimal; its increment came from the fallback (shifted plan, clamped).
     QpFallback,
-    /// The measurement held a NaN or infinite value: a safe command was returned and the
-    /// controller state was not touched.
+    /// The measurement held a NaN or infinite value, or one beyond the plausibility limits
+    /// ([`MAX_POSITION`], [`MAX_SPEED`], [`MAX_YAW_RATE`], [`MAX_HEADING`]): a safe command
+    /// was returned and the controller state was not touched.
     InvalidMeasurement,
     /// An operating-point change could not be set up; the previous models stay in use.
     ReconfigureFailed,
@@ -299,14 +311,19 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
     /// MPC -> command (the data path of shared/notes/design.md).
     pub fn step<C: Clock>(&mut self, m: &Measurement<T>, clock: &mut C) -> StepOutput<T> {
         let mut out = StepOutput::default();
-        let finite = [m.t, m.x, m.y, m.psi, m.u, m.v, m.r]
-            .iter()
-            .all(|v| v.is_finite());
-        if !finite {
+        let within = |v: T, limit: f64| v.is_finite() && v.abs() <= T::of(limit);
+        let plausible = m.t.is_finite()
+            && within(m.x, MAX_POSITION)
+            && within(m.y, MAX_POSITION)
+            && within(m.psi, MAX_HEADING)
+            && within(m.u, MAX_SPEED)
+            && within(m.v, MAX_SPEED)
+            && within(m.r, MAX_YAW_RATE);
+        if !plausible {
             out.status = StepStatus::InvalidMeasurement;
             out.command = self.safe_command();
             self.last = out.command;
-            log::warn!("controller: measurement with a non-finite value, safe command");
+            log::warn!("controller: measurement non-finite or beyond the plausibility limits, safe command");
             return out;
         }
         if let Some(prev) = self.last_t {

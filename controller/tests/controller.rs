@@ -194,3 +194,17 @@ fn an_infeasible_heading_qp_falls_back_to_a_clamped_command() {
     assert_eq!(s.qp.status, QpStatus::Optimal);
     assert!(!s.fallback);
 }
+
+#[test]
+fn absurd_finite_measurements_are_refused_and_do_not_poison_later_ticks() {
+    let mut c = PaperController::new(config(SurgeMethod::Mbd)).unwrap();
+    assert_eq!(c.step(&meas(0.0), &mut NoClock).status, StepStatus::Ok);
+    let mut m = meas(0.1);
+    m.u = 1e300; // finite, absurd: would overflow the adaptive LOS integrator
+    assert_eq!(c.step(&m, &mut NoClock).status, StepStatus::InvalidMeasurement);
+    for k in 2..30 {
+        let o = c.step(&meas(k as f64 * 0.1), &mut NoClock);
+        assert_eq!(o.status, StepStatus::Ok, "tick {k} after the absurd one");
+        assert!(o.telemetry.guidance.psi_d.is_finite());
+    }
+}
