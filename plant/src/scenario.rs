@@ -37,8 +37,9 @@ pub struct Scenario {
     #[serde(default)]
     pub guidance: GuidanceSection,
     #[serde(default)]
+    #[serde(deserialize_with = "heading_section")]
     pub heading: MpcSection,
-    #[serde(default = "MpcSection::surge_default")]
+    #[serde(default = "MpcSection::surge_default", deserialize_with = "surge_section")]
     pub surge: MpcSection,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub disturbance: Option<Disturbance>,
@@ -95,7 +96,9 @@ impl Default for GuidanceSection {
     }
 }
 
-/// One MPC: horizons (which must equal the compiled sizes), weights, limits.
+/// One MPC: horizons (which must equal the compiled sizes), weights, limits. A section in a
+/// file may give any subset of the fields; the rest are that MPC's defaults (the heading's
+/// and the surge's differ, so each section is read through [`PartialMpc`]).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct MpcSection {
@@ -123,6 +126,41 @@ impl Default for MpcSection {
             model: None,
         }
     }
+}
+
+/// A `[heading]` or `[surge]` section as written: every field optional.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PartialMpc {
+    np: Option<usize>,
+    nu: Option<usize>,
+    q: Option<f64>,
+    r: Option<f64>,
+    tau_max: Option<f64>,
+    dtau_max: Option<f64>,
+    model: Option<String>,
+}
+
+impl PartialMpc {
+    fn over(self, d: MpcSection) -> MpcSection {
+        MpcSection {
+            np: self.np.unwrap_or(d.np),
+            nu: self.nu.unwrap_or(d.nu),
+            q: self.q.unwrap_or(d.q),
+            r: self.r.unwrap_or(d.r),
+            tau_max: self.tau_max.unwrap_or(d.tau_max),
+            dtau_max: self.dtau_max.unwrap_or(d.dtau_max),
+            model: self.model.or(d.model),
+        }
+    }
+}
+
+fn heading_section<'de, D: serde::Deserializer<'de>>(d: D) -> Result<MpcSection, D::Error> {
+    Ok(PartialMpc::deserialize(d)?.over(MpcSection::default()))
+}
+
+fn surge_section<'de, D: serde::Deserializer<'de>>(d: D) -> Result<MpcSection, D::Error> {
+    Ok(PartialMpc::deserialize(d)?.over(MpcSection::surge_default()))
 }
 
 impl MpcSection {
@@ -267,12 +305,17 @@ impl Scenario {
         }
         let text = std::fs::read_to_string(path)
             .map_err(|e| PlantError::usage(format!("cannot read scenario file {}: {e}", path.display())))?;
+        Self::load_str(&text, &path.display().to_string())
+    }
+
+    /// Parses and checks scenario TOML; `file` names it in the errors.
+    pub fn load_str(text: &str, file: &str) -> Result<Self, PlantError> {
         // toml's message names the field (unknown, missing, or of the wrong type) and the line.
-        let s: Scenario = toml::from_str(&text)
-            .map_err(|e| PlantError::usage(format!("scenario file {}: {e}", path.display())))?;
+        let s: Scenario =
+            toml::from_str(text).map_err(|e| PlantError::usage(format!("scenario file {file}: {e}")))?;
         s.validate()
             .and_then(|()| s.check_controller())
-            .map_err(|e| PlantError::usage(format!("scenario file {}: {e}", path.display())))?;
+            .map_err(|e| PlantError::usage(format!("scenario file {file}: {e}")))?;
         Ok(s)
     }
 
