@@ -3,8 +3,8 @@
 
 use crate::error::PlantError;
 use crate::scenario::Scenario;
-use crate::sim::{DisturbanceSource, Plant, Row, SimResult, Timing};
-use controller::{SurgeMethod, VesselParams};
+use crate::sim::{Plant, Row, SimResult, Timing};
+use controller::SurgeMethod;
 use serde::Serialize;
 use shm_bridge::{CommandMsg, ConfigMsg, PlantEndpoint, StateMsg, WaitMode, STATE_END, STATE_RUN};
 use std::path::PathBuf;
@@ -303,11 +303,7 @@ pub fn run_hil(scenario: &Scenario, opts: &HilOptions) -> Result<HilResult, Plan
         std::thread::sleep(Duration::from_millis(1));
     }
 
-    let mut plant = Plant::new(
-        VesselParams::named(scenario.param_set()),
-        scenario.initial_state(),
-    )?;
-    let mut dist = DisturbanceSource::new(scenario.disturbance.clone(), scenario.ts, opts.seed)?;
+    let (mut plant, mut dist) = Plant::for_scenario(scenario, opts.seed)?;
     let ticks = scenario.ticks();
     let period = Duration::from_secs_f64(scenario.ts / opts.rate_scale.max(1e-9));
     let mut rows: Vec<Row> = Vec::with_capacity(ticks);

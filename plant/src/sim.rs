@@ -142,6 +142,20 @@ impl Plant {
         Ok(Plant { vessel, state })
     }
 
+    /// The plant of a scenario at its initial state, with its seeded disturbance source
+    /// (`seed` overrides the scenario's).
+    pub fn for_scenario(
+        scenario: &Scenario,
+        seed: Option<u64>,
+    ) -> Result<(Self, DisturbanceSource), PlantError> {
+        let plant = Plant::new(
+            VesselParams::named(scenario.param_set()),
+            scenario.initial_state(),
+        )?;
+        let dist = DisturbanceSource::new(scenario.disturbance.clone(), scenario.ts, seed)?;
+        Ok((plant, dist))
+    }
+
     /// Advances by `dt` with zero-order-hold inputs: ceil(dt / 0.01) equal RK4 steps.
     pub fn advance(&mut self, tau_x: f64, tau_z: f64, tau_ext: Vector3<f64>, dt: f64) {
         let n = ((dt / RK4_STEP) - 1e-9).ceil().max(1.0) as usize;
@@ -176,11 +190,7 @@ fn run<T: Real>(scenario: &Scenario, mut opts: SimOptions<'_>) -> Result<SimResu
         PaperController::<T>::new(config)
             .map_err(|e| PlantError::usage(format!("controller configuration: {e:?}")))?,
     );
-    let mut plant = Plant::new(
-        VesselParams::named(scenario.param_set()),
-        scenario.initial_state(),
-    )?;
-    let mut dist = DisturbanceSource::new(scenario.disturbance.clone(), scenario.ts, opts.seed)?;
+    let (mut plant, mut dist) = Plant::for_scenario(scenario, opts.seed)?;
     let ticks = scenario.ticks();
     let mut rows = Vec::with_capacity(ticks);
     let mut timing = Timing::default();
