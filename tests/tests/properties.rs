@@ -5,6 +5,8 @@
 //!   construction (must say Infeasible); a sample checked against clarabel's objective.
 //! - The controller's `step` on arbitrary measurements (random, NaN, infinite, time going
 //!   anywhere): never a panic, never a NaN, always inside the actuator limits.
+// Index loops over fixed-size matrices read like the equations.
+#![allow(clippy::needless_range_loop)]
 
 use controller::qp::{ActiveSetQp, QpSettings, QpStatus, RowStructure};
 use controller::selftest::paper_config;
@@ -360,7 +362,7 @@ fn step_on_arbitrary_measurements_never_panics_and_stays_in_limits() {
     let mut qp_why = std::collections::BTreeMap::new();
     for k in 0..n {
         if rng.random_bool(0.001) {
-            ctl = Box::new(PaperController::<f64>::new(paper_config(SurgeMethod::Mbd)).unwrap());
+            *ctl = PaperController::<f64>::new(paper_config(SurgeMethod::Mbd)).unwrap();
             prev = ctl.last_command();
             restarts += 1;
         }
