@@ -1,1 +1,19 @@
-//! Benchmarks arrive with the benchmark issue.
+//! Benchmarks of the MBD / SMPC controller: the QP solver against clarabel and OSQP on QP
+//! sequences recorded from closed-loop runs (`solver-compare`), the worst-case timing sweep
+//! over the built-in and randomized scenarios (`wcet`), criterion benches (`cargo bench`) and
+//! instruction counts on callgrind (`cargo bench --bench instructions`), plus the raw
+//! iceoryx2 round trip (`ipc-baseline`).
+//!
+//! The library holds what those share: a closed loop that can be stopped at any tick
+//! ([`closed_loop::Run`], the loop of `plant simulate` step by step), the QP records of the
+//! QP export ([`qpdata`]), the randomized scenarios ([`random`]), the solver adapters
+//! ([`solvers`]) and percentiles ([`stats`]).
+
+// Index loops over matrices read like the formulas (H[i][j], A x); see the controller crate.
+#![allow(clippy::needless_range_loop)]
+
+pub mod closed_loop;
+pub mod qpdata;
+pub mod random;
+pub mod solvers;
+pub mod stats;

@@ -21,7 +21,13 @@
 //!   triangular products for x_unc and nothing else of O(n^3);
 //! - the early exit: if x_unc is feasible it is the optimum, at O(n^2) cost;
 //! - the warm start keeps the last working set *and its LDL' factor* (the Gram matrix does not
-//!   depend on f or the bounds), so a tick whose active set did not change is one solve;
+//!   depend on f or the bounds), so a tick whose active set did not change is one solve; a
+//!   warm set most of whose multipliers come out negative is dropped for the empty one (half
+//!   the worst-case iterations when the plan flips);
+//! - iterative refinement of x runs once, when the plain iterate looks optimal, not after
+//!   every step (the steps between only pick the next constraint);
+//! - the products with R^-1 run over contiguous memory (R^-1 keeps its transpose in its lower
+//!   triangle) in axpy form, and the dot products in four partial sums, so they vectorize;
 //! - the constraint rows of both MPCs are cumulative sums (tau_{k+j} = tau_{k-1} + sum of the
 //!   increments, eqs (17b), (25b)): with [`RowStructure::CumulativeSum`] A x is a prefix sum.
 //!
@@ -112,8 +118,12 @@ pub struct ActiveSetQp<T, const N: usize, const M: usize> {
     settings: QpSettings<T>,
     ready: bool,
     structure: RowStructure,
-    /// The Cholesky factor R of H = R'R, upper triangular, and its inverse.
+    /// The Cholesky factor R of H = R'R, upper triangular.
     r: [[T; N]; N],
+    /// R^-1 (upper triangular) with its transpose in the lower triangle: row i holds column
+    /// i of R^-1 in 0..=i and row i of R^-1 in i..N. Both are needed contiguous: the rows are
+    /// the bound constraints in u-space, and R^-1 w is formed as a sum of columns (axpy
+    /// form, which vectorizes) instead of dot products over strided columns.
     rinv: [[T; N]; N],
     /// The general rows A (kept for A x in the dense case).
     a: [[T; N]; M],
@@ -341,6 +351,12 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
                 self.rinv[i][j] = s / r[i][i];
             }
         }
+        // The transpose into the lower triangle (the back substitution reads only the upper).
+        for i in 0..N {
+            for j in i + 1..N {
+                self.rinv[j][i] = self.rinv[i][j];
+            }
+        }
         // Bound rows: row i of R^-1.
         for i in 0..N {
             let n2: T = self.rinv[i][i..].iter().fold(T::zero(), |s, v| s + *v * *v);
@@ -423,22 +439,18 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         self.uba = *uba;
         self.clear_skips();
 
-        // x_unc = -R^-1 R^-T f.
+        // x_unc = -R^-1 R^-T f. (R^-T f)_j = sum_{i <= j} rinv[i][j] f_i, accumulated row by
+        // row of R^-1 (contiguous); each sum is formed in the same order as a dot product.
         let mut t = [T::zero(); N];
-        for (j, tj) in t.iter_mut().enumerate() {
-            // (R^-T f)_j = sum_i rinv[i][j] f_i, rinv upper: i <= j.
-            let mut s = T::zero();
-            for i in 0..=j {
-                s += self.rinv[i][j] * f[i];
-            }
-            *tj = s;
-        }
         for i in 0..N {
-            let mut s = T::zero();
-            for j in i..N {
-                s += self.rinv[i][j] * t[j];
+            let fi = f[i];
+            for (tj, rij) in t[i..].iter_mut().zip(self.rinv[i][i..].iter()) {
+                *tj += *rij * fi;
             }
-            self.x_unc[i] = -s;
+        }
+        let s = self.mul_rinv(&t);
+        for i in 0..N {
+            self.x_unc[i] = -s[i];
         }
         self.v = t;
 
@@ -470,6 +482,29 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             }
         }
 
+        // A warm working set that no longer fits: if most of its members have a negative
+        // multiplier in its own Gram system (the plan flipped, e.g. when the heading error
+        // crosses +-pi and the reference jumps by 2 pi), removing them one dual step at a
+        // time costs about twice what a start from the empty set does (measured: 124 against
+        // 54 working-set changes at the worst tick of the sweep). Then it is dropped, which is
+        // counted as one working-set change.
+        let mut lam_star_fresh = false;
+        if self.nw > 0 {
+            self.solve_lambda_star();
+            let dual_tol = self.dual_tolerance();
+            let negative = self.lam_star[..self.nw]
+                .iter()
+                .filter(|l| **l < -dual_tol)
+                .count();
+            if 2 * negative > self.nw {
+                self.nw = 0;
+                self.clear_skips();
+                info.iterations += 1;
+            } else {
+                lam_star_fresh = true;
+            }
+        }
+
         let mut degenerate_run: u16 = 0;
         let mut last_added: Option<ConstraintId> = None;
         loop {
@@ -477,15 +512,14 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
                 info.status = QpStatus::IterationLimit;
                 break;
             }
-            self.solve_lambda_star();
+            if !lam_star_fresh {
+                self.solve_lambda_star();
+            }
+            lam_star_fresh = false;
             // Partial step toward lambda* if it has a negative component.
             let mut blocking: Option<usize> = None;
             let mut alpha = T::one();
-            // Multipliers carry a rounding error relative to their size.
-            let lam_size = self.lam_star[..self.nw]
-                .iter()
-                .fold(T::zero(), |m, v| m.max(v.abs()));
-            let dual_tol = self.settings.dual_tol + T::of(64.0) * T::EPS * lam_size;
+            let dual_tol = self.dual_tolerance();
             for k in 0..self.nw {
                 if self.lam_star[k] < -dual_tol {
                     let denom = self.lam[k] - self.lam_star[k];
@@ -524,9 +558,19 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             for k in 0..self.nw {
                 self.lam[k] = self.lam_star[k].max(T::zero());
             }
-            self.update_primal(true);
+            self.update_primal();
             let bland = degenerate_run >= self.settings.bland_after;
-            let Some((id, sign)) = self.most_violated(bland) else {
+            let mut next = self.most_violated(bland);
+            if next.is_none() && self.nw > 0 {
+                // No violation at the plain iterate: refine it (and the multipliers) on the
+                // KKT residuals and look again. Refining only here, not after every full
+                // step, costs one refinement per solve; the iterates between only choose
+                // the next constraint, which rounding-level errors in x do not change but
+                // for near ties, and a constraint taken in by rounding leaves again at once.
+                self.refine_primal();
+                next = self.most_violated(bland);
+            }
+            let Some((id, sign)) = next else {
                 info.status = QpStatus::Optimal;
                 break;
             };
@@ -546,7 +590,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             }
         }
         if info.status != QpStatus::Optimal {
-            self.update_primal(false);
+            self.update_primal();
         }
         info.active = self.nw as u16;
         info
@@ -606,6 +650,21 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         }
     }
 
+    /// R^-1 w, as the sum of w_j times column j of R^-1. Entry i sums its
+    /// terms j = i..N in ascending order, as the dot product of row i of R^-1 with w would.
+    #[inline]
+    fn mul_rinv(&self, w: &[T; N]) -> [T; N] {
+        let mut out = [T::zero(); N];
+        for j in 0..N {
+            let wj = w[j];
+            // Column j of R^-1: rows 0..=j, stored as row j's lower part.
+            for (o, c) in out[..=j].iter_mut().zip(self.rinv[j][..=j].iter()) {
+                *o += *c * wj;
+            }
+        }
+        out
+    }
+
     /// The normalized right-hand side d of constraint `id` on side `sign` (a_i u <= d_i).
     fn rhs(&self, id: ConstraintId, sign: i8) -> T {
         let id = id as usize;
@@ -632,16 +691,9 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     fn row_dot(&self, id: ConstraintId, w: &[T; N]) -> T {
         let id = id as usize;
         if id < N {
-            let s = self.rinv[id][id..]
-                .iter()
-                .zip(w[id..].iter())
-                .fold(T::zero(), |s, (a, b)| s + *a * *b);
-            s * self.bound_scale[id]
+            dot(&self.rinv[id][id..], &w[id..]) * self.bound_scale[id]
         } else {
-            self.mrow[id - N]
-                .iter()
-                .zip(w.iter())
-                .fold(T::zero(), |s, (a, b)| s + *a * *b)
+            dot(&self.mrow[id - N], w)
         }
     }
 
@@ -661,26 +713,43 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         }
     }
 
+    /// out -= c a for the normalized unsigned row a of constraint id, term by term as
+    /// `row_into` followed by an axpy would compute it (a bound row is zero left of id).
+    #[inline]
+    fn sub_row(&self, id: ConstraintId, c: T, out: &mut [T; N]) {
+        let id = id as usize;
+        if id < N {
+            let scale = self.bound_scale[id];
+            for (o, r) in out[id..].iter_mut().zip(self.rinv[id][id..].iter()) {
+                *o -= c * (*r * scale);
+            }
+        } else {
+            for (o, r) in out.iter_mut().zip(self.mrow[id - N].iter()) {
+                *o -= c * *r;
+            }
+        }
+    }
+
     /// Solves G_W y = b in place with the LDL' factor of the working set's Gram matrix.
     fn ldl_solve(&self, b: &mut [T; N]) {
         let n = self.nw;
         for i in 0..n {
-            let mut s = b[i];
-            for k in 0..i {
-                s -= self.ldl_l[i][k] * b[k];
-            }
-            b[i] = s;
+            let (done, rest) = b.split_at_mut(i);
+            rest[0] -= dot(&self.ldl_l[i][..i], done);
         }
         for i in 0..n {
             b[i] /= self.ldl_d[i];
         }
-        for i in (0..n).rev() {
-            let mut s = b[i];
-            for k in i + 1..n {
-                s -= self.ldl_l[k][i] * b[k];
-            }
-            b[i] = s;
-        }
+        ldl_back_solve(&self.ldl_l, n, b);
+    }
+
+    /// The dual tolerance for lambda*: the setting plus the rounding error the multipliers
+    /// carry relative to their size.
+    fn dual_tolerance(&self) -> T {
+        let lam_size = self.lam_star[..self.nw]
+            .iter()
+            .fold(T::zero(), |m, v| m.max(v.abs()));
+        self.settings.dual_tol + T::of(64.0) * T::EPS * lam_size
     }
 
     /// Solves G_W lambda* = -d_W.
@@ -693,44 +762,39 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         self.lam_star = b;
     }
 
-    /// u = -sum lambda_k s_k a_k, x = x_unc + R^-1 u.
-    ///
-    /// With `refine` (the working set is active, after a full dual step) one step of
-    /// iterative refinement of the KKT system follows. When x_unc is far outside the
-    /// feasible set, x is the small difference of two large vectors and carries an error of
-    /// order eps |x_unc| |R^-1|, in the active constraints and in stationarity alike. The
-    /// residuals, computed from x itself (R x + v - u and bound - A x), are accurate, and
-    /// one correction solve with the factors at hand (the LDL' of the working set, R^-1)
-    /// brings x to the accuracy the conditioning allows.
-    fn update_primal(&mut self, refine: bool) {
+    /// u = -sum lambda_k s_k a_k, x = x_unc + R^-1 u. (Not inlined, like
+    /// [`refine_primal`](Self::refine_primal): their scratch vectors then live only during
+    /// the call instead of in the frame of `solve`, which matters on a microcontroller.)
+    #[inline(never)]
+    fn update_primal(&mut self) {
         let mut u = [T::zero(); N];
-        let mut row = [T::zero(); N];
         for k in 0..self.nw {
-            self.row_into(self.w_id[k], &mut row);
             let c = self.lam[k] * T::of(self.w_sign[k] as f64);
-            for j in 0..N {
-                u[j] -= c * row[j];
-            }
+            self.sub_row(self.w_id[k], c, &mut u);
         }
         self.u = u;
+        let s = self.mul_rinv(&u);
         for i in 0..N {
-            let mut s = T::zero();
-            for j in i..N {
-                s += self.rinv[i][j] * u[j];
-            }
-            self.x[i] = self.x_unc[i] + s;
+            self.x[i] = self.x_unc[i] + s[i];
         }
-        if !refine || self.nw == 0 {
+    }
+
+    /// One step of iterative refinement of the KKT system of the working set (taken as
+    /// active) at the iterate of [`update_primal`](Self::update_primal). When x_unc is far
+    /// outside the feasible set, x is the small difference of two large vectors and carries
+    /// an error of order eps |x_unc| |R^-1|, in the active constraints and in stationarity
+    /// alike. The residuals, computed from x itself (R x + v - u and bound - A x), are
+    /// accurate, and one correction solve with the factors at hand (the LDL' of the working
+    /// set, R^-1) brings x to the accuracy the conditioning allows.
+    #[inline(never)]
+    fn refine_primal(&mut self) {
+        if self.nw == 0 {
             return;
         }
         // Stationarity residual in u-space, e = R x + v - u (zero in exact arithmetic).
         let mut e = [T::zero(); N];
         for i in 0..N {
-            let mut s = self.v[i] - self.u[i];
-            for j in i..N {
-                s += self.r[i][j] * self.x[j];
-            }
-            e[i] = s;
+            e[i] = (self.v[i] - self.u[i]) + dot(&self.r[i][i..], &self.x[i..]);
         }
         // Right-hand side rho_k + a_k e, with rho_k = s_k scale_k (bound_k - A_k x) the
         // residual of active constraint k.
@@ -757,19 +821,18 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         self.ldl_solve(&mut rhs);
         let mut da = [T::zero(); N];
         for k in 0..self.nw {
-            self.row_into(self.w_id[k], &mut row);
             let c = rhs[k] * T::of(self.w_sign[k] as f64);
-            for j in 0..N {
-                da[j] += c * row[j];
-            }
+            self.sub_row(self.w_id[k], -c, &mut da);
             self.lam[k] -= rhs[k];
         }
+        // e becomes dw = da - e (in place: this runs at the deepest point of a solve, and a
+        // microcontroller's stack is small).
+        for j in 0..N {
+            e[j] = da[j] - e[j];
+        }
+        let s = self.mul_rinv(&e);
         for i in 0..N {
-            let mut s = T::zero();
-            for j in i..N {
-                s += self.rinv[i][j] * (da[j] - e[j]);
-            }
-            self.x[i] += s;
+            self.x[i] += s[i];
             self.u[i] += da[i];
         }
     }
@@ -855,18 +918,15 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             let mut row = [T::zero(); N];
             self.row_into(id, &mut row);
             let sj = T::of(sign as f64);
-            let gamma = row.iter().fold(T::zero(), |s, v| s + *v * *v);
+            let gamma = dot(&row, &row);
             for k in 0..n {
                 self.tmp_g[k] = sj * T::of(self.w_sign[k] as f64) * self.row_dot(self.w_id[k], &row);
             }
             // Forward solve L y = g; r = D^-1 y; pivot = gamma - y' D^-1 y.
             let mut pivot = gamma;
             for i in 0..n {
-                let mut s = self.tmp_g[i];
-                for k in 0..i {
-                    s -= self.ldl_l[i][k] * self.tmp_g[k];
-                }
-                self.tmp_g[i] = s;
+                let (done, rest) = self.tmp_g.split_at_mut(i);
+                rest[0] -= dot(&self.ldl_l[i][..i], done);
             }
             for i in 0..n {
                 let r = self.tmp_g[i] / self.ldl_d[i];
@@ -890,13 +950,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
                 };
             }
             // Dependent: a_j = sum p_k a_k with p = L^-T r.
-            for i in (0..n).rev() {
-                let mut s = self.tmp_p[i];
-                for k in i + 1..n {
-                    s -= self.ldl_l[k][i] * self.tmp_p[k];
-                }
-                self.tmp_p[i] = s;
-            }
+            ldl_back_solve(&self.ldl_l, n, &mut self.tmp_p);
             // The violation of j given that the working set is active: a_j u - d_j =
             // sum p_k d_k - d_j, from the right-hand sides alone (no rounding of x). If it is
             // not positive, j only looked violated through rounding (a duplicate of a member,
@@ -981,6 +1035,40 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         self.nw = n - 1;
         self.clear_skips();
     }
+}
+
+/// Solves L' y = b in place for the unit lower triangular L of the leading n x n block,
+/// by columns of L' (rows of L, contiguous; the updates of a column vectorize).
+#[inline]
+fn ldl_back_solve<T: Real, const N: usize>(l: &[[T; N]; N], n: usize, b: &mut [T; N]) {
+    for k in (0..n).rev() {
+        let bk = b[k];
+        for (bi, lk) in b[..k].iter_mut().zip(l[k][..k].iter()) {
+            *bi -= *lk * bk;
+        }
+    }
+}
+
+/// The dot product of two slices (to the shorter length) in four partial sums: four
+/// independent chains of additions pipeline (and vectorize) where one chain waits on each
+/// addition's latency. Differs from the left-to-right sum by rounding only.
+#[inline(always)]
+fn dot<T: Real>(a: &[T], b: &[T]) -> T {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut ca = a.chunks_exact(4);
+    let mut cb = b.chunks_exact(4);
+    let (mut s0, mut s1, mut s2, mut s3) = (T::zero(), T::zero(), T::zero(), T::zero());
+    for (x, y) in (&mut ca).zip(&mut cb) {
+        s0 += x[0] * y[0];
+        s1 += x[1] * y[1];
+        s2 += x[2] * y[2];
+        s3 += x[3] * y[3];
+    }
+    for (x, y) in ca.remainder().iter().zip(cb.remainder().iter()) {
+        s0 += *x * *y;
+    }
+    (s0 + s1) + (s2 + s3)
 }
 
 enum AddOutcome {

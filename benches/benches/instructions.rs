@@ -1,0 +1,222 @@
+//! Instruction counts of single controller ticks on callgrind (valgrind), deterministic
+//! where wall-clock time on a shared machine is not: a change that makes a tick slower shows
+//! as a larger number. Counted, for the f64 `Controller::step` of one tick (collection on
+//! for that call only, `--toggle-collect`):
+//!
+//! - a typical tick: `paper`, MBD, tick 1000 (t = 100 s, on a straight leg);
+//! - the tick with the most heading-QP iterations over the built-in runs (both controllers);
+//! - the speed step of `paper` (tick 2000), which re-linearizes and re-factors both MPCs;
+//! - if the worst-case sweep's report exists (`WCET_JSON`, default `out/wcet/wcet.json`
+//!   of `cargo run --release -p benches --bin wcet -- --json out/wcet/wcet.json`): its worst
+//!   tick and its tick with the most iterations, replayed from the scenario TOML it wrote.
+//!
+//! `cargo bench -p benches --bench instructions` (needs valgrind; without it, says so and
+//! exits 0). The counts are also written to `<target>/callgrind/instructions.json`.
+
+use benches::closed_loop::{method_from_name, method_name, Run};
+use controller::{Measurement, NoClock, PaperController, StepOutput, SurgeMethod};
+use plant::scenario::BUILTIN;
+use plant::Scenario;
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const CHILD_ENV: &str = "MBD_CALLGRIND_SPEC";
+
+/// One counted tick: the scenario (a built-in name, or a TOML file), controller, tick.
+struct Case {
+    label: String,
+    scenario: String,
+    method: SurgeMethod,
+    tick: usize,
+}
+
+/// The tick under callgrind's collection (`--toggle-collect=mbd_callgrind_tick`).
+#[no_mangle]
+#[inline(never)]
+pub fn mbd_callgrind_tick(ctl: &mut PaperController<f64>, m: &Measurement<f64>) -> StepOutput<f64> {
+    ctl.step(m, &mut NoClock)
+}
+
+fn child(spec: &str) {
+    let v: Value = serde_json::from_str(spec).expect("spec");
+    let scenario = Scenario::load(v["scenario"].as_str().expect("scenario")).expect("scenario");
+    let method = method_from_name(v["controller"].as_str().expect("controller")).expect("controller");
+    let tick = v["tick"].as_u64().expect("tick") as usize;
+    let run = Run::at(&scenario, method, tick).expect("run");
+    let m = run.measurement();
+    let mut ctl = run.ctl.clone();
+    let out = mbd_callgrind_tick(std::hint::black_box(&mut ctl), std::hint::black_box(&m));
+    println!(
+        "{} {} {}",
+        out.telemetry.heading_qp.iterations, out.telemetry.surge_qp.iterations, out.telemetry.reconfigured
+    );
+}
+
+/// The first tick with the most heading-QP iterations over the built-in runs.
+fn builtin_most_iterations() -> (String, SurgeMethod, usize, u16) {
+    let mut best = (String::from("paper"), SurgeMethod::Mbd, 0usize, 0u16);
+    for name in BUILTIN {
+        let sc = Scenario::builtin(name).expect("built-in");
+        for method in [SurgeMethod::Smpc, SurgeMethod::Mbd] {
+            let mut run = Run::new(&sc, method).expect("run");
+            while !run.done() {
+                let k = run.tick;
+                let it = run.tick_with(&mut NoClock).telemetry.heading_qp.iterations;
+                if it > best.3 {
+                    best = (name.to_string(), method, k, it);
+                }
+            }
+        }
+    }
+    best
+}
+
+/// The worst tick and the tick with the most iterations of a wcet report.
+fn sweep_cases(path: &Path, tmp: &Path) -> Vec<Case> {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return Vec::new();
+    };
+    let Ok(v) = serde_json::from_str::<Value>(&text) else {
+        eprintln!("instructions: {} is not a wcet report", path.display());
+        return Vec::new();
+    };
+    let mut cases = Vec::new();
+    for (label, at) in [
+        ("sweep worst tick (replayed)", &v["worst_tick"]),
+        ("sweep most iterations", &v["stages"]["tick"]["iterations_max_at"]),
+    ] {
+        let (Some(name), Some(ctl), Some(tick)) = (
+            at["scenario"].as_str(),
+            at["controller"].as_str().and_then(method_from_name),
+            at["tick"].as_u64(),
+        ) else {
+            continue;
+        };
+        let scenario = if let Some(toml) = v["scenarios"][name]["toml"].as_str() {
+            let file = tmp.join(format!("{name}.toml"));
+            std::fs::write(&file, toml).expect("write scenario");
+            file.display().to_string()
+        } else {
+            name.to_string()
+        };
+        cases.push(Case {
+            label: label.into(),
+            scenario,
+            method: ctl,
+            tick: tick as usize,
+        });
+    }
+    cases
+}
+
+fn main() {
+    if let Ok(spec) = std::env::var(CHILD_ENV) {
+        child(&spec);
+        return;
+    }
+    if Command::new("valgrind").arg("--version").output().is_err() {
+        println!(
+            "instructions: valgrind not found; install it (apt-get install valgrind) to count instructions"
+        );
+        return;
+    }
+    let exe = std::env::current_exe().expect("current exe");
+    // <target>/<profile>/deps/instructions-<hash> -> <target>/callgrind
+    let out_dir = exe
+        .parent()
+        .and_then(Path::parent)
+        .and_then(Path::parent)
+        .map_or_else(std::env::temp_dir, Path::to_path_buf)
+        .join("callgrind");
+    std::fs::create_dir_all(&out_dir).expect("callgrind dir");
+
+    let (name, method, tick, iters) = builtin_most_iterations();
+    let mut cases = vec![
+        Case {
+            label: "typical (straight leg)".into(),
+            scenario: "paper".into(),
+            method: SurgeMethod::Mbd,
+            tick: 1000,
+        },
+        Case {
+            label: format!("built-in most iterations ({iters})"),
+            scenario: name,
+            method,
+            tick,
+        },
+        Case {
+            label: "speed step (re-linearization)".into(),
+            scenario: "paper".into(),
+            method: SurgeMethod::Mbd,
+            tick: 2000,
+        },
+    ];
+    let report = std::env::var("WCET_JSON").map(PathBuf::from).unwrap_or_else(|_| {
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("..")
+            .join("out/wcet/wcet.json")
+    });
+    let sweep = sweep_cases(&report, &out_dir);
+    if sweep.is_empty() {
+        println!(
+            "instructions: no wcet report at {} (run the sweep with --json there to count its worst tick too)",
+            report.display()
+        );
+    }
+    cases.extend(sweep);
+
+    println!(
+        "{:<34} {:<28} {:>6} {:>9} {:>6} {:>12}",
+        "case", "scenario", "ctl", "tick", "iter", "instructions"
+    );
+    let mut rows = Vec::new();
+    for (i, c) in cases.iter().enumerate() {
+        let file = out_dir.join(format!("tick-{i}.out"));
+        let spec = json!({"scenario": c.scenario, "controller": method_name(c.method), "tick": c.tick});
+        let out = Command::new("valgrind")
+            .arg("--tool=callgrind")
+            .arg(format!("--callgrind-out-file={}", file.display()))
+            .arg("--collect-atstart=no")
+            .arg("--toggle-collect=mbd_callgrind_tick")
+            .arg(&exe)
+            .env(CHILD_ENV, spec.to_string())
+            .output()
+            .expect("valgrind");
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        let text = std::fs::read_to_string(&file).unwrap_or_default();
+        let total = text
+            .lines()
+            .find_map(|l| l.strip_prefix("totals:").or_else(|| l.strip_prefix("summary:")))
+            .and_then(|s| s.trim().parse::<u64>().ok());
+        let Some(total) = total.filter(|_| out.status.success()) else {
+            eprintln!(
+                "instructions: callgrind failed on {}: {}",
+                c.label,
+                String::from_utf8_lossy(&out.stderr)
+            );
+            continue;
+        };
+        let f: Vec<&str> = stdout.split_whitespace().collect();
+        let iters = format!("{}+{}", f.first().unwrap_or(&"?"), f.get(1).unwrap_or(&"?"));
+        let shown = Path::new(&c.scenario)
+            .file_stem()
+            .map_or(c.scenario.clone(), |s| s.to_string_lossy().into_owned());
+        println!(
+            "{:<34} {:<28} {:>6} {:>9} {:>6} {:>12}",
+            c.label,
+            shown,
+            method_name(c.method),
+            c.tick,
+            iters,
+            total
+        );
+        rows.push(json!({
+            "case": c.label, "scenario": shown, "controller": method_name(c.method), "tick": c.tick,
+            "iterations": iters, "reconfigured": f.get(2) == Some(&"true"), "instructions": total,
+        }));
+    }
+    let path = out_dir.join("instructions.json");
+    let _ = std::fs::write(&path, serde_json::to_string_pretty(&rows).unwrap_or_default());
+    println!("instructions: wrote {}", path.display());
+}

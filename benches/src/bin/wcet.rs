@@ -1,0 +1,552 @@
+//! The worst-case timing sweep: every built-in scenario with both controllers plus N
+//! randomized scenarios (random way-point paths with turns up to 150 deg, random initial
+//! states, speed steps and disturbance seeds), every tick timed per stage (heading MPC solve,
+//! MBD predictor, surge MPC solve, whole `Controller::step`). Prints a table and, with
+//! `--json FILE`, writes the report (and, beside it, the TOML of every random scenario named
+//! in it, so a worst tick can be replayed: `wcet --replay FILE.toml --controller mbd --tick K`
+//! or `plant simulate --scenario FILE.toml ...`).
+//!
+//! Wall-clock maxima on a shared VM include preemptions; so each maximum, each iteration
+//! maximum and the slowest ticks are replayed (the run is re-simulated to that tick and the
+//! tick timed on clones of the controller, `--reps` times): `replay_min_ns` and
+//! `replay_median_ns` are the tick's own cost, the maximum as measured is what a loop saw.
+
+use benches::closed_loop::{method_from_name, method_name, Run, WallClock};
+use benches::random;
+use benches::stats::{summary, Summary};
+use clap::Parser;
+use controller::{Clock, QpStatus, SurgeMethod};
+use plant::scenario::BUILTIN;
+use plant::Scenario;
+use serde_json::{json, Value};
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
+use std::time::Instant;
+
+#[derive(Parser)]
+#[command(name = "wcet", about = "Worst-case timing sweep of the controller")]
+struct Args {
+    /// Write the report as JSON (random scenarios it names go beside it as NAME.toml).
+    #[arg(long)]
+    json: Option<String>,
+    /// Number of randomized scenarios (each run with both controllers).
+    #[arg(long, default_value_t = 200)]
+    random: usize,
+    /// Seed of the randomized scenarios.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Timed replays of each worst tick.
+    #[arg(long, default_value_t = 31)]
+    reps: usize,
+    /// Replay one tick instead of sweeping: a built-in name or a scenario TOML file.
+    #[arg(long)]
+    replay: Option<String>,
+    /// With --replay: mbd or smpc.
+    #[arg(long, default_value = "mbd")]
+    controller: String,
+    /// With --replay: the tick.
+    #[arg(long, default_value_t = 0)]
+    tick: usize,
+}
+
+/// One timed tick.
+#[derive(Clone, Copy, Default)]
+struct Sample {
+    heading: u64,
+    predictor: u64,
+    surge: u64,
+    tick: u64,
+    h_iter: u16,
+    s_iter: u16,
+    reconfigured: bool,
+    /// Both QPs optimal.
+    optimal: bool,
+}
+
+struct Case {
+    scenario: Scenario,
+    method: SurgeMethod,
+    random: bool,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+enum Stage {
+    Heading,
+    Predictor,
+    Surge,
+    Tick,
+    TickSteady,
+}
+
+const STAGES: [Stage; 5] = [
+    Stage::Heading,
+    Stage::Predictor,
+    Stage::Surge,
+    Stage::Tick,
+    Stage::TickSteady,
+];
+
+impl Stage {
+    fn key(self) -> &'static str {
+        match self {
+            Stage::Heading => "heading_solve",
+            Stage::Predictor => "predictor",
+            Stage::Surge => "surge_solve",
+            Stage::Tick => "tick",
+            Stage::TickSteady => "tick_steady",
+        }
+    }
+    fn what(self) -> &'static str {
+        match self {
+            Stage::Heading => "heading MPC (QP n=30)",
+            Stage::Predictor => "MBD predictor",
+            Stage::Surge => "surge MPC (QP n=5)",
+            Stage::Tick => "whole tick",
+            Stage::TickSteady => "tick, no re-linearization",
+        }
+    }
+    /// The sample's value for this stage, if the stage applies to it.
+    fn value(self, s: &Sample, method: SurgeMethod) -> Option<u64> {
+        match self {
+            Stage::Heading => Some(s.heading),
+            Stage::Predictor => (method == SurgeMethod::Mbd).then_some(s.predictor),
+            Stage::Surge => Some(s.surge),
+            Stage::Tick => Some(s.tick),
+            Stage::TickSteady => (!s.reconfigured).then_some(s.tick),
+        }
+    }
+    fn iterations(self, s: &Sample) -> Option<u16> {
+        match self {
+            Stage::Heading => Some(s.h_iter),
+            Stage::Predictor => None,
+            Stage::Surge => Some(s.s_iter),
+            Stage::Tick | Stage::TickSteady => Some(s.h_iter + s.s_iter),
+        }
+    }
+}
+
+/// Times one tick: the whole step and its stages.
+fn timed_step(run: &mut Run, clock: &mut WallClock) -> Sample {
+    let m = run.measurement();
+    let t0 = clock.now_ns();
+    let out = run.ctl.step(&m, clock);
+    let tick = clock.now_ns().saturating_sub(t0);
+    run.advance(&out);
+    let tm = &out.telemetry;
+    Sample {
+        heading: tm.heading_solve_ns,
+        predictor: tm.predictor_ns,
+        surge: tm.surge_solve_ns,
+        tick,
+        h_iter: tm.heading_qp.iterations,
+        s_iter: tm.surge_qp.iterations,
+        reconfigured: tm.reconfigured,
+        optimal: tm.heading_qp.status == QpStatus::Optimal && tm.surge_qp.status == QpStatus::Optimal,
+    }
+}
+
+/// The tick `k` of a case timed `reps` times on clones of the controller at that tick:
+/// per stage, (min, median) in ns, and the sample (iterations etc.).
+struct Replay {
+    min: Sample,
+    median: Sample,
+}
+
+fn replay(scenario: &Scenario, method: SurgeMethod, k: usize, reps: usize) -> Result<Replay, String> {
+    let run = Run::at(scenario, method, k)?;
+    let m = run.measurement();
+    let mut clock = WallClock::new();
+    let mut samples = Vec::with_capacity(reps);
+    for _ in 0..reps.max(1) {
+        let mut ctl = run.ctl.clone();
+        let t0 = clock.now_ns();
+        let out = ctl.step(&m, &mut clock);
+        let tick = clock.now_ns().saturating_sub(t0);
+        let tm = &out.telemetry;
+        samples.push(Sample {
+            heading: tm.heading_solve_ns,
+            predictor: tm.predictor_ns,
+            surge: tm.surge_solve_ns,
+            tick,
+            h_iter: tm.heading_qp.iterations,
+            s_iter: tm.surge_qp.iterations,
+            reconfigured: tm.reconfigured,
+            optimal: tm.heading_qp.status == QpStatus::Optimal && tm.surge_qp.status == QpStatus::Optimal,
+        });
+    }
+    let pick = |f: fn(&Sample) -> u64| -> (u64, u64) {
+        let mut v: Vec<u64> = samples.iter().map(f).collect();
+        let s = summary(&mut v);
+        (v[0], s.p50)
+    };
+    let (h0, h1) = pick(|s| s.heading);
+    let (p0, p1) = pick(|s| s.predictor);
+    let (s0, s1) = pick(|s| s.surge);
+    let (t0, t1) = pick(|s| s.tick);
+    let base = samples[0];
+    Ok(Replay {
+        min: Sample {
+            heading: h0,
+            predictor: p0,
+            surge: s0,
+            tick: t0,
+            ..base
+        },
+        median: Sample {
+            heading: h1,
+            predictor: p1,
+            surge: s1,
+            tick: t1,
+            ..base
+        },
+    })
+}
+
+fn stage_value(stage: Stage, s: &Sample) -> u64 {
+    match stage {
+        Stage::Heading => s.heading,
+        Stage::Predictor => s.predictor,
+        Stage::Surge => s.surge,
+        Stage::Tick | Stage::TickSteady => s.tick,
+    }
+}
+
+fn machine() -> Value {
+    let cpus = std::thread::available_parallelism().map_or(0, |n| n.get());
+    let model = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|m| m.trim().to_string())
+        })
+        .unwrap_or_default();
+    json!({"cpus": cpus, "cpu_model": model})
+}
+
+fn load(name_or_file: &str) -> Result<Scenario, String> {
+    Scenario::load(name_or_file).map_err(|e| e.to_string())
+}
+
+fn run_replay(args: &Args) -> Result<(), String> {
+    let path = args.replay.as_deref().unwrap_or_default();
+    let scenario = load(path)?;
+    let method = method_from_name(&args.controller).ok_or("--controller must be mbd or smpc")?;
+    if args.tick >= scenario.ticks() {
+        return Err(format!(
+            "--tick {} is past the run's {} ticks",
+            args.tick,
+            scenario.ticks()
+        ));
+    }
+    let r = replay(&scenario, method, args.tick, args.reps)?;
+    println!(
+        "{} {} tick {} (t = {:.1} s): heading QP {} iterations, surge QP {}, re-linearized: {}",
+        scenario.name,
+        method_name(method),
+        args.tick,
+        args.tick as f64 * scenario.ts,
+        r.min.h_iter,
+        r.min.s_iter,
+        r.min.reconfigured
+    );
+    println!("{:<28} {:>10} {:>10}", "stage", "min us", "median us");
+    for stage in [Stage::Heading, Stage::Predictor, Stage::Surge, Stage::Tick] {
+        println!(
+            "{:<28} {:>10.2} {:>10.2}",
+            stage.what(),
+            stage_value(stage, &r.min) as f64 / 1e3,
+            stage_value(stage, &r.median) as f64 / 1e3
+        );
+    }
+    Ok(())
+}
+
+fn main() {
+    let args = Args::parse();
+    let result = if args.replay.is_some() {
+        run_replay(&args)
+    } else {
+        sweep(&args)
+    };
+    if let Err(e) = result {
+        eprintln!("wcet: {e}");
+        std::process::exit(1);
+    }
+}
+
+fn sweep(args: &Args) -> Result<(), String> {
+    let mut cases = Vec::new();
+    for name in BUILTIN {
+        let scenario = Scenario::builtin(name).ok_or("built-in scenario")?;
+        for method in [SurgeMethod::Smpc, SurgeMethod::Mbd] {
+            cases.push(Case {
+                scenario: scenario.clone(),
+                method,
+                random: false,
+            });
+        }
+    }
+    for i in 0..args.random {
+        let scenario = random::scenario(args.seed, i);
+        for method in [SurgeMethod::Smpc, SurgeMethod::Mbd] {
+            cases.push(Case {
+                scenario: scenario.clone(),
+                method,
+                random: true,
+            });
+        }
+    }
+
+    // The sweep: every tick of every case, timed.
+    let started = Instant::now();
+    let mut clock = WallClock::new();
+    let mut samples: Vec<Vec<Sample>> = Vec::with_capacity(cases.len());
+    let mut not_optimal = 0usize;
+    for (ci, case) in cases.iter().enumerate() {
+        let mut run = Run::new(&case.scenario, case.method)?;
+        let mut v = Vec::with_capacity(run.ticks);
+        while !run.done() {
+            v.push(timed_step(&mut run, &mut clock));
+        }
+        not_optimal += v.iter().filter(|s| !s.optimal).count();
+        samples.push(v);
+        if (ci + 1) % 50 == 0 || ci + 1 == cases.len() {
+            eprintln!(
+                "wcet: {}/{} runs, {:.1} s",
+                ci + 1,
+                cases.len(),
+                started.elapsed().as_secs_f64()
+            );
+        }
+    }
+    let sweep_s = started.elapsed().as_secs_f64();
+    let ticks: usize = samples.iter().map(|v| v.len()).sum();
+
+    // Per stage: order statistics, where the maximum and the iteration maximum are.
+    struct StageReport {
+        summary: Summary,
+        max_at: (usize, usize),
+        iter_max: Option<u16>,
+        iter_max_at: (usize, usize),
+    }
+    let mut reports = BTreeMap::new();
+    for stage in STAGES {
+        let mut values = Vec::with_capacity(ticks);
+        let mut max_at = (0, 0);
+        let mut max = 0;
+        let mut iter_max: Option<u16> = None;
+        let mut iter_max_at = (0, 0);
+        for (ci, v) in samples.iter().enumerate() {
+            for (k, s) in v.iter().enumerate() {
+                let Some(x) = stage.value(s, cases[ci].method) else {
+                    continue;
+                };
+                values.push(x);
+                if x > max {
+                    max = x;
+                    max_at = (ci, k);
+                }
+                if let Some(it) = stage.iterations(s) {
+                    if iter_max.is_none_or(|m| it > m) {
+                        iter_max = Some(it);
+                        iter_max_at = (ci, k);
+                    }
+                }
+            }
+        }
+        reports.insert(
+            stage,
+            StageReport {
+                summary: summary(&mut values),
+                max_at,
+                iter_max,
+                iter_max_at,
+            },
+        );
+    }
+
+    // Replays: each stage's maximum and iteration maximum, and the slowest ticks.
+    let mut slowest: Vec<(u64, usize, usize)> = Vec::new();
+    for (ci, v) in samples.iter().enumerate() {
+        for (k, s) in v.iter().enumerate() {
+            slowest.push((s.tick, ci, k));
+        }
+    }
+    slowest.sort_unstable_by(|a, b| b.cmp(a));
+    slowest.truncate(24);
+    let mut wanted: BTreeSet<(usize, usize)> = slowest.iter().map(|s| (s.1, s.2)).collect();
+    for r in reports.values() {
+        wanted.insert(r.max_at);
+        wanted.insert(r.iter_max_at);
+    }
+    let mut replays = BTreeMap::new();
+    for &(ci, k) in &wanted {
+        let c = &cases[ci];
+        replays.insert((ci, k), replay(&c.scenario, c.method, k, args.reps)?);
+    }
+    // The worst tick: the largest replayed median among the candidates.
+    let worst = *wanted
+        .iter()
+        .max_by_key(|key| replays[key].median.tick)
+        .ok_or("no ticks")?;
+
+    let mut named = BTreeSet::new();
+    let mut place = |ci: usize, k: usize, stage: Option<Stage>| -> Value {
+        let c = &cases[ci];
+        let s = &samples[ci][k];
+        let r = &replays[&(ci, k)];
+        if c.random {
+            named.insert(ci);
+        }
+        let (measured, rmin, rmed) = match stage {
+            Some(st) => (
+                stage_value(st, s),
+                stage_value(st, &r.min),
+                stage_value(st, &r.median),
+            ),
+            None => (s.tick, r.min.tick, r.median.tick),
+        };
+        json!({
+            "scenario": c.scenario.name,
+            "controller": method_name(c.method),
+            "tick": k,
+            "t": k as f64 * c.scenario.ts,
+            "measured_ns": measured,
+            "replay_min_ns": rmin,
+            "replay_median_ns": rmed,
+            "heading_iterations": s.h_iter,
+            "surge_iterations": s.s_iter,
+            "reconfigured": s.reconfigured,
+        })
+    };
+
+    let mut stages_json = serde_json::Map::new();
+    for (stage, r) in &reports {
+        let s = r.summary;
+        stages_json.insert(
+            stage.key().into(),
+            json!({
+                "what": stage.what(),
+                "count": s.count,
+                "p50_ns": s.p50,
+                "p99_ns": s.p99,
+                "p999_ns": s.p999,
+                "max_ns": s.max,
+                "iterations_max": r.iter_max,
+                "max_at": place(r.max_at.0, r.max_at.1, Some(*stage)),
+                "iterations_max_at": place(r.iter_max_at.0, r.iter_max_at.1, Some(*stage)),
+            }),
+        );
+    }
+    let worst_json = place(worst.0, worst.1, None);
+    let mut slowest_json = Vec::new();
+    for &(_, ci, k) in slowest.iter().take(10) {
+        slowest_json.push(place(ci, k, None));
+    }
+
+    // The table.
+    println!(
+        "wcet: {} runs ({} built-in, {} random x 2 controllers), {} ticks, {:.1} s; {} ticks with a non-optimal QP",
+        cases.len(),
+        BUILTIN.len() * 2,
+        args.random,
+        ticks,
+        sweep_s,
+        not_optimal
+    );
+    println!(
+        "{:<26} {:>9} {:>9} {:>9} {:>9} {:>10} {:>5}  where the max is (replayed median us)",
+        "stage", "p50 us", "p99 us", "p99.9 us", "max us", "max iter", ""
+    );
+    for (stage, r) in &reports {
+        let s = r.summary;
+        let (ci, k) = r.max_at;
+        let c = &cases[ci];
+        let rep = &replays[&(ci, k)];
+        println!(
+            "{:<26} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>10} {:>5}  {} {} tick {} ({:.2})",
+            stage.what(),
+            s.p50 as f64 / 1e3,
+            s.p99 as f64 / 1e3,
+            s.p999 as f64 / 1e3,
+            s.max as f64 / 1e3,
+            r.iter_max.map_or("-".to_string(), |m| m.to_string()),
+            "",
+            c.scenario.name,
+            method_name(c.method),
+            k,
+            stage_value(*stage, &rep.median) as f64 / 1e3
+        );
+    }
+    for (stage, r) in &reports {
+        if let Some(m) = r.iter_max {
+            let (ci, k) = r.iter_max_at;
+            let c = &cases[ci];
+            println!(
+                "  {} iteration max {m}: {} {} tick {} (replayed median {:.2} us)",
+                stage.key(),
+                c.scenario.name,
+                method_name(c.method),
+                k,
+                stage_value(*stage, &replays[&(ci, k)].median) as f64 / 1e3
+            );
+        }
+    }
+    {
+        let c = &cases[worst.0];
+        let r = &replays[&worst];
+        println!(
+            "worst tick (largest replayed median of the {} slowest and the maxima): {} {} tick {} (t = {:.1} s): measured {:.2} us, replayed min {:.2} / median {:.2} us, heading {} + surge {} iterations, re-linearized: {}",
+            slowest.len(),
+            c.scenario.name,
+            method_name(c.method),
+            worst.1,
+            worst.1 as f64 * c.scenario.ts,
+            samples[worst.0][worst.1].tick as f64 / 1e3,
+            r.min.tick as f64 / 1e3,
+            r.median.tick as f64 / 1e3,
+            r.min.h_iter,
+            r.min.s_iter,
+            r.min.reconfigured
+        );
+    }
+
+    if let Some(path) = &args.json {
+        let dir = Path::new(path).parent().filter(|p| !p.as_os_str().is_empty());
+        if let Some(d) = dir {
+            std::fs::create_dir_all(d).map_err(|e| format!("{}: {e}", d.display()))?;
+        }
+        let mut scenario_files = serde_json::Map::new();
+        for &ci in &named {
+            let s = &cases[ci].scenario;
+            let file = dir.unwrap_or(Path::new(".")).join(format!("{}.toml", s.name));
+            std::fs::write(&file, s.to_toml()).map_err(|e| format!("{}: {e}", file.display()))?;
+            scenario_files.insert(
+                s.name.clone(),
+                json!({"file": file.display().to_string(), "toml": s.to_toml()}),
+            );
+        }
+        let report = json!({
+            "machine": machine(),
+            "runs": cases.len(),
+            "builtin_runs": BUILTIN.len() * 2,
+            "random_scenarios": args.random,
+            "random_seed": args.seed,
+            "max_turn_deg": random::MAX_TURN_DEG,
+            "ticks": ticks,
+            "ticks_not_optimal": not_optimal,
+            "sweep_s": sweep_s,
+            "replay_reps": args.reps,
+            "stages": Value::Object(stages_json),
+            "worst_tick": worst_json,
+            "slowest_ticks": slowest_json,
+            "scenarios": Value::Object(scenario_files),
+        });
+        let text = serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?;
+        std::fs::write(path, text + "\n").map_err(|e| format!("{path}: {e}"))?;
+        eprintln!("wcet: wrote {path}");
+    }
+    Ok(())
+}

@@ -1,0 +1,189 @@
+//! The closed loop of `plant simulate` (plant/src/sim.rs), one tick at a time, so that a
+//! benchmark can time each stage, stop at any tick and clone the controller there.
+
+use controller::{Clock, Measurement, NoClock, PaperController, StepOutput, SurgeMethod};
+use plant::sim::{DisturbanceSource, Plant};
+use plant::Scenario;
+use std::time::Instant;
+
+/// A monotonic wall clock for [`controller::Controller::step`]'s per-stage timing.
+pub struct WallClock(Instant);
+
+impl WallClock {
+    pub fn new() -> Self {
+        WallClock(Instant::now())
+    }
+}
+
+impl Default for WallClock {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Clock for WallClock {
+    #[inline]
+    fn now_ns(&mut self) -> u64 {
+        self.0.elapsed().as_nanos() as u64
+    }
+}
+
+/// The controller name used in reports ("mbd" or "smpc").
+pub fn method_name(m: SurgeMethod) -> &'static str {
+    match m {
+        SurgeMethod::Mbd => "mbd",
+        SurgeMethod::Smpc => "smpc",
+    }
+}
+
+/// "mbd" / "smpc" to the method.
+pub fn method_from_name(s: &str) -> Option<SurgeMethod> {
+    match s {
+        "mbd" => Some(SurgeMethod::Mbd),
+        "smpc" => Some(SurgeMethod::Smpc),
+        _ => None,
+    }
+}
+
+/// An f64 closed-loop run of a scenario: the same controller, plant, disturbance draws and
+/// order of operations as `plant::simulate`, so tick k here is tick k there. (The plant
+/// side is not `Clone`: a run at tick k is had by replaying it, [`Run::at`].)
+pub struct Run {
+    pub ctl: Box<PaperController<f64>>,
+    plant: PlantState,
+    ts: f64,
+    /// The next tick to run.
+    pub tick: usize,
+    /// Ticks in the scenario.
+    pub ticks: usize,
+}
+
+struct PlantState {
+    plant: Plant,
+    dist: DisturbanceSource,
+    scenario: Scenario,
+    method: SurgeMethod,
+}
+
+impl Run {
+    /// A run at tick 0.
+    pub fn new(scenario: &Scenario, method: SurgeMethod) -> Result<Self, String> {
+        let config = scenario.controller_config::<f64>(method)?;
+        let ctl = Box::new(
+            PaperController::<f64>::new(config).map_err(|e| format!("controller configuration: {e:?}"))?,
+        );
+        let (plant, dist) = Plant::for_scenario(scenario, None).map_err(|e| e.to_string())?;
+        Ok(Run {
+            ctl,
+            plant: PlantState {
+                plant,
+                dist,
+                scenario: scenario.clone(),
+                method,
+            },
+            ts: scenario.ts,
+            tick: 0,
+            ticks: scenario.ticks(),
+        })
+    }
+
+    /// A run stopped just before tick `k` (ticks 0..k done).
+    pub fn at(scenario: &Scenario, method: SurgeMethod, k: usize) -> Result<Self, String> {
+        let mut run = Self::new(scenario, method)?;
+        while run.tick < k && run.tick < run.ticks {
+            run.tick_with(&mut NoClock);
+        }
+        Ok(run)
+    }
+
+    /// The scenario of the run.
+    pub fn scenario(&self) -> &Scenario {
+        &self.plant.scenario
+    }
+
+    /// The surge method of the run.
+    pub fn method(&self) -> SurgeMethod {
+        self.plant.method
+    }
+
+    /// True when every tick has run.
+    pub fn done(&self) -> bool {
+        self.tick >= self.ticks
+    }
+
+    /// The time of the next tick, s.
+    pub fn time(&self) -> f64 {
+        self.tick as f64 * self.ts
+    }
+
+    /// The measurement the controller gets at the next tick.
+    pub fn measurement(&self) -> Measurement<f64> {
+        let s = self.plant.plant.state;
+        Measurement {
+            t: self.time(),
+            x: s.x,
+            y: s.y,
+            psi: s.psi,
+            u: s.u,
+            v: s.v,
+            r: s.r,
+        }
+    }
+
+    /// The plant integrates the command of `out` over one Ts (with this tick's disturbance
+    /// draw) and the run moves to the next tick.
+    pub fn advance(&mut self, out: &StepOutput<f64>) {
+        let f = self.plant.dist.sample();
+        self.plant
+            .plant
+            .advance(out.command.tau_x, out.command.tau_z, f, self.ts);
+        self.tick += 1;
+    }
+
+    /// One whole tick: controller step (timed by `clock`) and plant.
+    pub fn tick_with<C: Clock>(&mut self, clock: &mut C) -> StepOutput<f64> {
+        let m = self.measurement();
+        let out = self.ctl.step(&m, clock);
+        self.advance(&out);
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use plant::{Precision, SimOptions};
+
+    /// The step-by-step loop is the loop of `plant simulate`: the same commands, bit for bit.
+    #[test]
+    fn run_matches_plant_simulate() {
+        let mut sc = Scenario::builtin("paper-dist1").unwrap();
+        sc.duration = 30.0;
+        for method in [SurgeMethod::Mbd, SurgeMethod::Smpc] {
+            let reference = plant::simulate(
+                &sc,
+                SimOptions {
+                    method,
+                    precision: Precision::F64,
+                    seed: None,
+                    dump_qp: None,
+                },
+            )
+            .unwrap();
+            let mut run = Run::new(&sc, method).unwrap();
+            assert_eq!(run.ticks, reference.rows.len());
+            for row in &reference.rows {
+                let m = run.measurement();
+                assert_eq!((m.t, m.x, m.psi, m.u), (row.t, row.x, row.psi, row.u));
+                let out = run.tick_with(&mut NoClock);
+                assert_eq!(out.command.tau_x, row.tau_x);
+                assert_eq!(out.command.tau_z, row.tau_z);
+            }
+            assert!(run.done());
+            // A run stopped at a tick continues like the full one.
+            let mut late = Run::at(&sc, method, 150).unwrap();
+            let out = late.tick_with(&mut NoClock);
+            assert_eq!(out.command.tau_z, reference.rows[150].tau_z);
+        }
+    }
+}
