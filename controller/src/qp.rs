@@ -362,15 +362,34 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             let n2: T = self.rinv[i][i..].iter().fold(T::zero(), |s, v| s + *v * *v);
             self.bound_scale[i] = T::one() / n2.sqrt();
         }
-        // General rows: A R^-1, normalized.
+        // General rows: A R^-1, normalized. Cumulative-sum rows are prefix sums of the rows
+        // of R^-1 (O(N^2), the same additions in the same order as the products with A).
+        match self.structure {
+            RowStructure::CumulativeSum => {
+                let mut p = [T::zero(); N];
+                for i in 0..M {
+                    for j in i..N {
+                        p[j] += self.rinv[i][j];
+                    }
+                    self.mrow[i] = p;
+                }
+            }
+            RowStructure::Dense => {
+                for i in 0..M {
+                    for j in 0..N {
+                        let mut s = T::zero();
+                        for k in 0..=j {
+                            s += self.a[i][k] * self.rinv[k][j];
+                        }
+                        self.mrow[i][j] = s;
+                    }
+                }
+            }
+        }
         for i in 0..M {
             let mut n2 = T::zero();
             for j in 0..N {
-                let mut s = T::zero();
-                for k in 0..=j {
-                    s += self.a[i][k] * self.rinv[k][j];
-                }
-                self.mrow[i][j] = s;
+                let s = self.mrow[i][j];
                 n2 += s * s;
             }
             let scale = if n2 > T::zero() {

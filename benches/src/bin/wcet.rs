@@ -7,9 +7,11 @@
 //! or `plant simulate --scenario FILE.toml ...`).
 //!
 //! Wall-clock maxima on a shared VM include preemptions; so each maximum, each iteration
-//! maximum and the slowest ticks are replayed (the run is re-simulated to that tick and the
+//! maximum, the 24 slowest ticks as measured and the 8 ticks with the most iterations (with
+//! and without a re-linearization) are replayed (the run is re-simulated to that tick and the
 //! tick timed on clones of the controller, `--reps` times): `replay_min_ns` and
 //! `replay_median_ns` are the tick's own cost, the maximum as measured is what a loop saw.
+//! The worst tick is the candidate with the largest replayed median.
 
 use benches::closed_loop::{method_from_name, method_name, Run, WallClock};
 use benches::random;
@@ -377,6 +379,20 @@ fn sweep(args: &Args) -> Result<(), String> {
     slowest.sort_unstable_by(|a, b| b.cmp(a));
     slowest.truncate(24);
     let mut wanted: BTreeSet<(usize, usize)> = slowest.iter().map(|s| (s.1, s.2)).collect();
+    // And the ticks with the most iterations, with and without a re-linearization (a
+    // deterministic choice, where the slowest-as-measured include preemptions).
+    for relinearized in [false, true] {
+        let mut by_iter: Vec<(u16, usize, usize)> = Vec::new();
+        for (ci, v) in samples.iter().enumerate() {
+            for (k, s) in v.iter().enumerate() {
+                if s.reconfigured == relinearized {
+                    by_iter.push((s.h_iter + s.s_iter, ci, k));
+                }
+            }
+        }
+        by_iter.sort_unstable_by(|a, b| b.cmp(a));
+        wanted.extend(by_iter.iter().take(8).map(|s| (s.1, s.2)));
+    }
     for r in reports.values() {
         wanted.insert(r.max_at);
         wanted.insert(r.iter_max_at);
@@ -498,8 +514,8 @@ fn sweep(args: &Args) -> Result<(), String> {
         let c = &cases[worst.0];
         let r = &replays[&worst];
         println!(
-            "worst tick (largest replayed median of the {} slowest and the maxima): {} {} tick {} (t = {:.1} s): measured {:.2} us, replayed min {:.2} / median {:.2} us, heading {} + surge {} iterations, re-linearized: {}",
-            slowest.len(),
+            "worst tick (largest replayed median of {} candidates: the slowest, the maxima, the most iterations): {} {} tick {} (t = {:.1} s): measured {:.2} us, replayed min {:.2} / median {:.2} us, heading {} + surge {} iterations, re-linearized: {}",
+            wanted.len(),
             c.scenario.name,
             method_name(c.method),
             worst.1,
