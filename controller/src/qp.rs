@@ -20,10 +20,10 @@
 //! - `setup` factors H once (the Hessian is constant per operating point); a solve does two
 //!   triangular products for x_unc and nothing else of O(n^3);
 //! - the early exit: if x_unc is feasible it is the optimum, at O(n^2) cost;
-//! - the warm start keeps the last working set *and its LDL' factor* (the Gram matrix does not
-//!   depend on f or the bounds), so a tick whose active set did not change is one solve; a
-//!   warm set most of whose multipliers come out negative is dropped for the empty one (half
-//!   the worst-case iterations when the plan flips);
+//! - the warm start keeps the last working set, *its LDL' factor* (the Gram matrix does not
+//!   depend on f or the bounds) *and its multipliers*, so a tick whose active set did not
+//!   change is one solve, and one whose set changed in a few members costs about those few
+//!   changes (see [`solve`](ActiveSetQp::solve));
 //! - iterative refinement of x runs once, when the plain iterate looks optimal, not after
 //!   every step (the steps between only pick the next constraint);
 //! - the products with R^-1 run over contiguous memory (R^-1 keeps its transpose in its lower
@@ -485,42 +485,28 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             return info;
         }
 
-        // Warm start: keep the working set and its factor, refresh the right-hand sides,
-        // start the multipliers at zero (dual feasible). A member whose bound is no longer
-        // finite leaves the set.
+        // Warm start: keep the working set and its factor, refresh the right-hand sides and
+        // start from the last solve's multipliers. Any lambda >= 0 is dual feasible, so the
+        // method may start there; the first dual step then goes from the old optimum toward
+        // the new lambda* and removes only the members whose multiplier crosses zero on the
+        // way. Starting from lambda = 0 instead blocks at a zero step on *every* member with
+        // a negative lambda*, which near a degenerate vertex (the plan saturated over the
+        // horizon, many multipliers near zero) is half the set, and a fresh start from the
+        // empty set re-adds every member. Measured on the heading QPs of the built-in and
+        // 200 randomized scenarios (`qp-explore`-style replay, 1.28 million QPs): 445 k
+        // working-set changes in all, at most 55 per QP, against 867 k and 61 for the zero
+        // start that dropped a set most of whose lambda* were negative. A member whose bound
+        // is no longer finite leaves the set.
         self.nw = warm_size;
         let mut k = 0;
         while k < self.nw {
             let d = self.rhs(self.w_id[k], self.w_sign[k]);
             if d.is_finite() {
                 self.w_rhs[k] = d;
-                self.lam[k] = T::zero();
+                self.lam[k] = self.lam[k].max(T::zero());
                 k += 1;
             } else {
                 self.remove_from_working_set(k);
-            }
-        }
-
-        // A warm working set that no longer fits: if most of its members have a negative
-        // multiplier in its own Gram system (the plan flipped, e.g. when the heading error
-        // crosses +-pi and the reference jumps by 2 pi), removing them one dual step at a
-        // time costs about twice what a start from the empty set does (measured: 124 against
-        // 54 working-set changes at the worst tick of the sweep). Then it is dropped, which is
-        // counted as one working-set change.
-        let mut lam_star_fresh = false;
-        if self.nw > 0 {
-            self.solve_lambda_star();
-            let dual_tol = self.dual_tolerance();
-            let negative = self.lam_star[..self.nw]
-                .iter()
-                .filter(|l| **l < -dual_tol)
-                .count();
-            if 2 * negative > self.nw {
-                self.nw = 0;
-                self.clear_skips();
-                info.iterations += 1;
-            } else {
-                lam_star_fresh = true;
             }
         }
 
@@ -531,10 +517,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
                 info.status = QpStatus::IterationLimit;
                 break;
             }
-            if !lam_star_fresh {
-                self.solve_lambda_star();
-            }
-            lam_star_fresh = false;
+            self.solve_lambda_star();
             // Partial step toward lambda* if it has a negative component.
             let mut blocking: Option<usize> = None;
             let mut alpha = T::one();
