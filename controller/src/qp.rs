@@ -28,6 +28,9 @@
 //!   every step (the steps between only pick the next constraint);
 //! - the products with R^-1 run over contiguous memory (R^-1 keeps its transpose in its lower
 //!   triangle) in axpy form, and the dot products in four partial sums, so they vectorize;
+//! - the primal iterate is a sum of precomputed x-space directions H^-1 c_i (no triangular
+//!   product per iteration), and the forward half of the multipliers' solve is extended by
+//!   one row per added constraint instead of redone;
 //! - the constraint rows of both MPCs are cumulative sums (tau_{k+j} = tau_{k-1} + sum of the
 //!   increments, eqs (17b), (25b)): with [`RowStructure::CumulativeSum`] A x is a prefix sum.
 //!
@@ -129,6 +132,12 @@ pub struct ActiveSetQp<T, const N: usize, const M: usize> {
     a: [[T; N]; M],
     /// Rows of A R^-1, normalized to unit length.
     mrow: [[T; N]; M],
+    /// For cumulative-sum rows: row i holds H^-1 c_i, c_i = (1, .., 1, 0, ..) with i + 1
+    /// ones (not normalized), i = 0..N. Constraint k's direction in x-space, R^-1 a_k', is
+    /// then one of these rows (general row i) or the difference of two (bound j:
+    /// H^-1 e_j = H^-1 c_j - H^-1 c_{j-1}), so x = x_unc + R^-1 u is a sum of at most
+    /// 2 |W| rows, without the triangular product with R^-1 per iteration.
+    xdir: [[T; N]; N],
     /// 1 / |row i of R^-1|: the scale of bound i.
     bound_scale: [T; N],
     /// 1 / |A_i R^-1|: the scale of row i (0 for an all-zero row).
@@ -153,6 +162,11 @@ pub struct ActiveSetQp<T, const N: usize, const M: usize> {
     lam_star: [T; N],
     /// Normalized right-hand sides d_k of the working set.
     w_rhs: [T; N],
+    /// The forward substitution L^-1 (-d_W) of lambda*'s system, valid in its first
+    /// `fwd_len` entries: appending a member leaves the leading rows of L (and so those
+    /// entries) unchanged, removing member p changes rows p.., new right-hand sides all.
+    fwd: [T; N],
+    fwd_len: usize,
     /// LDL' of the Gram matrix of the working set (unit lower L, diagonal D).
     ldl_l: [[T; N]; N],
     ldl_d: [T; N],
@@ -183,6 +197,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             rinv: [[z; N]; N],
             a: [[z; N]; M],
             mrow: [[z; N]; M],
+            xdir: [[z; N]; N],
             bound_scale: [z; N],
             row_scale: [z; M],
             lb: [z; N],
@@ -199,6 +214,8 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             lam: [z; N],
             lam_star: [z; N],
             w_rhs: [z; N],
+            fwd: [z; N],
+            fwd_len: 0,
             ldl_l: [[z; N]; N],
             ldl_d: [z; N],
             tmp_g: [z; N],
@@ -373,6 +390,25 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
                     }
                     self.mrow[i] = p;
                 }
+                // H^-1 = R^-1 R^-T (its upper triangle from the rows of R^-1, n^3/6
+                // multiply-adds, mirrored), then H^-1 c_i as prefix sums of its rows (H^-1
+                // is symmetric): a third of the work of R^-1 (R^-T c_i) for every i, which
+                // counts on a microcontroller's re-linearization tick.
+                for i in 0..N {
+                    for j in i..N {
+                        let v = dot(&self.rinv[i][j..], &self.rinv[j][j..]);
+                        self.xdir[i][j] = v;
+                        self.xdir[j][i] = v;
+                    }
+                }
+                for i in 1..N {
+                    let (done, rest) = self.xdir.split_at_mut(i);
+                    if let (Some(prev), Some(row)) = (done.last(), rest.first_mut()) {
+                        for (r, q) in row.iter_mut().zip(prev.iter()) {
+                            *r += *q;
+                        }
+                    }
+                }
             }
             RowStructure::Dense => {
                 for i in 0..M {
@@ -498,6 +534,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         // start that dropped a set most of whose lambda* were negative. A member whose bound
         // is no longer finite leaves the set.
         self.nw = warm_size;
+        self.fwd_len = 0;
         let mut k = 0;
         while k < self.nw {
             let d = self.rhs(self.w_id[k], self.w_sign[k]);
@@ -754,31 +791,77 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         self.settings.dual_tol + T::of(64.0) * T::EPS * lam_size
     }
 
-    /// Solves G_W lambda* = -d_W.
+    /// Solves G_W lambda* = -d_W. The forward substitution is extended from the entries
+    /// still valid (`fwd`), the same operations in the same order as a full one: after an
+    /// added constraint it costs one row, which takes the longest dependent chain of an
+    /// iteration off it (each row of a forward substitution waits on the one before).
     fn solve_lambda_star(&mut self) {
-        let mut b = [T::zero(); N];
-        for i in 0..self.nw {
-            b[i] = -self.w_rhs[i];
+        let n = self.nw;
+        for i in self.fwd_len.min(n)..n {
+            self.fwd[i] = -self.w_rhs[i] - dot(&self.ldl_l[i][..i], &self.fwd[..i]);
         }
-        self.ldl_solve(&mut b);
+        self.fwd_len = n;
+        let mut b = [T::zero(); N];
+        for i in 0..n {
+            b[i] = self.fwd[i] / self.ldl_d[i];
+        }
+        ldl_back_solve(&self.ldl_l, n, &mut b);
         self.lam_star = b;
     }
 
-    /// u = -sum lambda_k s_k a_k, x = x_unc + R^-1 u. (Not inlined, like
-    /// [`refine_primal`](Self::refine_primal): their scratch vectors then live only during
-    /// the call instead of in the frame of `solve`, which matters on a microcontroller.)
+    /// x = x_unc + R^-1 u with u = -sum lambda_k s_k a_k. For cumulative-sum rows as
+    /// x_unc - sum_i beta_i H^-1 c_i (see `xdir`): one axpy per row of `xdir` that the
+    /// working set touches, instead of the accumulation of u and a triangular product
+    /// (measured: about a third of a cold solve's instructions). u itself is formed only
+    /// where it is needed, in [`refine_primal`](Self::refine_primal). (Not inlined, like
+    /// `refine_primal`: the scratch vectors then live only during the call instead of in the
+    /// frame of `solve`, which matters on a microcontroller.)
     #[inline(never)]
     fn update_primal(&mut self) {
+        match self.structure {
+            RowStructure::CumulativeSum => {
+                let mut beta = [T::zero(); N];
+                for k in 0..self.nw {
+                    let id = self.w_id[k] as usize;
+                    let c = self.lam[k] * T::of(self.w_sign[k] as f64);
+                    if id < N {
+                        let c = c * self.bound_scale[id];
+                        beta[id] += c;
+                        if id > 0 {
+                            beta[id - 1] -= c;
+                        }
+                    } else if let (Some(b), Some(scale)) = (beta.get_mut(id - N), self.row_scale.get(id - N))
+                    {
+                        *b += c * *scale;
+                    }
+                }
+                self.x = self.x_unc;
+                for (b, dir) in beta.iter().zip(self.xdir.iter()) {
+                    if *b != T::zero() {
+                        for (x, d) in self.x.iter_mut().zip(dir.iter()) {
+                            *x -= *b * *d;
+                        }
+                    }
+                }
+            }
+            RowStructure::Dense => {
+                let u = self.u_of_working_set();
+                let s = self.mul_rinv(&u);
+                for i in 0..N {
+                    self.x[i] = self.x_unc[i] + s[i];
+                }
+            }
+        }
+    }
+
+    /// u = -sum over the working set of lambda_k s_k a_k.
+    fn u_of_working_set(&self) -> [T; N] {
         let mut u = [T::zero(); N];
         for k in 0..self.nw {
             let c = self.lam[k] * T::of(self.w_sign[k] as f64);
             self.sub_row(self.w_id[k], c, &mut u);
         }
-        self.u = u;
-        let s = self.mul_rinv(&u);
-        for i in 0..N {
-            self.x[i] = self.x_unc[i] + s[i];
-        }
+        u
     }
 
     /// One step of iterative refinement of the KKT system of the working set (taken as
@@ -794,6 +877,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             return;
         }
         // Stationarity residual in u-space, e = R x + v - u (zero in exact arithmetic).
+        self.u = self.u_of_working_set();
         let mut e = [T::zero(); N];
         for i in 0..N {
             e[i] = (self.v[i] - self.u[i]) + dot(&self.r[i][i..], &self.x[i..]);
@@ -941,6 +1025,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
                 }
                 self.ldl_l[n][n] = T::one();
                 self.ldl_d[n] = pivot;
+                self.fwd_len = self.fwd_len.min(n);
                 self.w_id[n] = id;
                 self.w_sign[n] = sign;
                 self.lam[n] = exchanged.map_or(T::zero(), |(t, _)| t);
@@ -1035,6 +1120,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             self.w_rhs[i - 1] = self.w_rhs[i];
         }
         self.nw = n - 1;
+        self.fwd_len = self.fwd_len.min(p);
         self.clear_skips();
     }
 }
