@@ -8,7 +8,8 @@
 //! - the speed step of `paper` (tick 2000), which re-linearizes and re-factors both MPCs;
 //! - if the worst-case sweep's report exists (`WCET_JSON`, default `out/wcet/wcet.json`
 //!   of `cargo run --release -p benches --bin wcet -- --json out/wcet/wcet.json`): its worst
-//!   tick and its tick with the most iterations, replayed from the scenario TOML it wrote.
+//!   tick, its tick with the most iterations and the same without a re-linearization,
+//!   replayed from the scenario TOML it wrote.
 //!
 //! `cargo bench -p benches --bench instructions` (needs valgrind; without it, says so and
 //! exits 0). The counts are also written to `<target>/callgrind/instructions.json`.
@@ -18,7 +19,7 @@ use controller::{Measurement, NoClock, PaperController, StepOutput, SurgeMethod}
 use plant::scenario::BUILTIN;
 use plant::Scenario;
 use serde_json::{json, Value};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 const CHILD_ENV: &str = "MBD_CALLGRIND_SPEC";
@@ -85,6 +86,10 @@ fn sweep_cases(path: &Path, tmp: &Path) -> Vec<Case> {
     for (label, at) in [
         ("sweep worst tick (replayed)", &v["worst_tick"]),
         ("sweep most iterations", &v["stages"]["tick"]["iterations_max_at"]),
+        (
+            "sweep most iterations, steady",
+            &v["stages"]["tick_steady"]["iterations_max_at"],
+        ),
     ] {
         let (Some(name), Some(ctl), Some(tick)) = (
             at["scenario"].as_str(),
@@ -152,11 +157,10 @@ fn main() {
             tick: 2000,
         },
     ];
-    let report = std::env::var("WCET_JSON").map(PathBuf::from).unwrap_or_else(|_| {
-        Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("..")
-            .join("out/wcet/wcet.json")
-    });
+    // A relative WCET_JSON is taken from the workspace root (cargo runs a bench in its
+    // crate's directory).
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let report = root.join(std::env::var("WCET_JSON").unwrap_or_else(|_| "out/wcet/wcet.json".into()));
     let sweep = sweep_cases(&report, &out_dir);
     if sweep.is_empty() {
         println!(
