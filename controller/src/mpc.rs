@@ -124,7 +124,10 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
     }
 
     /// Sets the model and tuning, and builds and factors the Hessian S = Theta' Q Theta + R
-    /// of eq (20). The disturbance estimate is kept (it carries over an operating-point change).
+    /// of eq (20). The disturbance estimate is kept (it carries over an operating-point
+    /// change), and so is the QP's working set: the first solve after a re-linearization
+    /// starts from the last tick's active set (measured on the worst re-linearization tick of
+    /// the sweep: see the README's Performance section).
     pub fn configure(&mut self, model: LinearModel<T, NS>, tuning: MpcTuning<T>) -> QpStatus {
         self.model = model;
         self.tuning = tuning;
@@ -142,7 +145,7 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
         let (step_response, tuning) = (&self.step_response, &self.tuning);
         let status = self
             .qp
-            .setup_factored_cumulative(|r| hessian_factor(step_response, tuning, r));
+            .setup_factored_cumulative_warm(|r| hessian_factor(step_response, tuning, r));
         self.configured = status == QpStatus::Optimal;
         status
     }

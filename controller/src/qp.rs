@@ -313,6 +313,26 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         self.setup_rows()
     }
 
+    /// [`setup_factored_cumulative`](Self::setup_factored_cumulative) that keeps the working
+    /// set and its multipliers: the factor of its Gram matrix is rebuilt for the new rows
+    /// (one row per member, in the old order; a member that became dependent on the ones
+    /// before it is left out). Any multipliers >= 0 are a valid start of the dual method, so
+    /// the first solve after a change of operating point starts warm instead of from the
+    /// empty set. For the MPCs' re-linearization at a speed change, where the active set
+    /// of the tick before is still close.
+    pub fn setup_factored_cumulative_warm(&mut self, fill: impl FnOnce(&mut [[T; N]; N])) -> QpStatus {
+        let (n, ids, signs, lams) = (self.nw, self.w_id, self.w_sign, self.lam);
+        let status = self.setup_factored_cumulative(fill);
+        if status != QpStatus::Optimal {
+            return status;
+        }
+        for k in 0..n {
+            self.try_append(ids[k], signs[k], lams[k].max(T::zero()));
+        }
+        self.fwd_len = 0;
+        status
+    }
+
     /// Copies (or, for cumulative sums, generates) the general rows.
     fn store_rows(&mut self, a: &[[T; N]; M]) -> Result<(), QpStatus> {
         for (i, row) in self.a.iter_mut().enumerate() {
@@ -992,6 +1012,45 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         best
     }
 
+    /// The new row of the LDL' factor for constraint (id, sign) against the working set:
+    /// g_k = a_k . a_j (signed), y = L^-1 g in `tmp_g`, r = D^-1 y in `tmp_p`; the member
+    /// is appended (multiplier `lam`, right-hand side left to the caller) if its pivot
+    /// gamma - y' D^-1 y shows it independent of the set. Returns whether it was.
+    fn try_append(&mut self, id: ConstraintId, sign: i8, lam: T) -> bool {
+        let n = self.nw;
+        let mut row = [T::zero(); N];
+        self.row_into(id, &mut row);
+        let sj = T::of(sign as f64);
+        let gamma = dot(&row, &row);
+        for k in 0..n {
+            self.tmp_g[k] = sj * T::of(self.w_sign[k] as f64) * self.row_dot(self.w_id[k], &row);
+        }
+        let mut pivot = gamma;
+        for i in 0..n {
+            let (done, rest) = self.tmp_g.split_at_mut(i);
+            rest[0] -= dot(&self.ldl_l[i][..i], done);
+        }
+        for i in 0..n {
+            let r = self.tmp_g[i] / self.ldl_d[i];
+            pivot -= r * self.tmp_g[i];
+            self.tmp_p[i] = r;
+        }
+        if !(n < N && pivot > self.settings.pivot_tol * gamma) {
+            return false;
+        }
+        for k in 0..n {
+            self.ldl_l[n][k] = self.tmp_p[k];
+        }
+        self.ldl_l[n][n] = T::one();
+        self.ldl_d[n] = pivot;
+        self.fwd_len = self.fwd_len.min(n);
+        self.w_id[n] = id;
+        self.w_sign[n] = sign;
+        self.lam[n] = lam;
+        self.nw = n + 1;
+        true
+    }
+
     /// Adds constraint (id, sign) to the working set with multiplier 0, or, if its row is
     /// linearly dependent on the working set, exchanges it against the member its dual
     /// ray blocks first.
@@ -1000,37 +1059,8 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         // At most N exchanges can be needed; bound the loop for safety.
         for _ in 0..=N {
             let n = self.nw;
-            // g_k = a_k . a_j (signed), and the new row's own squared norm.
-            let mut row = [T::zero(); N];
-            self.row_into(id, &mut row);
-            let sj = T::of(sign as f64);
-            let gamma = dot(&row, &row);
-            for k in 0..n {
-                self.tmp_g[k] = sj * T::of(self.w_sign[k] as f64) * self.row_dot(self.w_id[k], &row);
-            }
-            // Forward solve L y = g; r = D^-1 y; pivot = gamma - y' D^-1 y.
-            let mut pivot = gamma;
-            for i in 0..n {
-                let (done, rest) = self.tmp_g.split_at_mut(i);
-                rest[0] -= dot(&self.ldl_l[i][..i], done);
-            }
-            for i in 0..n {
-                let r = self.tmp_g[i] / self.ldl_d[i];
-                pivot -= r * self.tmp_g[i];
-                self.tmp_p[i] = r;
-            }
-            if n < N && pivot > self.settings.pivot_tol * gamma {
-                for k in 0..n {
-                    self.ldl_l[n][k] = self.tmp_p[k];
-                }
-                self.ldl_l[n][n] = T::one();
-                self.ldl_d[n] = pivot;
-                self.fwd_len = self.fwd_len.min(n);
-                self.w_id[n] = id;
-                self.w_sign[n] = sign;
-                self.lam[n] = exchanged.map_or(T::zero(), |(t, _)| t);
+            if self.try_append(id, sign, exchanged.map_or(T::zero(), |(t, _)| t)) {
                 self.w_rhs[n] = self.rhs(id, sign);
-                self.nw = n + 1;
                 return match exchanged {
                     None => AddOutcome::Added,
                     Some((_, degenerate)) => AddOutcome::Exchanged(degenerate),

@@ -2056,12 +2056,31 @@ fn regression_problems_scaled_down_solve() {
 
 // ---- warm start ----------------------------------------------------------------------------
 
-/// An MPC-like sequence of QPs with one Hessian: the tracking error moves slowly (with two
-/// reference jumps) and the previous input t follows the first planned increment, which
-/// moves the cumulative-sum bounds. Each QP is solved warm by one solver and cold by another.
+/// The upper Cholesky factor R of H = R'R, into `out`.
+fn cholesky_upper<const N: usize>(h: &[[f64; N]; N], out: &mut [[f64; N]; N]) {
+    let l = nalgebra::DMatrix::from_fn(N, N, |i, j| h[i][j])
+        .cholesky()
+        .expect("positive definite")
+        .unpack();
+    for i in 0..N {
+        for j in 0..N {
+            out[i][j] = if j >= i { l[(j, i)] } else { 0.0 };
+        }
+    }
+}
+
+/// An MPC-like sequence of QPs: the tracking error moves slowly (with two reference jumps)
+/// and the previous input t follows the first planned increment, which moves the
+/// cumulative-sum bounds. Each QP is solved warm by one solver and cold by another. The
+/// model switches every `period` ticks among the step responses `ss` (an MPC re-linearized
+/// at a speed change): the warm solver is then set up again with
+/// `setup_factored_cumulative_warm` (working set and multipliers carried over), the cold one
+/// from scratch. Returns the iterations warm and cold, the largest relative difference, and
+/// the iterations of the first QPs after the switches, warm and cold.
 fn warm_sequence<const N: usize>(
     name: &str,
-    s: &[f64],
+    ss: &[Vec<f64>],
+    period: usize,
     q: f64,
     r: f64,
     dmax: f64,
@@ -2069,20 +2088,33 @@ fn warm_sequence<const N: usize>(
     err_amp: f64,
     ticks: usize,
     stats: &mut Stats,
-) -> (usize, usize, f64) {
-    let h = toeplitz_hessian::<N>(s, q, r);
+) -> (usize, usize, f64, usize, usize) {
+    let hs: Vec<[[f64; N]; N]> = ss.iter().map(|s| toeplitz_hessian::<N>(s, q, r)).collect();
     let mut warm = Box::new(ActiveSetQp::<f64, N, N>::new(QpSettings::default()));
     let mut cold = Box::new(ActiveSetQp::<f64, N, N>::new(QpSettings::default()));
     let a = cumsum_rows::<N, N>();
-    assert_eq!(warm.setup(&h, &a, RowStructure::CumulativeSum), QpStatus::Optimal);
-    assert_eq!(cold.setup(&h, &a, RowStructure::CumulativeSum), QpStatus::Optimal);
-    let eig = nalgebra::DMatrix::from_fn(N, N, |i, j| h[i][j]).symmetric_eigenvalues();
-    let cond = eig.max() / eig.min();
     let tol = WARM_TOL;
     let (mut it_warm, mut it_cold) = (0usize, 0usize);
+    let (mut switch_warm, mut switch_cold) = (0usize, 0usize);
     let mut max_d: f64 = 0.0;
     let mut t = 0.0;
+    let mut h = hs[0];
+    let mut s: &[f64] = &ss[0];
+    let mut cond = 0.0;
     for k in 0..ticks {
+        let switched = k % period == 0;
+        if switched {
+            let m = (k / period) % hs.len();
+            h = hs[m];
+            s = &ss[m];
+            assert_eq!(
+                warm.setup_factored_cumulative_warm(|r| cholesky_upper(&h, r)),
+                QpStatus::Optimal
+            );
+            assert_eq!(cold.setup(&h, &a, RowStructure::CumulativeSum), QpStatus::Optimal);
+            let eig = nalgebra::DMatrix::from_fn(N, N, |i, j| h[i][j]).symmetric_eigenvalues();
+            cond = eig.max() / eig.min();
+        }
         let kf = k as f64;
         let jump = if k >= ticks / 3 { 1.0 } else { 0.0 } - if k >= 2 * ticks / 3 { 1.7 } else { 0.0 };
         let e0 = err_amp * ((0.03 * kf).sin() + jump) * (-0.01 * (k % (ticks / 3)) as f64).exp();
@@ -2103,6 +2135,10 @@ fn warm_sequence<const N: usize>(
         let ic = cold.solve(&p.f, &p.lb, &p.ub, &p.lba, &p.uba, false);
         it_warm += iw.iterations as usize;
         it_cold += ic.iterations as usize;
+        if switched && k > 0 {
+            switch_warm += iw.iterations as usize;
+            switch_cold += ic.iterations as usize;
+        }
         let ow = collect(&warm, iw);
         let oc = collect(&cold, ic);
         if iw.status != ic.status {
@@ -2122,7 +2158,7 @@ fn warm_sequence<const N: usize>(
         check_solution(&p, &ow, stats, &format!("{name} tick {k} (warm)"), None, false);
         t = (t + ow.x[0]).clamp(-tmax, tmax);
     }
-    (it_warm, it_cold, max_d)
+    (it_warm, it_cold, max_d, switch_warm, switch_cold)
 }
 
 #[test]
@@ -2130,7 +2166,7 @@ fn warm_start_matches_cold_start() {
     let mut stats = Stats::new("warm start sequences");
     let mut report = String::new();
     let mut rr = rng(0x3a3a);
-    let mut run = |name: String, res: (usize, usize, f64)| {
+    let mut run = |name: String, res: (usize, usize, f64, usize, usize)| {
         let _ = writeln!(
             report,
             "  {name}: iterations warm {} cold {}, max |x_warm - x_cold| / (1 + |x|) {:.2e}",
@@ -2140,13 +2176,13 @@ fn warm_start_matches_cold_start() {
     for u0 in [0.5, 0.8, 1.0] {
         let s = heading_model_step_response(u0, 70);
         let name = format!("heading u0 = {u0}");
-        let res = warm_sequence::<30>(&name, &s, 1.0, 1.0, 0.5, 1.0, 0.8, 300, &mut stats);
+        let res = warm_sequence::<30>(&name, &[s], 300, 1.0, 1.0, 0.5, 1.0, 0.8, 300, &mut stats);
         run(name, res);
     }
     for i in 0..3 {
         let s = geometric_step_response(&mut rr, 70);
         let name = format!("heading geometric #{i}");
-        let res = warm_sequence::<30>(&name, &s, 1.0, 0.3, 0.5, 1.0, 0.8, 300, &mut stats);
+        let res = warm_sequence::<30>(&name, &[s], 300, 1.0, 0.3, 0.5, 1.0, 0.8, 300, &mut stats);
         run(name, res);
     }
     for i in 0..3 {
@@ -2163,7 +2199,8 @@ fn warm_start_matches_cold_start() {
         let name = format!("surge #{i}");
         let res = warm_sequence::<5>(
             &name,
-            &s,
+            &[s],
+            300,
             1.0,
             [1.0, 0.1, 0.01][i],
             5.0,
@@ -2176,6 +2213,31 @@ fn warm_start_matches_cold_start() {
     }
     eprintln!("[warm start]\n{report}");
     stats.finish();
+}
+
+/// The heading MPC re-linearized every 10 ticks among three speeds: the warm solver keeps
+/// its working set across each new factor. Every solution must match the cold solver's and
+/// pass the KKT check, and the first QPs after the switches must cost at most half the
+/// working-set changes of cold starts in all (the point of carrying the set over; measured:
+/// 159 against 1,649).
+#[test]
+fn warm_start_across_a_new_hessian() {
+    let mut stats = Stats::new("warm start across re-linearizations");
+    let ss: Vec<Vec<f64>> = [0.5, 0.8, 1.1]
+        .iter()
+        .map(|u0| heading_model_step_response(*u0, 70))
+        .collect();
+    let (w, c, d, sw, sc) =
+        warm_sequence::<30>("switching", &ss, 10, 1.0, 1.0, 0.5, 1.0, 0.8, 600, &mut stats);
+    eprintln!(
+        "[warm start across new Hessians] iterations warm {w} cold {c}; first QP after the 59 switches: warm {sw} cold {sc}; max |x_warm - x_cold| / (1 + |x|) {d:.2e}"
+    );
+    stats.finish();
+    assert!(sc > 0, "the sequence never needs an iteration after a switch");
+    assert!(
+        2 * sw <= sc,
+        "warm after a new Hessian: {sw} working-set changes, cold {sc}"
+    );
 }
 
 // ---- setup and input errors ----------------------------------------------------------------
