@@ -2219,7 +2219,7 @@ fn warm_start_matches_cold_start() {
 /// its working set across each new factor. Every solution must match the cold solver's and
 /// pass the KKT check, and the first QPs after the switches must cost at most half the
 /// working-set changes of cold starts in all (the point of carrying the set over; measured:
-/// 159 against 1,649).
+/// 156 against 1,649).
 #[test]
 fn warm_start_across_a_new_hessian() {
     let mut stats = Stats::new("warm start across re-linearizations");
