@@ -118,16 +118,7 @@ impl Run {
 
     /// The measurement the controller gets at the next tick.
     pub fn measurement(&self) -> Measurement<f64> {
-        let s = self.plant.plant.state;
-        Measurement {
-            t: self.time(),
-            x: s.x,
-            y: s.y,
-            psi: s.psi,
-            u: s.u,
-            v: s.v,
-            r: s.r,
-        }
+        Measurement::of_state(self.time(), self.plant.plant.state.to_array())
     }
 
     /// The plant integrates the command of `out` over one Ts (with this tick's disturbance

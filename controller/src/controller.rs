@@ -82,6 +82,24 @@ pub struct Measurement<T> {
     pub r: T,
 }
 
+impl<T: Copy> Measurement<T> {
+    /// The measurement of the full state [x, y, psi, u, v, r] (the order of
+    /// [`VesselState::to_array`](crate::model::VesselState::to_array)) at time t: what a
+    /// simulation's perfect sensor gives.
+    pub fn of_state(t: T, s: [T; 6]) -> Self {
+        let [x, y, psi, u, v, r] = s;
+        Measurement {
+            t,
+            x,
+            y,
+            psi,
+            u,
+            v,
+            r,
+        }
+    }
+}
+
 /// The actuator command [tau_x, tau_z] of eq (5).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Command<T> {

@@ -132,16 +132,7 @@ pub fn run_paper<T: Real, C: Clock>(
     let mut prev = (T::zero(), T::zero());
     let mut last_ye = T::zero();
     for k in 0..ticks {
-        let s = vessel_state;
-        let m = Measurement {
-            t: T::of(k as f64 * 0.1),
-            x: s.x,
-            y: s.y,
-            psi: s.psi,
-            u: s.u,
-            v: s.v,
-            r: s.r,
-        };
+        let m = Measurement::of_state(T::of(k as f64 * 0.1), vessel_state.to_array());
         let t0 = clock.now_ns();
         let out = ctl.step(&m, clock);
         let cost = clock.now_ns().wrapping_sub(t0);
@@ -160,7 +151,7 @@ pub fn run_paper<T: Real, C: Clock>(
             .qp_iterations_max_heading
             .max(out.telemetry.heading_qp.iterations);
         d.qp_iterations_max_surge = d.qp_iterations_max_surge.max(out.telemetry.surge_qp.iterations);
-        let dip = out.telemetry.u_d - s.u;
+        let dip = out.telemetry.u_d - vessel_state.u;
         if m.t >= T::of(10.0) {
             d.speed_dip_max = d.speed_dip_max.max(dip.as_f64());
         }

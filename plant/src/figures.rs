@@ -173,15 +173,7 @@ fn replay_plans<T: Real>(sc: &Scenario, rows: &[Row]) -> Result<Vec<[f64; PAPER_
     let mut plans = Vec::with_capacity(rows.len());
     let mut mismatch = 0usize;
     for r in rows {
-        let m = Measurement {
-            t: T::of(r.t),
-            x: T::of(r.x),
-            y: T::of(r.y),
-            psi: T::of(r.psi),
-            u: T::of(r.u),
-            v: T::of(r.v),
-            r: T::of(r.r),
-        };
+        let m = Measurement::of_state(T::of(r.t), [r.x, r.y, r.psi, r.u, r.v, r.r].map(T::of));
         let out = ctl.step(&m, &mut NoClock);
         if out.command.tau_x.as_f64() != r.tau_x || out.command.tau_z.as_f64() != r.tau_z {
             mismatch += 1;

@@ -201,15 +201,7 @@ fn run<T: Real>(scenario: &Scenario, mut opts: SimOptions<'_>) -> Result<SimResu
     for k in 0..ticks {
         let t = k as f64 * scenario.ts;
         let s = plant.state;
-        let m = Measurement {
-            t: T::of(t),
-            x: T::of(s.x),
-            y: T::of(s.y),
-            psi: T::of(s.psi),
-            u: T::of(s.u),
-            v: T::of(s.v),
-            r: T::of(s.r),
-        };
+        let m = Measurement::of_state(T::of(t), s.to_array().map(T::of));
         let t0 = clock.now_ns();
         let out: StepOutput<T> = ctl.step(&m, &mut clock);
         let tick_ns = clock.now_ns().saturating_sub(t0);

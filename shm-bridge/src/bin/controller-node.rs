@@ -129,15 +129,7 @@ fn serve<T: Real>(args: &Args) -> Result<(), String> {
             log::info!("controller-node: the plant ended the run");
             return Ok(());
         }
-        let m = Measurement {
-            t: T::of(s.t),
-            x: T::of(s.state[0]),
-            y: T::of(s.state[1]),
-            psi: T::of(s.state[2]),
-            u: T::of(s.state[3]),
-            v: T::of(s.state[4]),
-            r: T::of(s.state[5]),
-        };
+        let m = Measurement::of_state(T::of(s.t), s.state.map(T::of));
         let t0 = Instant::now();
         let out: StepOutput<T> = ctl.step(&m, &mut controller::NoClock);
         let step_ns = t0.elapsed().as_nanos() as u64;
