@@ -17,7 +17,7 @@ use benches::closed_loop::{method_from_name, method_name, Run, WallClock};
 use benches::random;
 use benches::stats::{summary, Summary};
 use clap::Parser;
-use controller::{Clock, QpStatus, SurgeMethod};
+use controller::{Clock, QpStatus, SurgeMethod, Telemetry};
 use plant::scenario::BUILTIN;
 use plant::Scenario;
 use serde_json::{json, Value};
@@ -127,6 +127,22 @@ impl Stage {
     }
 }
 
+impl Sample {
+    /// The stage times and iterations of a tick's telemetry, with the whole step's time.
+    fn of(tm: &Telemetry<f64>, tick: u64) -> Self {
+        Sample {
+            heading: tm.heading_solve_ns,
+            predictor: tm.predictor_ns,
+            surge: tm.surge_solve_ns,
+            tick,
+            h_iter: tm.heading_qp.iterations,
+            s_iter: tm.surge_qp.iterations,
+            reconfigured: tm.reconfigured,
+            optimal: tm.heading_qp.status == QpStatus::Optimal && tm.surge_qp.status == QpStatus::Optimal,
+        }
+    }
+}
+
 /// Times one tick: the whole step and its stages.
 fn timed_step(run: &mut Run, clock: &mut WallClock) -> Sample {
     let m = run.measurement();
@@ -134,17 +150,7 @@ fn timed_step(run: &mut Run, clock: &mut WallClock) -> Sample {
     let out = run.ctl.step(&m, clock);
     let tick = clock.now_ns().saturating_sub(t0);
     run.advance(&out);
-    let tm = &out.telemetry;
-    Sample {
-        heading: tm.heading_solve_ns,
-        predictor: tm.predictor_ns,
-        surge: tm.surge_solve_ns,
-        tick,
-        h_iter: tm.heading_qp.iterations,
-        s_iter: tm.surge_qp.iterations,
-        reconfigured: tm.reconfigured,
-        optimal: tm.heading_qp.status == QpStatus::Optimal && tm.surge_qp.status == QpStatus::Optimal,
-    }
+    Sample::of(&out.telemetry, tick)
 }
 
 /// The tick `k` of a case timed `reps` times on clones of the controller at that tick:
@@ -164,17 +170,7 @@ fn replay(scenario: &Scenario, method: SurgeMethod, k: usize, reps: usize) -> Re
         let t0 = clock.now_ns();
         let out = ctl.step(&m, &mut clock);
         let tick = clock.now_ns().saturating_sub(t0);
-        let tm = &out.telemetry;
-        samples.push(Sample {
-            heading: tm.heading_solve_ns,
-            predictor: tm.predictor_ns,
-            surge: tm.surge_solve_ns,
-            tick,
-            h_iter: tm.heading_qp.iterations,
-            s_iter: tm.surge_qp.iterations,
-            reconfigured: tm.reconfigured,
-            optimal: tm.heading_qp.status == QpStatus::Optimal && tm.surge_qp.status == QpStatus::Optimal,
-        });
+        samples.push(Sample::of(&out.telemetry, tick));
     }
     let pick = |f: fn(&Sample) -> u64| -> (u64, u64) {
         let mut v: Vec<u64> = samples.iter().map(f).collect();
