@@ -585,6 +585,24 @@ fn series(t: &Track<'_>, f: impl Fn(&Row) -> f64) -> Vec<(f64, f64)> {
     t.rows.iter().map(|r| (r.t, f(r))).collect()
 }
 
+/// One line per run of the quantity `f` over time, labelled "<run> <name>", in the run's
+/// color and width.
+fn track_lines(tracks: &[Track<'_>], name: &str, f: impl Fn(&Row) -> f64) -> Vec<Line> {
+    let n = tracks.len();
+    tracks
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            Line::new(
+                format!("{} {name}", t.label),
+                color_of(t),
+                width_of(i, n),
+                series(t, &f),
+            )
+        })
+        .collect()
+}
+
 fn time_range(tracks: &[Track<'_>]) -> (f64, f64) {
     let end = tracks
         .iter()
@@ -884,18 +902,7 @@ fn surge_figure(root: &Area<'_>, sc: &Scenario, tracks: &[Track<'_>]) -> DrawRes
         },
     )?;
 
-    let tau: Vec<Line> = tracks
-        .iter()
-        .enumerate()
-        .map(|(i, t)| {
-            Line::new(
-                format!("{} tau_x", t.label),
-                color_of(t),
-                width_of(i, n),
-                series(t, |r| r.tau_x),
-            )
-        })
-        .collect();
+    let tau = track_lines(tracks, "tau_x", |r| r.tau_x);
     // The bounds are drawn where the force comes near them; otherwise they would squash
     // the data, and a note gives them.
     let b = sc.surge.tau_max;
@@ -933,19 +940,7 @@ fn cross_track_figure(root: &Area<'_>, sc: &Scenario, tracks: &[Track<'_>]) -> D
         root,
         &format!("{}: cross-track error ({})", sc.name, runs_text(tracks)),
     )?;
-    let n = tracks.len();
-    let lines = tracks
-        .iter()
-        .enumerate()
-        .map(|(i, t)| {
-            Line::new(
-                format!("{} y_e", t.label),
-                color_of(t),
-                width_of(i, n),
-                series(t, |r| r.y_e),
-            )
-        })
-        .collect();
+    let lines = track_lines(tracks, "y_e", |r| r.y_e);
     draw_panel(
         &area,
         &Panel {
@@ -1028,18 +1023,7 @@ fn heading_figure(root: &Area<'_>, sc: &Scenario, tracks: &[Track<'_>]) -> DrawR
         },
     )?;
 
-    let err = tracks
-        .iter()
-        .enumerate()
-        .map(|(i, t)| {
-            Line::new(
-                format!("{} psi_d - psi", t.label),
-                color_of(t),
-                width_of(i, n),
-                series(t, |r| wrap(r.psi_d - r.psi) * deg),
-            )
-        })
-        .collect();
+    let err = track_lines(tracks, "psi_d - psi", |r| wrap(r.psi_d - r.psi) * deg);
     draw_panel(
         &panels[1],
         &Panel {
@@ -1053,18 +1037,7 @@ fn heading_figure(root: &Area<'_>, sc: &Scenario, tracks: &[Track<'_>]) -> DrawR
         },
     )?;
 
-    let tau = tracks
-        .iter()
-        .enumerate()
-        .map(|(i, t)| {
-            Line::new(
-                format!("{} tau_z", t.label),
-                color_of(t),
-                width_of(i, n),
-                series(t, |r| r.tau_z),
-            )
-        })
-        .collect();
+    let tau = track_lines(tracks, "tau_z", |r| r.tau_z);
     let b = sc.heading.tau_max;
     draw_panel(
         &panels[2],
