@@ -21,6 +21,20 @@ fn run(args: &[&str]) -> Output {
     Command::new(plant_bin()).args(args).output().expect("run plant")
 }
 
+/// The in-process run the shared-memory runs are compared with.
+fn simulate(scenario: &str, controller: &str, out: &Path) {
+    let o = run(&[
+        "simulate",
+        "--scenario",
+        scenario,
+        "--controller",
+        controller,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+}
+
 fn text(o: &Output) -> String {
     format!(
         "{}{}",
@@ -70,16 +84,7 @@ fn lockstep_is_byte_identical_to_simulate() {
         for ctl in ["smpc", "mbd"] {
             let sim = dir.join(format!("{scenario}-{ctl}-sim"));
             let hil = dir.join(format!("{scenario}-{ctl}-hil"));
-            let o = run(&[
-                "simulate",
-                "--scenario",
-                scenario,
-                "--controller",
-                ctl,
-                "--out",
-                sim.to_str().unwrap(),
-            ]);
-            assert!(o.status.success(), "{}", text(&o));
+            simulate(scenario, ctl, &sim);
             let o = run(&[
                 "hil",
                 "--scenario",
@@ -117,16 +122,7 @@ fn a_dead_controller_is_detected_and_the_trajectory_kept() {
     let dir = scratch("hil-dead");
     let svc = service("dead");
     let sim = dir.join("sim");
-    let o = run(&[
-        "simulate",
-        "--scenario",
-        "paper",
-        "--controller",
-        "mbd",
-        "--out",
-        sim.to_str().unwrap(),
-    ]);
-    assert!(o.status.success());
+    simulate("paper", "mbd", &sim);
     let mut node = start_node(&svc, &["--fault-after", "300", "--fault", "abort"]);
     let hil = dir.join("hil");
     let o = run(&[
@@ -468,16 +464,7 @@ fn a_slow_controller_is_counted_not_faulted() {
 fn repeated_and_out_of_order_commands_are_dropped_and_counted() {
     let dir = scratch("hil-seq");
     let sim = dir.join("sim");
-    let o = run(&[
-        "simulate",
-        "--scenario",
-        "paper",
-        "--controller",
-        "mbd",
-        "--out",
-        sim.to_str().unwrap(),
-    ]);
-    assert!(o.status.success());
+    simulate("paper", "mbd", &sim);
     for (fault, key) in [("duplicate", "duplicate_commands"), ("stale", "stale_commands")] {
         let svc = service(fault);
         let mut node = start_node(&svc, &["--fault-after", "100", "--fault", fault]);
