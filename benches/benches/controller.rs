@@ -8,7 +8,7 @@
 //! `cargo bench -p benches --bench controller`
 
 use benches::closed_loop::Run;
-use controller::qp::{ActiveSetQp, QpSettings, QpStatus, RowStructure};
+use controller::qp::{ActiveSetQp, QpSettings, QpStatus};
 use controller::surge::added_resistance;
 use controller::{Measurement, NoClock, PaperController, SurgeMethod};
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
@@ -30,7 +30,9 @@ struct QpInput<const N: usize> {
 }
 
 /// A recorded sequence with a solver per operating point, set up from the controller's own
-/// Hessian factor (so the solves are the loop's, iteration for iteration).
+/// Hessian factor (so the solves are the loop's, iteration for iteration, but for the first
+/// after a re-linearization: the loop's solver carries its working set over, these start
+/// from the empty one).
 struct Sequence<const N: usize> {
     qps: Vec<QpInput<N>>,
     /// Solver of each segment between set-ups.
@@ -74,14 +76,11 @@ impl<const N: usize> Sequence<N> {
     }
 }
 
-fn cumulative_rows<const N: usize>() -> [[f64; N]; N] {
-    let mut a = [[0.0; N]; N];
-    for (i, row) in a.iter_mut().enumerate() {
-        for v in row[..=i].iter_mut() {
-            *v = 1.0;
-        }
-    }
-    a
+/// A solver set up as the MPC sets up its own, from the factor `fill` writes.
+fn solver<const N: usize>(fill: impl FnOnce(&mut [[f64; N]; N])) -> ActiveSetQp<f64, N, N> {
+    let mut qp = ActiveSetQp::new(QpSettings::default());
+    assert_eq!(qp.setup_factored_cumulative(fill), QpStatus::Optimal);
+    qp
 }
 
 /// Runs a scenario and records both QP sequences.
@@ -96,28 +95,17 @@ fn record(name: &str) -> (Sequence<30>, Sequence<5>) {
         qps: Vec::new(),
         solvers: Vec::new(),
     };
-    let settings = QpSettings::default();
     while !run.done() {
         let out = run.tick_with(&mut NoClock);
         let first = heading.qps.is_empty();
         let new_setup = first || out.telemetry.reconfigured;
         if new_setup {
-            let mut r = [[0.0; 30]; 30];
-            run.ctl.heading().mpc().hessian_factor_into(&mut r);
-            let mut qp = ActiveSetQp::new(settings);
-            assert_eq!(
-                qp.setup_factored(&r, &cumulative_rows(), RowStructure::CumulativeSum),
-                QpStatus::Optimal
-            );
-            heading.solvers.push(qp);
-            let mut r = [[0.0; 5]; 5];
-            run.ctl.surge().mpc().hessian_factor_into(&mut r);
-            let mut qp = ActiveSetQp::new(settings);
-            assert_eq!(
-                qp.setup_factored(&r, &cumulative_rows(), RowStructure::CumulativeSum),
-                QpStatus::Optimal
-            );
-            surge.solvers.push(qp);
+            heading
+                .solvers
+                .push(solver(|r| run.ctl.heading().mpc().hessian_factor_into(r)));
+            surge
+                .solvers
+                .push(solver(|r| run.ctl.surge().mpc().hessian_factor_into(r)));
         }
         let h = run.ctl.heading().mpc();
         let (lb, ub, lba, uba) = h.bounds();
