@@ -7,12 +7,15 @@
 //! The library holds what those share: a closed loop that can be stopped at any tick
 //! ([`closed_loop::Run`], the loop of `plant simulate` step by step), the QP records of the
 //! QP export ([`qpdata`]), the randomized scenarios ([`random`]), the solver adapters
-//! ([`solvers`]) and percentiles ([`stats`]).
+//! ([`solvers`]; OSQP's behind the `osqp` feature, which needs cmake) and percentiles
+//! ([`stats`]).
 
 // Index loops over matrices read like the formulas (H[i][j], A x); see the controller crate.
 #![allow(clippy::needless_range_loop)]
 
 pub mod closed_loop;
+#[cfg(feature = "osqp")]
+pub mod osqp_solver;
 pub mod qpdata;
 pub mod random;
 pub mod solvers;

@@ -5,7 +5,7 @@
 //! - ours: `controller::qp::ActiveSetQp`, warm from the previous working set and its factor;
 //! - clarabel: the interior-point solver with its data-update API (`update_q`, `update_b`),
 //!   so the KKT pattern and equilibration are kept; interior-point methods do not warm-start;
-//! - OSQP: ADMM with `update_lin_cost`/`update_bounds` (no refactorization), warm-started from
+//! - OSQP (module `osqp_solver`, feature `osqp`): ADMM with `update_lin_cost`/`update_bounds` (no refactorization), warm-started from
 //!   the previous primal-dual pair, and solution polishing (which turns the ADMM iterate
 //!   into the exact solution of its guessed active set) for accuracy.
 
@@ -15,7 +15,6 @@ use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 use controller::qp::{ActiveSetQp, QpSettings, QpStatus, RowStructure};
-use std::borrow::Cow;
 use std::time::Instant;
 
 /// What one solve returned.
@@ -151,7 +150,7 @@ fn clarabel_b(qp: &QpRecord) -> Vec<f64> {
 }
 
 /// The upper triangle of H, column by column (nonzeros only).
-fn upper_csc(h: &[Vec<f64>]) -> (Vec<usize>, Vec<usize>, Vec<f64>) {
+pub(crate) fn upper_csc(h: &[Vec<f64>]) -> (Vec<usize>, Vec<usize>, Vec<f64>) {
     let n = h.len();
     let (mut colptr, mut rowval, mut nzval) = (vec![0usize], vec![], vec![]);
     for j in 0..n {
@@ -235,112 +234,6 @@ impl SequenceSolver for Clarabel {
     }
 }
 
-/// OSQP's settings for these QPs: tolerances `eps` (absolute and relative; the default
-/// 1e-3 is far from the other two), polishing on, warm start on, adaptive rho (the
-/// default), enough iterations.
-pub fn osqp_settings(eps: f64) -> osqp::Settings {
-    osqp::Settings::default()
-        .verbose(false)
-        .eps_abs(eps)
-        .eps_rel(eps)
-        .polish(true)
-        .polish_refine_iter(3)
-        .warm_start(true)
-        .max_iter(20_000)
-}
-
-/// OSQP, set up once per H, with l <= [I; A] x <= u.
-pub struct Osqp {
-    settings: osqp::Settings,
-    prob: Option<osqp::Problem>,
-}
-
-impl Osqp {
-    pub fn new(settings: osqp::Settings) -> Self {
-        Osqp { settings, prob: None }
-    }
-}
-
-fn osqp_bounds(qp: &QpRecord) -> (Vec<f64>, Vec<f64>) {
-    let cap = |v: f64| v.clamp(-osqp_inf(), osqp_inf());
-    let l = qp.lb.iter().chain(qp.lba.iter()).map(|v| cap(*v)).collect();
-    let u = qp.ub.iter().chain(qp.uba.iter()).map(|v| cap(*v)).collect();
-    (l, u)
-}
-
-fn osqp_inf() -> f64 {
-    1e30
-}
-
-impl SequenceSolver for Osqp {
-    fn name(&self) -> &'static str {
-        "osqp"
-    }
-
-    fn solve(&mut self, qp: &QpRecord, new_matrices: bool) -> Outcome {
-        let (l, u) = osqp_bounds(qp);
-        let t0;
-        match &mut self.prob {
-            Some(p) if !new_matrices => {
-                t0 = Instant::now();
-                p.update_lin_cost(&qp.f);
-                p.update_bounds(&l, &u);
-            }
-            _ => {
-                let n = qp.n();
-                let m = qp.a.len();
-                let (colptr, rowval, nzval) = upper_csc(&qp.h);
-                let pm = osqp::CscMatrix {
-                    nrows: n,
-                    ncols: n,
-                    indptr: Cow::Owned(colptr),
-                    indices: Cow::Owned(rowval),
-                    data: Cow::Owned(nzval),
-                };
-                let (mut colptr, mut rowval, mut nzval) = (vec![0usize], vec![], vec![]);
-                for j in 0..n {
-                    rowval.push(j);
-                    nzval.push(1.0);
-                    for i in 0..m {
-                        if qp.a[i][j] != 0.0 {
-                            rowval.push(n + i);
-                            nzval.push(qp.a[i][j]);
-                        }
-                    }
-                    colptr.push(rowval.len());
-                }
-                let am = osqp::CscMatrix {
-                    nrows: n + m,
-                    ncols: n,
-                    indptr: Cow::Owned(colptr),
-                    indices: Cow::Owned(rowval),
-                    data: Cow::Owned(nzval),
-                };
-                let p = osqp::Problem::new(pm, &qp.f, am, &l, &u, &self.settings).expect("osqp setup");
-                self.prob = Some(p);
-                t0 = Instant::now();
-            }
-        }
-        let p = self.prob.as_mut().expect("set up above");
-        let status = p.solve();
-        let ns = t0.elapsed().as_nanos() as u64;
-        let iterations = status.iter();
-        let (x, solved) = match &status {
-            osqp::Status::Solved(s) => (s.x().to_vec(), true),
-            osqp::Status::SolvedInaccurate(s)
-            | osqp::Status::MaxIterationsReached(s)
-            | osqp::Status::TimeLimitReached(s) => (s.x().to_vec(), false),
-            _ => (vec![f64::NAN; qp.n()], false),
-        };
-        Outcome {
-            x,
-            iterations,
-            solved,
-            ns,
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -348,10 +241,14 @@ mod tests {
     use controller::SurgeMethod;
     use plant::Scenario;
 
-    /// The three solvers agree on the QPs of a short closed-loop run (a turn included), and
-    /// ours reproduces the solutions the controller used.
+    /// The solvers agree on the QPs of a short closed-loop run (a turn included), and ours
+    /// reproduces the solutions the controller used. OSQP takes part with the `osqp` feature.
     #[test]
     fn solvers_agree_on_recorded_qps() {
+        let osqp_missing = (!cfg!(feature = "osqp"))
+            .then(|| "built without the `osqp` feature (needs cmake; --features benches/osqp)".into());
+        // Clarabel and ours still run: only OSQP's part is skipped.
+        ::tests::can_run("OSQP in solvers_agree_on_recorded_qps", osqp_missing);
         let mut sc = Scenario::builtin("sharp").unwrap();
         sc.duration = 30.0;
         let qps = qpdata::record(&sc, SurgeMethod::Mbd).unwrap();
@@ -361,8 +258,11 @@ mod tests {
             let mut solvers: Vec<Box<dyn SequenceSolver>> = vec![
                 ours(seq[0].n()).unwrap(),
                 Box::new(Clarabel::new(clarabel_settings(1e-8))),
-                Box::new(Osqp::new(osqp_settings(1e-6))),
             ];
+            #[cfg(feature = "osqp")]
+            solvers.push(Box::new(crate::osqp_solver::Osqp::new(
+                crate::osqp_solver::osqp_settings(1e-6),
+            )));
             // Every 10th QP keeps the debug-build run short (warm starts then span 10 ticks).
             let mut prev: Option<&QpRecord> = None;
             for qp in seq.iter().step_by(10) {

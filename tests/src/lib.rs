@@ -52,3 +52,49 @@ pub fn scratch(name: &str) -> PathBuf {
     std::fs::create_dir_all(&d).expect("create scratch dir");
     d
 }
+
+/// Whether an optional check can run on this machine. `missing` says what it lacks (a
+/// system tool, a rustup target); `None` means it can run. When it cannot:
+/// - with `CI=true` (CI installs every tool, so nothing may be skipped there) the calling
+///   test fails, naming what is missing;
+/// - elsewhere one line `skipped: CHECK: WHY` goes to stderr, written past the test
+///   harness's output capture so that `cargo test` shows it, and the caller returns early.
+pub fn can_run(check: &str, missing: Option<String>) -> bool {
+    let Some(why) = missing else { return true };
+    if std::env::var("CI").is_ok_and(|v| v == "true") {
+        panic!("{check} cannot run under CI=true: {why}");
+    }
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "skipped: {check}: {why}");
+    false
+}
+
+/// `None` if `program --version` runs, else why not (for [`can_run`]).
+pub fn tool_missing(program: &str, install: &str) -> Option<String> {
+    match Command::new(program).arg("--version").output() {
+        Ok(o) if o.status.success() => None,
+        _ => Some(format!("{program} not found ({install})")),
+    }
+}
+
+/// `None` if the rustup target is installed for the toolchain in use, else why not.
+pub fn target_missing(target: &str) -> Option<String> {
+    let rustc = std::env::var("RUSTC").unwrap_or_else(|_| "rustc".into());
+    let sysroot = Command::new(rustc)
+        .args(["--print", "sysroot"])
+        .output()
+        .ok()
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string());
+    match sysroot {
+        Some(s) if Path::new(&s).join("lib/rustlib").join(target).is_dir() => None,
+        _ => Some(format!(
+            "the {target} target is not installed (rustup target add {target})"
+        )),
+    }
+}
+
+/// Every reason of `reasons` joined, `None` if there is none.
+pub fn all_missing<const N: usize>(reasons: [Option<String>; N]) -> Option<String> {
+    let v: Vec<String> = reasons.into_iter().flatten().collect();
+    (!v.is_empty()).then(|| v.join("; "))
+}

@@ -2,7 +2,8 @@
 //! digest of the paper run must equal the host's f32 run of the same self-test. The
 //! command checksum is compared exactly: the controller uses the `libm` crate on every
 //! target and the M4F's FPU is IEEE single precision, so the f32 commands are bit-identical.
-//! Needs `rustup target add thumbv7em-none-eabihf` and qemu-system-arm (`.ci/run` installs both).
+//! Needs `rustup target add thumbv7em-none-eabihf` and qemu-system-arm (`.ci/run` installs both);
+//! without them it says on one line that it skipped (a failure under `CI=true`).
 
 use controller::selftest::{paper_config, run_paper, PAPER_TICKS};
 use controller::{NoClock, PaperController, SurgeMethod};
@@ -12,11 +13,13 @@ use std::process::Command;
 #[test]
 fn firmware_digest_under_qemu_matches_the_host_f32_run() {
     let fw = Path::new(env!("CARGO_MANIFEST_DIR")).join("../controller/firmware");
-    let qemu = Command::new("qemu-system-arm").arg("--version").output();
-    assert!(
-        qemu.is_ok_and(|o| o.status.success()),
-        "qemu-system-arm is not installed (apt-get install qemu-system-arm)"
-    );
+    let missing = tests::all_missing([
+        tests::target_missing("thumbv7em-none-eabihf"),
+        tests::tool_missing("qemu-system-arm", "apt-get install qemu-system-arm"),
+    ]);
+    if !tests::can_run("firmware under QEMU", missing) {
+        return;
+    }
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let out = Command::new(&cargo)
         .args(["run", "--release", "--quiet"])

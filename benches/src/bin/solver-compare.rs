@@ -16,7 +16,7 @@
 
 use benches::closed_loop::{method_from_name, method_name};
 use benches::qpdata::{self, QpRecord};
-use benches::solvers::{self, Clarabel, Osqp, SequenceSolver};
+use benches::solvers::{self, Clarabel, SequenceSolver};
 use benches::stats::quantile_sorted;
 use clap::Parser;
 use plant::Scenario;
@@ -45,19 +45,27 @@ struct Args {
     clarabel_tol: f64,
     /// OSQP's absolute and relative tolerances.
     #[arg(long, default_value_t = 1e-6)]
+    #[cfg_attr(not(feature = "osqp"), allow(dead_code))]
     osqp_eps: f64,
     /// Leave out clarabel and OSQP (a quick look at ours; differences are then against the loop).
     #[arg(long)]
     ours_only: bool,
 }
 
-const SOLVERS: [&str; 3] = ["ours", "clarabel", "osqp"];
+/// The solvers compared; OSQP only in a build with the `osqp` feature (it needs cmake).
+#[cfg(feature = "osqp")]
+const SOLVERS: &[&str] = &["ours", "clarabel", "osqp"];
+#[cfg(not(feature = "osqp"))]
+const SOLVERS: &[&str] = &["ours", "clarabel"];
 
 fn make(solver: &str, n: usize, args: &Args) -> Box<dyn SequenceSolver> {
     match solver {
         "ours" => solvers::ours(n).unwrap_or_else(|| panic!("no adapter for n = {n}")),
-        "clarabel" => Box::new(Clarabel::new(solvers::clarabel_settings(args.clarabel_tol))),
-        _ => Box::new(Osqp::new(solvers::osqp_settings(args.osqp_eps))),
+        #[cfg(feature = "osqp")]
+        "osqp" => Box::new(benches::osqp_solver::Osqp::new(
+            benches::osqp_solver::osqp_settings(args.osqp_eps),
+        )),
+        _ => Box::new(Clarabel::new(solvers::clarabel_settings(args.clarabel_tol))),
     }
 }
 
@@ -83,6 +91,12 @@ fn main() {
 
 fn run() -> Result<(), String> {
     let args = Args::parse();
+    if cfg!(not(feature = "osqp")) && !args.ours_only {
+        eprintln!(
+            "solver-compare: OSQP left out (built without the `osqp` feature, which needs cmake: \
+             cargo run --release -p benches --features osqp --bin solver-compare)"
+        );
+    }
     let method = method_from_name(&args.controller).ok_or("--controller must be mbd or smpc")?;
     let mut sequences: Vec<(String, Vec<QpRecord>)> = Vec::new();
     if args.qp.is_empty() {
