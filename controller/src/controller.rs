@@ -326,7 +326,8 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
     }
 
     /// One control tick: measurement -> guidance -> heading MPC -> MBD predictor -> surge
-    /// MPC -> command (the data path of shared/notes/design.md).
+    /// MPC -> command (the data path of the paper's Figure 1; how the heading plan feeds the
+    /// surge MPC: docs/model.md, section Surge MPC and MBD).
     pub fn step<C: Clock>(&mut self, m: &Measurement<T>, clock: &mut C) -> StepOutput<T> {
         let mut out = StepOutput::default();
         let within = |v: T, limit: f64| v.is_finite() && v.abs() <= T::of(limit);

@@ -194,7 +194,8 @@ impl<T: Real> Guidance<T> {
                 self.beta_state
             }
         };
-        // eq (12) with the signs of model.md: psi_d = gamma_p - beta - atan(y_e / Delta).
+        // eq (12) with the signs of docs/model.md, section Guidance:
+        // psi_d = gamma_p - beta - atan(y_e / Delta).
         let psi_d = wrap_angle(gamma - beta - (y_e / self.config.delta).atan());
         GuidanceOutput {
             psi_d,

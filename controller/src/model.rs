@@ -213,7 +213,7 @@ impl<T: Real> Vessel<T> {
     }
 
     /// eq (4): the damping matrix D(nu). The printed d32 ends in N|r|r |r|; Table 1's
-    /// N|r|v belongs there (a typo in the paper, see shared/notes/model.md).
+    /// N|r|v belongs there (a typo in the paper, see docs/model.md, section Vessel model).
     pub fn damping(&self, u: T, v: T, r: T) -> Matrix3<T> {
         let p = &self.params;
         let z = T::zero();
@@ -332,7 +332,7 @@ impl<T: Real> Vessel<T> {
             a4,
             a5,
             // There is no rudder angle in this model: M^-1 (C + D) has no u^2 delta^2
-            // term, so the printed a6 of eq (6a) is zero (shared/notes/model.md).
+            // term, so the printed a6 of eq (6a) is zero (see docs/model.md, section Actuators).
             a6: T::zero(),
             a7,
         }

@@ -17,7 +17,7 @@ use crate::real::Real;
 use crate::surge::{SurgeMethod, SurgeModelForm};
 use nalgebra::Vector3;
 
-/// The paper scenario's way-points (NED, m), shared/notes/model.md.
+/// The paper scenario's way-points (NED, m); see docs/model.md, section Scenarios.
 pub const PAPER_WAYPOINTS: [[f64; 2]; 5] = [
     [0.0, 0.0],
     [15.0, 0.0],

@@ -48,7 +48,8 @@ impl<T: Real, const NP: usize, const NU: usize> SurgeMpc<T, NP, NU> {
     /// eq (21): u_{k+1} = A1 u_k + B1 tau_x with A1 = e^{a Ts}, B1 = G a7, G = (e^{a Ts} - 1)/a;
     /// eq (22) augmented. The added resistance pc (an acceleration) enters the state update
     /// with the same G: u_{k+1} = A1 u_k + B1 tau_x + G pc_k + w_k. The printed eq (26b) adds
-    /// pc to the output without Ts, which is dimensionally wrong (shared/notes/model.md).
+    /// pc to the output without Ts, which is dimensionally wrong (see docs/model.md, section
+    /// Surge MPC and MBD).
     pub fn configure(
         &mut self,
         coeffs: &SurgeCoefficients<T>,

@@ -1,5 +1,5 @@
 //! The derived model coefficients against the independent reference values of
-//! shared/notes/model.md (Iz = 1.76), to 1e-5.
+//! docs/model.md, section Vessel model (Iz = 1.76), to 1e-5.
 
 use controller::model::{ParamSet, Vessel, VesselParams};
 
