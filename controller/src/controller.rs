@@ -10,53 +10,83 @@ use crate::qp::{QpInfo, QpSettings, QpStatus};
 use crate::real::Real;
 use crate::surge::{added_resistance, SurgeMethod, SurgeModelForm, SurgeMpc};
 
-/// Plausibility limits of a measurement: beyond them it is refused like a NaN. A finite but
-/// absurd value (1e300 m/s) would otherwise overflow the predictions and, through the
-/// adaptive LOS integrator, poison every later tick.
+/// Plausibility limit of the measured position |x|, |y|, m (10,000 km).
+///
+/// This and the three limits below are the plausibility limits of a measurement: beyond
+/// them it is refused like a NaN ([`StepStatus::InvalidMeasurement`]). A finite but absurd
+/// value (1e300 m/s) would otherwise overflow the predictions and, through the adaptive LOS
+/// integrator, poison every later tick.
 pub const MAX_POSITION: f64 = 1.0e7;
-/// m/s, for u and v.
+/// Plausibility limit of the measured body velocities |u|, |v|, m/s (CyberShip II, a 1.255 m
+/// model, runs below 1 m/s).
 pub const MAX_SPEED: f64 = 50.0;
-/// rad/s.
+/// Plausibility limit of the measured yaw rate |r|, rad/s.
 pub const MAX_YAW_RATE: f64 = 50.0;
-/// rad (psi may be unwrapped; 1e6 rad is ~160,000 turns).
+/// Plausibility limit of the measured heading |psi|, rad (psi may be unwrapped; 1e6 rad is
+/// ~160,000 turns).
 pub const MAX_HEADING: f64 = 1.0e6;
 
-/// The longest gap between two measurements, in sample times, that is not a time jump.
+/// The longest gap between two measurements, in sample times Ts, that is not a time jump
+/// ([`StepStatus::TimeJump`]): 10 ticks, 1 s at the paper's Ts = 0.1 s.
 pub const MAX_SAMPLE_GAP: f64 = 10.0;
 
-/// Capacity of the speed schedule.
+/// Capacity of the speed schedule [`ControllerConfig::speed`] (the paper's scenario uses 2
+/// steps).
 pub const MAX_SPEED_STEPS: usize = 16;
 
+/// The paper's heading prediction horizon Np = 70 samples (7 s at Ts = 0.1 s), eq (18).
+///
 /// The paper's horizons: heading Np = 70, Nu = 30; surge Npu = 30, Nuu = 5.
 pub const PAPER_NP: usize = 70;
+/// The paper's heading control horizon Nu = 30 samples: the number of increments dtau_z
+/// the heading QP (20) optimizes; later increments are held at zero.
 pub const PAPER_NU: usize = 30;
+/// The paper's surge prediction horizon Npu = 30 samples (3 s at Ts = 0.1 s), eq (24) / (28);
+/// also the length of MBD's predicted added resistance sequence pc.
 pub const PAPER_NPU: usize = 30;
+/// The paper's surge control horizon Nuu = 5 samples: the number of increments dtau_x the
+/// surge QP optimizes.
 pub const PAPER_NUU: usize = 5;
 
-/// The controller with the paper's sizes.
+/// The controller with the paper's sizes ([`PAPER_NP`], [`PAPER_NU`], [`PAPER_NPU`],
+/// [`PAPER_NUU`]). About 27 KB in f32 and twice that in f64: box it on a host
+/// (`Box::new(PaperController::<f64>::new(config)?)`) rather than keep it on a thread's stack.
 pub type PaperController<T> = Controller<T, PAPER_NP, PAPER_NU, PAPER_NPU, PAPER_NUU>;
 
-/// Everything the controller is configured with.
+/// Everything the controller is configured with. [`selftest::paper_config`](crate::selftest::paper_config)
+/// builds the paper's section 4 configuration.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ControllerConfig<T> {
+    /// The vessel parameters (Table 1) the controller's models are derived from: the MPC
+    /// models of eqs (13), (21) and MBD's coefficients a4, a5 of eq (6a).
     pub params: VesselParams<T>,
-    /// Sample time Ts, s.
+    /// Sample time Ts, s (the paper: 0.1 s). The control tick, and the ZOH interval of
+    /// eqs (14) and (21).
     pub ts: T,
+    /// Which surge controller runs: SMPC (eqs (21)-(25)) or MBD (eqs (26)-(29)).
     pub method: SurgeMethod,
-    /// Way-points (NED, m).
+    /// Way-points (NED, m): x north, y east. At least two, consecutive ones distinct.
     pub waypoints: heapless::Vec<[T; 2], MAX_WAYPOINTS>,
-    /// Commanded speed steps [t, u_d], ascending in t.
+    /// Commanded speed steps [t, u_d] (s, m/s), ascending in t. The first step's u_d also
+    /// holds before its t; each change of u_d re-linearizes both MPCs at the new speed.
     pub speed: heapless::Vec<[T; 2], MAX_SPEED_STEPS>,
+    /// LOS guidance parameters, eq (12).
     pub guidance: GuidanceConfig<T>,
+    /// Heading MPC weights and rudder limits (eqs (16), (17)): y = psi in rad, tau = tau_z in N.
     pub heading: MpcTuning<T>,
+    /// Surge MPC weights and propeller limits (eqs (24), (25)): y = u in m/s, tau = tau_x in N.
     pub surge: MpcTuning<T>,
+    /// How eq (21) linearizes the surge model (6a): the Jacobian at the commanded speed (the
+    /// default) or the paper's literal A1 = exp(a1 Ts).
     pub surge_model: SurgeModelForm,
+    /// Settings of both active-set QP solvers.
     pub qp: QpSettings<T>,
 }
 
 /// Why a configuration was refused.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ConfigError {
+    /// The way-point list was refused (too few, too many, a zero-length leg, or not finite).
     Guidance(GuidanceError),
     /// The mass matrix is singular.
     Model,
@@ -70,15 +100,26 @@ pub enum ConfigError {
     Qp(&'static str, QpStatus),
 }
 
-/// A measurement of the full state at time t.
+/// A measurement of the full state at time t: eta = [x, y, psi] and nu = [u, v, r] of
+/// eq (1), the same quantities as [`VesselState`](crate::model::VesselState).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Measurement<T> {
+    /// Time of the measurement, s. Consecutive measurements must be about one Ts apart
+    /// (more than Ts/2, less than [`MAX_SAMPLE_GAP`] Ts), else the tick is a
+    /// [`StepStatus::TimeJump`].
     pub t: T,
+    /// North position, m (NED).
     pub x: T,
+    /// East position, m (NED).
     pub y: T,
+    /// Heading psi, rad, clockwise from north (may be unwrapped: the heading MPC wraps the
+    /// error, not the angle).
     pub psi: T,
+    /// Surge speed u (body x, forward), m/s.
     pub u: T,
+    /// Sway speed v (body y, starboard), m/s.
     pub v: T,
+    /// Yaw rate r, rad/s.
     pub r: T,
 }
 
@@ -100,10 +141,16 @@ impl<T: Copy> Measurement<T> {
     }
 }
 
-/// The actuator command [tau_x, tau_z] of eq (5).
+/// The actuator command [tau_x, tau_z] of eq (5), held by the plant over the next Ts.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Command<T> {
+    /// Force of each of the two main propellers, N: B of eq (5) makes it a surge force
+    /// 2 tau_x. Limited by [`ControllerConfig::surge`] (|tau_x| <= tau_max, and per tick
+    /// |dtau_x| <= dtau_max, eq (25)).
     pub tau_x: T,
+    /// Lateral force of each of the two rudders, N: B of eq (5) makes it a sway force
+    /// 2 tau_z and a yaw moment -(|lxR1| + |lxR2|) tau_z, N m. Limited by
+    /// [`ControllerConfig::heading`] (eq (17)).
     pub tau_z: T,
 }
 
@@ -131,6 +178,9 @@ pub enum StepStatus {
 /// A source of time for per-stage timing (a monotonic clock on the host, a cycle counter on
 /// an MCU, or [`NoClock`]).
 pub trait Clock {
+    /// A monotonic reading, nominally in ns. The controller only takes differences of two
+    /// readings, so any monotonic unit works (the Cortex-M4F firmware returns core clock
+    /// cycles); the `*_ns` fields of [`Telemetry`] are then in that unit.
     fn now_ns(&mut self) -> u64;
 }
 
@@ -144,30 +194,50 @@ impl Clock for NoClock {
     }
 }
 
-/// What one tick computed, beside the command.
+/// What one tick computed, beside the command. Left at its default (zeros) on a tick that
+/// returned a safe command ([`StepStatus::InvalidMeasurement`], [`StepStatus::TimeJump`]).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Telemetry<T> {
+    /// The guidance of this tick: desired heading psi_d (eq (12)), cross-track error y_e
+    /// (eq (7)), the current leg.
     pub guidance: GuidanceOutput<T>,
+    /// The commanded surge speed u_d at this tick, m/s (from [`ControllerConfig::speed`]).
     pub u_d: T,
-    /// The added resistance pc_k used at this tick (0 for SMPC).
+    /// The added resistance pc_k used at this tick, m/s^2 (an acceleration, a4 v r + a5 r^2
+    /// of eq (6a); 0 for SMPC).
     pub pc: T,
+    /// What the heading QP (20) did: status, working-set changes, active constraints.
     pub heading_qp: QpInfo,
+    /// What the surge QP (eq (24) / (28)) did.
     pub surge_qp: QpInfo,
+    /// The heading QP was not optimal: tau_z came from the previous plan, shifted and clamped.
     pub heading_fallback: bool,
+    /// The surge QP was not optimal: tau_x came from the previous plan, shifted and clamped.
     pub surge_fallback: bool,
     /// The MPC models were re-linearized at this tick (operating-point change).
     pub reconfigured: bool,
+    /// Way-points after the start reached so far (see
+    /// [`Guidance::waypoints_reached`](crate::guidance::Guidance::waypoints_reached)): all
+    /// of them, `waypoints.len() - 1`, once the final one is reached.
     pub waypoints_reached: usize,
+    /// Time of the heading MPC step (disturbance update, free response, QP), in
+    /// [`Clock`] units (0 with [`NoClock`]).
     pub heading_solve_ns: u64,
+    /// Time of MBD's added-resistance predictor, in [`Clock`] units.
     pub predictor_ns: u64,
+    /// Time of the surge MPC step, in [`Clock`] units.
     pub surge_solve_ns: u64,
 }
 
 /// The result of one tick.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct StepOutput<T> {
+    /// The command to apply until the next tick; within the limits of both tunings, on
+    /// every status.
     pub command: Command<T>,
+    /// How the tick went.
     pub status: StepStatus,
+    /// What the tick computed.
     pub telemetry: Telemetry<T>,
 }
 

@@ -2,7 +2,7 @@
 
 use crate::real::{wrap_angle, Real};
 
-/// Capacity of the way-point list.
+/// Capacity of the way-point list (the paper's scenario has 5).
 pub const MAX_WAYPOINTS: usize = 32;
 
 /// How the sideslip angle beta of eq (12) is obtained.
@@ -47,37 +47,47 @@ pub struct GuidanceConfig<T> {
     pub delta: T,
     /// Switch to the next leg when the along-track distance left is below this, m.
     pub switch_distance: T,
+    /// How the sideslip beta of eq (12) is obtained (the tools default to
+    /// [`BetaMode::Adaptive`]).
     pub beta_mode: BetaMode,
-    /// Time constant of the beta filter, s.
+    /// Time constant of the beta filter, s (used by [`BetaMode::Filtered`] only).
     pub beta_time_constant: T,
-    /// Adaptation gain of the adaptive mode, 1/(m s).
+    /// Adaptation gain gamma of the adaptive mode (used by [`BetaMode::Adaptive`] only),
+    /// 1/m^2: beta_hat' = gamma U Delta / sqrt(Delta^2 + (y_e + Delta beta_hat)^2) y_e is in
+    /// rad/s with U in m/s and y_e, Delta in m. The tools use 0.005.
     pub adaptive_gain: T,
 }
 
 /// Why a way-point list was refused.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum GuidanceError {
+    /// Fewer than two way-points: there is no leg.
     TooFewWaypoints,
+    /// More than [`MAX_WAYPOINTS`] way-points.
     TooManyWaypoints,
     /// Way-points `index` and `index + 1` coincide.
     ZeroLengthLeg {
+        /// The index of the leg's first way-point.
         index: usize,
     },
+    /// A way-point coordinate is NaN or infinite.
     NonFinite,
 }
 
 /// The guidance output of one tick.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct GuidanceOutput<T> {
-    /// Desired heading psi_d, eq (12).
+    /// Desired heading psi_d, eq (12), rad, wrapped to (-pi, pi].
     pub psi_d: T,
-    /// Cross-track error y_e, eq (7).
+    /// Cross-track error y_e, eq (7), m: positive when the vessel is to the right of the leg
+    /// (looking along it).
     pub y_e: T,
-    /// Along-track distance from the leg's start.
+    /// Along-track distance from the leg's start, m.
     pub x_e: T,
-    /// Path angle gamma_p of the current leg.
+    /// Path angle gamma_p of the current leg, rad: atan2 of the leg's east and north extents.
     pub gamma_p: T,
-    /// The sideslip compensation used.
+    /// The sideslip compensation beta used in eq (12), rad (0 in [`BetaMode::Zero`]; the
+    /// estimate beta_hat in [`BetaMode::Adaptive`]).
     pub beta: T,
     /// Index of the current leg (from way-point `leg` to `leg + 1`).
     pub leg: usize,

@@ -8,6 +8,7 @@
 //! ([`mpc`]) and the active-set QP solver ([`qp`]); [`controller`] wires them into one tick.
 #![no_std]
 #![deny(unsafe_code)]
+#![deny(missing_docs)]
 // Index loops over fixed-size matrices read like the equations they implement; the
 // iterator forms clippy suggests obscure which index runs over what.
 #![allow(clippy::needless_range_loop)]

@@ -7,33 +7,66 @@
 use crate::real::Real;
 use nalgebra::{Matrix3, Vector3};
 
-/// Table 1 of the paper (Skjetne 2005, CyberShip II), SI units.
+/// Table 1 of the paper (Skjetne 2005, CyberShip II), SI units, angles in rad.
+///
+/// The hydrodynamic derivatives carry the usual sign (damping and added mass negative):
+/// M of eq (3) subtracts the added masses, D(nu) of eq (4) negates the damping terms.
+/// Rust names spell the notation out: `x_absu_u` is X_|u|u, `y_vdot` is Y_v' (the
+/// derivative with respect to v-dot).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct VesselParams<T> {
+    /// Rigid-body mass m, kg (23.8).
     pub m: T,
+    /// Moment of inertia about the z axis Iz, kg m^2 (1.76 in [`ParamSet::Cs2`], the printed
+    /// 17.6 in [`ParamSet::Cs2TableLiteral`]).
     pub iz: T,
+    /// Longitudinal position of the centre of gravity xg, m (body x, forward of the origin).
     pub xg: T,
+    /// Surge added mass X_u', kg (a hydrodynamic derivative: negative; M11 = m - X_u').
     pub x_udot: T,
+    /// Linear surge damping X_u, kg/s (negative; d11 of eq (4)).
     pub x_u: T,
+    /// Quadratic surge damping X_|u|u, kg/m (negative; d11 of eq (4)).
     pub x_absu_u: T,
+    /// Cubic surge damping X_uuu, kg s/m^2 (negative; d11 of eq (4)).
     pub x_uuu: T,
+    /// Sway added mass Y_v', kg (negative; M22 = m - Y_v').
     pub y_vdot: T,
+    /// Sway added mass due to yaw acceleration Y_r', kg m (M23 = m xg - Y_r').
     pub y_rdot: T,
+    /// Linear sway damping Y_v, kg/s (d22 of eq (4)).
     pub y_v: T,
+    /// Sway damping Y_|v|v, kg/m (d22 of eq (4)).
     pub y_absv_v: T,
+    /// Sway damping Y_|r|v, kg (the coefficient of |r| v; d22 of eq (4)).
     pub y_absr_v: T,
+    /// Linear sway damping due to yaw rate Y_r, kg m/s (d23 of eq (4)).
     pub y_r: T,
+    /// Sway damping Y_|v|r, kg (the coefficient of |v| r; d23 of eq (4)).
     pub y_absv_r: T,
+    /// Sway damping Y_|r|r, kg m (d23 of eq (4)).
     pub y_absr_r: T,
+    /// Yaw added inertia due to sway acceleration N_v', kg m (M32 = m xg - N_v').
     pub n_vdot: T,
+    /// Yaw added inertia N_r', kg m^2 (negative; M33 = Iz - N_r').
     pub n_rdot: T,
+    /// Linear yaw damping due to sway N_v, kg m/s (d32 of eq (4)).
     pub n_v: T,
+    /// Yaw damping N_|v|v, kg (d32 of eq (4)).
     pub n_absv_v: T,
+    /// Yaw damping N_|r|v, kg m (the coefficient of |r| v; d32 of eq (4), where the paper
+    /// prints N_|r|r by mistake: see [`Vessel::damping`]).
     pub n_absr_v: T,
+    /// Linear yaw damping N_r, kg m^2/s (d33 of eq (4)).
     pub n_r: T,
+    /// Yaw damping N_|v|r, kg m (the coefficient of |v| r; d33 of eq (4)).
     pub n_absv_r: T,
+    /// Yaw damping N_|r|r, kg m^2 (d33 of eq (4)).
     pub n_absr_r: T,
+    /// Longitudinal position of rudder 1, lxR1, m (negative: aft of the origin). Only
+    /// |lxR1| + |lxR2| enters, as the yaw arm of tau_z in B of eq (5).
     pub lx_r1: T,
+    /// Longitudinal position of rudder 2, lxR2, m (negative: aft).
     pub lx_r2: T,
 }
 
@@ -139,14 +172,21 @@ impl<T: Real> VesselParams<T> {
     }
 }
 
-/// Vessel state: eta = [x, y, psi] (NED, psi clockwise from north) and nu = [u, v, r].
+/// Vessel state: eta = [x, y, psi] (NED, psi clockwise from north) and nu = [u, v, r] of
+/// eq (1).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct VesselState<T> {
+    /// North position, m.
     pub x: T,
+    /// East position, m.
     pub y: T,
+    /// Heading psi, rad, clockwise from north.
     pub psi: T,
+    /// Surge speed u (body x, forward), m/s.
     pub u: T,
+    /// Sway speed v (body y, starboard), m/s.
     pub v: T,
+    /// Yaw rate r, rad/s.
     pub r: T,
 }
 
@@ -171,6 +211,7 @@ impl<T: Real> VesselState<T> {
 /// The 3-DOF matrix model of eq (1b) with M, C(nu), D(nu) of eqs (3), (4) and B of eq (5).
 #[derive(Clone, Copy, Debug)]
 pub struct Vessel<T> {
+    /// The parameters M, C(nu), D(nu) and B are built from.
     pub params: VesselParams<T>,
     m_inv: Matrix3<T>,
 }
@@ -363,14 +404,26 @@ impl<T: Real> Vessel<T> {
 
 /// The coefficients of eq (6a): u' = a1 u + a2 |u| u + a3 u^3 + a4 v r + a5 r^2 + a6 u^2 delta^2 + a7 tau_x.
 /// (The paper prints `a2 u^2`; D(nu) gives |u| u, which is what is simulated.)
+///
+/// The values quoted below are those of [`ParamSet::Cs2`] (Iz does not enter surge).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SurgeCoefficients<T> {
+    /// Linear term a1, 1/s (-0.028: X_u / (m - X_u')).
     pub a1: T,
+    /// Quadratic term a2 of |u| u, 1/m (-0.051: X_|u|u / (m - X_u')).
     pub a2: T,
+    /// Cubic term a3 of u^3, s/m^2 (-0.227: X_uuu / (m - X_u')).
     pub a3: T,
+    /// Coefficient a4 of v r, per rad (1.310: (m - Y_v') / (m - X_u')). Part of MBD's
+    /// added resistance, eq (26).
     pub a4: T,
+    /// Coefficient a5 of r^2, m/rad^2 (0.042: (m xg - (Y_r' + N_v') / 2) / (m - X_u')).
+    /// Part of MBD's added resistance, eq (26).
     pub a5: T,
+    /// Coefficient a6 of u^2 delta^2 (delta the rudder angle), always 0 here: the model
+    /// commands rudder force, not angle.
     pub a6: T,
+    /// Input gain a7 of tau_x, 1/kg (0.0775: 2 / (m - X_u'), the 2 of B in eq (5)).
     pub a7: T,
 }
 

@@ -23,7 +23,11 @@ use crate::real::{wrap_angle, Real};
 /// The sampled linear model of one MPC: state x (NS), scalar input tau, scalar output c'x.
 #[derive(Clone, Copy, Debug)]
 pub struct LinearModel<T, const NS: usize> {
+    /// State matrix Ad of the sampled model (row-major: `ad[i][j]` is row i, column j):
+    /// e^{Ac Ts} of eq (14) for heading, A1 of eq (21) for surge.
     pub ad: [[T; NS]; NS],
+    /// Input vector Bd of the sampled model: eq (14) for heading, B1 = G a7 of eq (21) for
+    /// surge.
     pub bd: [T; NS],
     /// Output row C (eq (15b), eq (22b)).
     pub c: [T; NS],
@@ -50,11 +54,24 @@ impl<T: Real, const NS: usize> LinearModel<T, NS> {
 
 /// Weights and input limits of one MPC: cost q |y - y_ref|^2 + r |dtau|^2 (eq (16), eq (24))
 /// subject to |dtau| <= dtau_max (eq (17a), eq (25a)) and |tau| <= tau_max (eq (17b), eq (25b)).
+///
+/// The units follow the MPC: for heading y = psi (rad) and tau = tau_z (N), for surge
+/// y = u (m/s) and tau = tau_x (N). The paper scenario's tuning
+/// ([`paper_config`](crate::selftest::paper_config), the tools' defaults): Q = R = I
+/// (q = r = 1, the paper's) for both; |tau_z| <= 1 N, |dtau_z| <= 0.5 N; |tau_x| <= 5 N,
+/// |dtau_x| <= 5 N.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MpcTuning<T> {
+    /// Output weight q (Q = q I): cost per unit squared tracking error over the prediction
+    /// horizon. Positive and finite.
     pub q: T,
+    /// Increment weight r (R = r I): cost per unit squared input increment over the control
+    /// horizon. Positive and finite.
     pub r: T,
+    /// Input limit |tau| <= tau_max (eq (17b), eq (25b)), N. Positive and finite.
     pub tau_max: T,
+    /// Limit on the input increment per sample |dtau| <= dtau_max (eq (17a), eq (25a)),
+    /// N per Ts. Positive and finite.
     pub dtau_max: T,
 }
 
@@ -65,6 +82,7 @@ pub struct MpcStep<T> {
     pub tau: T,
     /// The first increment dtau_k.
     pub dtau: T,
+    /// What the QP solve did (status, iterations, active set).
     pub qp: QpInfo,
     /// True if the QP did not return an optimal plan and the increment was clamped instead.
     pub fallback: bool,

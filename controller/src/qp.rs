@@ -103,6 +103,7 @@ impl<T: Real> Default for QpSettings<T> {
 /// What a solve did.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct QpInfo {
+    /// How the solve ended; only [`QpStatus::Optimal`] makes the MPC use the solution.
     pub status: QpStatus,
     /// Working-set changes (constraints added plus removed).
     pub iterations: u16,

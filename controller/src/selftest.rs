@@ -25,7 +25,7 @@ pub const PAPER_WAYPOINTS: [[f64; 2]; 5] = [
     [75.0, 145.0],
     [45.0, 175.0],
 ];
-/// Commanded speed steps [t, u_d].
+/// Commanded speed steps [t, u_d] (s, m/s): 0.8 m/s, then 0.6 m/s from 200 s.
 pub const PAPER_SPEED: [[f64; 2]; 2] = [[0.0, 0.8], [200.0, 0.6]];
 /// 400 s at Ts = 0.1 s.
 pub const PAPER_TICKS: usize = 4000;
@@ -78,7 +78,10 @@ pub fn paper_config<T: Real>(method: SurgeMethod) -> ControllerConfig<T> {
 pub struct Digest {
     /// FNV-1a over the bit patterns of every (tau_x, tau_z) command, widened to f64.
     pub checksum: u64,
+    /// Ticks run.
     pub ticks: u32,
+    /// Way-points after the start reached at the last tick (4 of the 5 when the whole path
+    /// was sailed).
     pub waypoints_reached: u32,
     /// Ticks beyond a limit by more than 8 ulps of T at the limit (1e-9 for f64 in the
     /// tools; f32 cannot resolve that).
@@ -86,9 +89,13 @@ pub struct Digest {
     /// max(u_d - u) over t >= 10 s (all turns together; the tools' per-turn windows need
     /// the whole history, which an MCU does not keep).
     pub speed_dip_max: f64,
+    /// |y_e| at the last tick, m.
     pub cross_track_final: f64,
+    /// The most working-set changes of one heading QP solve.
     pub qp_iterations_max_heading: u16,
+    /// The most working-set changes of one surge QP solve.
     pub qp_iterations_max_surge: u16,
+    /// Ticks on which either QP fell back to the shifted previous plan.
     pub fallbacks: u32,
 }
 
