@@ -168,7 +168,7 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
         status
     }
 
-    /// eq (20): S = Theta' Q Theta + R with Q = q I, R = r I; Theta[j][i] = s_{j-i} for j >= i.
+    /// eq (20): S = Theta' Q Theta + R with Q = q I, R = r I; `Theta[j][i] = s_{j-i}` for j >= i.
     pub fn hessian_into(&self, h: &mut [[T; NU]; NU]) {
         for i in 0..NU {
             for l in i..NU {
