@@ -408,6 +408,11 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
             && within(m.u, MAX_SPEED)
             && within(m.v, MAX_SPEED)
             && within(m.r, MAX_YAW_RATE);
+        // A refused tick still reports where along the path the controller is (a logger
+        // reading these must not see the progress fall back to leg 0).
+        out.telemetry.guidance.leg = self.guidance.leg();
+        out.telemetry.waypoints_reached = self.guidance.waypoints_reached();
+        out.telemetry.u_d = self.commanded_speed(m.t);
         if !plausible {
             out.status = StepStatus::InvalidMeasurement;
             out.command = self.safe_command();

@@ -19,6 +19,14 @@ pub enum BetaMode {
 }
 
 impl BetaMode {
+    /// Every mode, in the order the scenario-file documentation lists them.
+    pub const ALL: [BetaMode; 4] = [
+        BetaMode::Measured,
+        BetaMode::Filtered,
+        BetaMode::Zero,
+        BetaMode::Adaptive,
+    ];
+
     /// The scenario-file name.
     pub const fn name(self) -> &'static str {
         match self {
@@ -30,13 +38,7 @@ impl BetaMode {
     }
     /// Looks a mode up by its scenario-file name.
     pub fn from_name(s: &str) -> Option<Self> {
-        match s {
-            "measured" => Some(BetaMode::Measured),
-            "filtered" => Some(BetaMode::Filtered),
-            "zero" => Some(BetaMode::Zero),
-            "adaptive" => Some(BetaMode::Adaptive),
-            _ => None,
-        }
+        Self::ALL.into_iter().find(|m| m.name() == s)
     }
 }
 
@@ -72,6 +74,10 @@ pub enum GuidanceError {
     },
     /// A way-point coordinate is NaN or infinite.
     NonFinite,
+    /// A guidance parameter is out of its range: `delta` and `beta_time_constant` must be
+    /// positive, `switch_distance` and `adaptive_gain` non-negative, all finite (the field's
+    /// name). With delta = 0, y_e / delta of eq (12) is NaN on the line.
+    Parameter(&'static str),
 }
 
 /// The guidance output of one tick.
@@ -108,6 +114,18 @@ pub struct Guidance<T> {
 impl<T: Real> Guidance<T> {
     /// Guidance along `waypoints` (NED, m), ticking every `ts` seconds.
     pub fn new(config: GuidanceConfig<T>, waypoints: &[[T; 2]], ts: T) -> Result<Self, GuidanceError> {
+        let positive = |v: T| v.is_finite() && v > T::zero();
+        let non_negative = |v: T| v.is_finite() && v >= T::zero();
+        for (ok, name) in [
+            (positive(config.delta), "delta"),
+            (non_negative(config.switch_distance), "switch_distance"),
+            (positive(config.beta_time_constant), "beta_time_constant"),
+            (non_negative(config.adaptive_gain), "adaptive_gain"),
+        ] {
+            if !ok {
+                return Err(GuidanceError::Parameter(name));
+            }
+        }
         if waypoints.len() < 2 {
             return Err(GuidanceError::TooFewWaypoints);
         }

@@ -86,7 +86,7 @@ pub use controller::{
     Clock, Command, ConfigError, Controller, ControllerConfig, Measurement, NoClock, PaperController,
     StepOutput, StepStatus, Telemetry,
 };
-pub use guidance::{BetaMode, GuidanceConfig};
+pub use guidance::{BetaMode, GuidanceConfig, GuidanceError};
 pub use model::{ParamSet, Vessel, VesselParams, VesselState};
 pub use mpc::MpcTuning;
 pub use qp::{QpSettings, QpStatus};

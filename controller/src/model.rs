@@ -81,6 +81,9 @@ pub enum ParamSet {
 }
 
 impl ParamSet {
+    /// Every named set.
+    pub const ALL: [ParamSet; 2] = [ParamSet::Cs2, ParamSet::Cs2TableLiteral];
+
     /// The scenario-file name of the set.
     pub const fn name(self) -> &'static str {
         match self {
@@ -90,11 +93,7 @@ impl ParamSet {
     }
     /// Looks a set up by its scenario-file name.
     pub fn from_name(s: &str) -> Option<Self> {
-        match s {
-            "cs2" => Some(ParamSet::Cs2),
-            "cs2-table-literal" => Some(ParamSet::Cs2TableLiteral),
-            _ => None,
-        }
+        Self::ALL.into_iter().find(|p| p.name() == s)
     }
 }
 

@@ -208,3 +208,68 @@ fn absurd_finite_measurements_are_refused_and_do_not_poison_later_ticks() {
         assert!(o.telemetry.guidance.psi_d.is_finite());
     }
 }
+
+#[test]
+fn a_refused_tick_reports_the_progress_along_the_path_not_leg_zero() {
+    let mut c = PaperController::new(config(SurgeMethod::Mbd)).unwrap();
+    // Past the switch point of the first leg (15 m north, switch 4 m before): leg 1.
+    let mut m = meas(0.0);
+    (m.x, m.y) = (12.0, 0.0);
+    let o = c.step(&m, &mut NoClock);
+    assert_eq!((o.telemetry.guidance.leg, o.telemetry.waypoints_reached), (1, 1));
+    let mut bad = m;
+    bad.t = 0.1;
+    bad.u = f64::NAN;
+    let o = c.step(&bad, &mut NoClock);
+    assert_eq!(o.status, StepStatus::InvalidMeasurement);
+    assert_eq!(o.telemetry.guidance.leg, 1);
+    assert_eq!(o.telemetry.waypoints_reached, 1);
+    assert_eq!(o.telemetry.u_d, 0.8, "the commanded speed at t = 0.1 s");
+    // A time jump too.
+    let mut late = m;
+    late.t = 100.0;
+    let o = c.step(&late, &mut NoClock);
+    assert_eq!(o.status, StepStatus::TimeJump);
+    assert_eq!((o.telemetry.guidance.leg, o.telemetry.waypoints_reached), (1, 1));
+    assert_eq!(o.telemetry.u_d, 0.6);
+}
+
+#[test]
+fn guidance_parameters_out_of_range_are_refused_naming_the_field() {
+    use controller::{ConfigError, GuidanceError};
+    type Edit = fn(&mut GuidanceConfig<f64>);
+    let cases: [(Edit, &str); 6] = [
+        (|g| g.delta = 0.0, "delta"),
+        (|g| g.delta = f64::INFINITY, "delta"),
+        (|g| g.switch_distance = -1.0, "switch_distance"),
+        (|g| g.beta_time_constant = 0.0, "beta_time_constant"),
+        (|g| g.adaptive_gain = f64::NAN, "adaptive_gain"),
+        (|g| g.adaptive_gain = -0.1, "adaptive_gain"),
+    ];
+    for (edit, field) in cases {
+        let mut cfg = config(SurgeMethod::Smpc);
+        edit(&mut cfg.guidance);
+        assert_eq!(
+            PaperController::new(cfg).err(),
+            Some(ConfigError::Guidance(GuidanceError::Parameter(field)))
+        );
+    }
+}
+
+#[test]
+fn closed_sets_round_trip_through_their_names() {
+    use controller::BetaMode as B;
+    for m in SurgeMethod::ALL {
+        assert_eq!(SurgeMethod::from_name(m.name()), Some(m));
+    }
+    for f in SurgeModelForm::ALL {
+        assert_eq!(SurgeModelForm::from_name(f.name()), Some(f));
+    }
+    for b in B::ALL {
+        assert_eq!(B::from_name(b.name()), Some(b));
+    }
+    for p in ParamSet::ALL {
+        assert_eq!(ParamSet::from_name(p.name()), Some(p));
+    }
+    assert_eq!(SurgeMethod::from_name("MBD"), None, "names are exact");
+}

@@ -483,8 +483,8 @@ pub fn run_hil(scenario: &Scenario, opts: &HilOptions) -> Result<HilResult, Plan
         }
         let f = dist.sample();
         plant.advance(applied.0, applied.1, f, scenario.ts);
-        if plant.state.to_array().iter().any(|v| !v.is_finite()) {
-            failed = Some(format!("the plant state became non-finite at t = {t:.1} s"));
+        if let Some(why) = crate::sim::non_finite(&plant.state, t + scenario.ts) {
+            failed = Some(why);
             break;
         }
         if last_answered == Some(k) && tele.status != 0 {
@@ -538,6 +538,7 @@ pub fn run_hil(scenario: &Scenario, opts: &HilOptions) -> Result<HilResult, Plan
         qp_fallbacks: fallbacks,
         qp_not_optimal: not_optimal,
         invalid_measurements: 0,
+        failure: failed.clone(),
         timing: Timing {
             run_wall_s: wall,
             ..Timing::default()

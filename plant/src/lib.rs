@@ -5,8 +5,10 @@ pub mod error;
 pub mod figures;
 pub mod hil;
 pub mod metrics;
+pub mod names;
 pub mod output;
 pub mod replay;
+pub mod report;
 pub mod scenario;
 pub mod sim;
 

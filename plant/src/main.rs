@@ -5,8 +5,10 @@ use controller::{ParamSet, SurgeMethod, VesselParams, VesselState};
 use plant::figures::{write_figures, Track, FIGURES};
 use plant::hil::{run_hil, HilMode, HilOptions, OnFault};
 use plant::metrics::{summarize, Summary};
-use plant::output::{ensure_dir, write_summary, write_trajectory};
+use plant::names::value_parser as named;
+use plant::output::{ensure_dir, remove_owned, write_summary, write_trajectory};
 use plant::replay::{read_inputs, replay, write_states};
+use plant::report::{comparison_csv, comparison_markdown, path_verdict};
 use plant::scenario::{Scenario, BUILTIN};
 use plant::{simulate, PlantError, Precision, SimOptions, SimResult};
 use shm_bridge::WaitMode;
@@ -27,27 +29,6 @@ struct Cli {
 }
 
 #[derive(Clone, Copy, ValueEnum)]
-enum ControllerArg {
-    Mbd,
-    Smpc,
-}
-
-impl ControllerArg {
-    fn method(self) -> SurgeMethod {
-        match self {
-            ControllerArg::Mbd => SurgeMethod::Mbd,
-            ControllerArg::Smpc => SurgeMethod::Smpc,
-        }
-    }
-    fn name(self) -> &'static str {
-        match self {
-            ControllerArg::Mbd => "mbd",
-            ControllerArg::Smpc => "smpc",
-        }
-    }
-}
-
-#[derive(Clone, Copy, ValueEnum)]
 enum ModeArg {
     Lockstep,
     Paced,
@@ -65,12 +46,6 @@ enum OnFaultArg {
     Wait,
 }
 
-#[derive(Clone, Copy, ValueEnum)]
-enum PrecisionArg {
-    F64,
-    F32,
-}
-
 #[derive(Subcommand)]
 enum Command {
     /// List the built-in scenarios, or print one as TOML.
@@ -84,11 +59,12 @@ enum Command {
         /// A built-in scenario name or a TOML scenario file.
         #[arg(long, value_name = "NAME|FILE.toml")]
         scenario: String,
-        #[arg(long, value_enum)]
-        controller: ControllerArg,
+        /// The surge controller: mbd (model-based decoupling) or smpc (standard MPC).
+        #[arg(long, value_parser = named::<SurgeMethod>())]
+        controller: SurgeMethod,
         /// Float type of the controller (the plant stays f64).
-        #[arg(long, value_enum, default_value = "f64")]
-        precision: PrecisionArg,
+        #[arg(long, value_parser = named::<Precision>(), default_value = "f64")]
+        precision: Precision,
         /// Overrides the scenario's disturbance seed.
         #[arg(long)]
         seed: Option<u64>,
@@ -127,8 +103,9 @@ enum Command {
         /// A built-in scenario name or a TOML scenario file.
         #[arg(long, value_name = "NAME|FILE.toml")]
         scenario: String,
-        #[arg(long, value_enum)]
-        controller: ControllerArg,
+        /// The surge controller: mbd (model-based decoupling) or smpc (standard MPC).
+        #[arg(long, value_parser = named::<SurgeMethod>())]
+        controller: SurgeMethod,
         /// lockstep: as fast as the two processes go; paced: a fixed wall-clock tick of Ts / rate-scale.
         #[arg(long, value_enum)]
         mode: ModeArg,
@@ -144,9 +121,10 @@ enum Command {
         /// Block on iceoryx2 events, or busy-poll for the lowest latency.
         #[arg(long, value_enum, default_value = "event")]
         wait: WaitArg,
-        /// Float type of the spawned controller node.
-        #[arg(long, value_enum, default_value = "f64")]
-        precision: PrecisionArg,
+        /// Float type of the spawned controller node (with --service, the node's own
+        /// `--precision` decides).
+        #[arg(long, value_parser = named::<Precision>(), requires = "spawn_controller")]
+        precision: Option<Precision>,
         /// Overrides the scenario's disturbance seed.
         #[arg(long)]
         seed: Option<u64>,
@@ -186,9 +164,9 @@ enum Command {
         /// Initial state x,y,psi,u,v,r [default: all zero].
         #[arg(long, value_name = "x,y,psi,u,v,r")]
         x0: Option<String>,
-        /// Vessel parameter set: cs2 or cs2-table-literal.
-        #[arg(long, value_name = "NAME", default_value = "cs2")]
-        params: String,
+        /// Vessel parameter set: cs2 (Iz = 1.76) or cs2-table-literal (Table 1 as printed, Iz = 17.6).
+        #[arg(long, value_parser = named::<ParamSet>(), default_value = "cs2")]
+        params: ParamSet,
     },
 }
 
@@ -218,19 +196,12 @@ fn run(cli: Cli) -> Result<(), PlantError> {
         } => {
             let sc = Scenario::load(&scenario)?;
             let out = out.unwrap_or_else(|| PathBuf::from(format!("out/{}-{}", sc.name, controller.name())));
-            let precision = match precision {
-                PrecisionArg::F64 => Precision::F64,
-                PrecisionArg::F32 => Precision::F32,
-            };
             let (summary, result) = simulate_to(&sc, controller, precision, seed, &out, dump_qp.as_deref())?;
             let figures = if plot {
                 let track = Track {
-                    label: match controller {
-                        ControllerArg::Mbd => "MBD",
-                        ControllerArg::Smpc => "SMPC",
-                    },
+                    label: controller.label(),
                     rows: &result.rows,
-                    method: controller.method(),
+                    method: controller,
                     precision,
                 };
                 let files = write_figures(&sc, &[track], &out)?;
@@ -239,19 +210,27 @@ fn run(cli: Cli) -> Result<(), PlantError> {
                 String::new()
             };
             println!(
-                "{} {} ({}): {} of {} way-points, speed dip max {:.4} m/s, cross-track RMS {:.3} m, final {:.4} m, {} violations -> {}{figures}",
+                "{} {} ({}): {}, speed dip max {:.4} m/s, cross-track RMS {}, final {:.4} m, {} violations -> {}{figures}",
                 summary.scenario,
                 summary.controller,
                 summary.precision,
-                summary.waypoints_reached,
-                sc.waypoints.len() - 1,
+                path_verdict(&summary),
                 summary.speed_dip_max,
-                summary.cross_track_rmse,
+                summary
+                    .cross_track_rmse
+                    .map_or_else(|| "n/a (run < 10 s)".into(), |v| format!("{v:.3} m")),
                 summary.cross_track_final,
                 summary.constraint_violations,
                 out.display()
             );
-            Ok(())
+            match summary.failure {
+                Some(why) => Err(PlantError::run(format!(
+                    "{why}; the {} rows before it are in {}",
+                    summary.ticks,
+                    out.display()
+                ))),
+                None => Ok(()),
+            }
         }
         Command::Compare {
             scenario,
@@ -262,36 +241,44 @@ fn run(cli: Cli) -> Result<(), PlantError> {
             if all {
                 let out = out.unwrap_or_else(|| PathBuf::from("out/compare-all"));
                 ensure_dir(&out)?;
+                remove_owned(&out, &["report.md"])?;
                 let mut report = String::from("# SMPC against MBD on every built-in scenario\n\n");
                 report += "Each scenario's directory holds `table.md`, `table.csv`, the figures, and \
                            `smpc/` and `mbd/` with `trajectory.csv` and `summary.json`.\n\n";
                 let progress = progress_bar(BUILTIN.len() as u64);
+                let mut failures = Vec::new();
                 for name in BUILTIN {
                     progress.set_message(name);
                     let sc = Scenario::builtin(name).expect("built-in");
-                    report += &compare_to(&sc, seed, &out.join(name))?;
+                    let cmp = compare_to(&sc, seed, &out.join(name))?;
+                    report += &cmp.markdown;
                     report += &figure_links(name);
                     report += "\n";
+                    progress.suspend(|| {
+                        for line in &cmp.lines {
+                            println!("{line}");
+                        }
+                    });
+                    failures.extend(cmp.failures);
                     progress.inc(1);
                 }
                 progress.finish_and_clear();
                 let path = out.join("report.md");
                 std::fs::write(&path, &report)
                     .map_err(|e| PlantError::run(format!("cannot write {}: {e}", path.display())))?;
-                print!("{report}");
-                println!("-> {}", path.display());
-                return Ok(());
+                println!("-> {} (every table, with links to the figures)", path.display());
+                return failed_runs(failures);
             }
             let sc = Scenario::load(scenario.as_deref().unwrap_or_default())?;
             let out = out.unwrap_or_else(|| PathBuf::from(format!("out/compare-{}", sc.name)));
-            let md = compare_to(&sc, seed, &out)?;
-            print!("{md}");
+            let cmp = compare_to(&sc, seed, &out)?;
+            print!("{}", cmp.markdown);
             println!(
                 "-> {} (table.md, table.csv, {}, smpc/, mbd/)",
                 out.display(),
                 FIGURES.map(|f| f.file).join(", ")
             );
-            Ok(())
+            failed_runs(cmp.failures)
         }
         Command::Hil {
             scenario,
@@ -334,7 +321,7 @@ fn run(cli: Cli) -> Result<(), PlantError> {
                 }
             }
             let opts = HilOptions {
-                method: controller.method(),
+                method: controller,
                 mode: match mode {
                     ModeArg::Lockstep => HilMode::Lockstep,
                     ModeArg::Paced => HilMode::Paced,
@@ -346,10 +333,7 @@ fn run(cli: Cli) -> Result<(), PlantError> {
                 },
                 spawn: spawn_controller,
                 service,
-                precision: match precision {
-                    PrecisionArg::F64 => "f64",
-                    PrecisionArg::F32 => "f32",
-                },
+                precision: precision.unwrap_or(Precision::F64).name(),
                 seed,
                 deadline: Duration::from_secs_f64(deadline / 1000.0),
                 connect_timeout: Duration::from_secs_f64(connect_timeout),
@@ -400,11 +384,7 @@ fn run(cli: Cli) -> Result<(), PlantError> {
             x0,
             params,
         } => {
-            let set = ParamSet::from_name(&params).ok_or_else(|| {
-                PlantError::usage(format!(
-                    "--params must be cs2 or cs2-table-literal, got '{params}'"
-                ))
-            })?;
+            let set = params;
             let x0 = match x0 {
                 None => VesselState::default(),
                 Some(s) => parse_x0(&s)?,
@@ -472,13 +452,18 @@ fn parse_x0(s: &str) -> Result<VesselState<f64>, PlantError> {
 
 fn simulate_to(
     sc: &Scenario,
-    controller: ControllerArg,
+    controller: SurgeMethod,
     precision: Precision,
     seed: Option<u64>,
     out: &Path,
     dump_qp: Option<&Path>,
 ) -> Result<(Summary, SimResult), PlantError> {
     ensure_dir(out)?;
+    // What an earlier run left here is not this run's: its figures beside new data would
+    // pass for this run's.
+    let mut owned = vec!["trajectory.csv", "summary.json"];
+    owned.extend(FIGURES.iter().map(|f| f.file));
+    remove_owned(out, &owned)?;
     let mut dump = match dump_qp {
         Some(p) => Some(BufWriter::new(std::fs::File::create(p).map_err(|e| {
             PlantError::usage(format!("--dump-qp: cannot create {}: {e}", p.display()))
@@ -488,7 +473,7 @@ fn simulate_to(
     let result = simulate(
         sc,
         SimOptions {
-            method: controller.method(),
+            method: controller,
             precision,
             seed,
             dump_qp: dump.as_mut().map(|w| w as &mut dyn std::io::Write),
@@ -503,26 +488,31 @@ fn simulate_to(
     Ok((summary, result))
 }
 
+/// What `compare_to` made of one scenario.
+struct Comparison {
+    markdown: String,
+    /// One line per controller: the verdict `simulate` prints.
+    lines: Vec<String>,
+    /// Runs that ended early (their files are written).
+    failures: Vec<String>,
+}
+
 /// Runs SMPC and MBD into DIR/smpc and DIR/mbd and writes DIR/table.md, DIR/table.csv and
-/// the figures.
-fn compare_to(sc: &Scenario, seed: Option<u64>, out: &Path) -> Result<String, PlantError> {
+/// the figures. A run that ends early is reported, not fatal: what it computed is written.
+fn compare_to(sc: &Scenario, seed: Option<u64>, out: &Path) -> Result<Comparison, PlantError> {
+    ensure_dir(out)?;
+    remove_owned(out, &["table.md", "table.csv"])?;
     let (smpc, smpc_run) = simulate_to(
         sc,
-        ControllerArg::Smpc,
+        SurgeMethod::Smpc,
         Precision::F64,
         seed,
         &out.join("smpc"),
         None,
     )?;
-    let (mbd, mbd_run) = simulate_to(
-        sc,
-        ControllerArg::Mbd,
-        Precision::F64,
-        seed,
-        &out.join("mbd"),
-        None,
-    )?;
-    let (md, csv) = comparison_table(sc, &smpc, &mbd);
+    let (mbd, mbd_run) = simulate_to(sc, SurgeMethod::Mbd, Precision::F64, seed, &out.join("mbd"), None)?;
+    let runs = [("SMPC", &smpc), ("MBD", &mbd)];
+    let (md, csv) = (comparison_markdown(&sc.name, &runs), comparison_csv(&runs));
     for (file, text) in [("table.md", &md), ("table.csv", &csv)] {
         let path = out.join(file);
         std::fs::write(&path, text)
@@ -544,7 +534,42 @@ fn compare_to(sc: &Scenario, seed: Option<u64>, out: &Path) -> Result<String, Pl
     ];
     let files = write_figures(sc, &tracks, out)?;
     log::info!("{}: {} figures in {}", sc.name, files.len(), out.display());
-    Ok(md)
+    let lines = runs
+        .iter()
+        .map(|(label, s)| {
+            format!(
+                "{:<14} {:<5} {}, speed dip max {:.4} m/s, overshoot max {:.4} m/s, {} violations",
+                sc.name,
+                label,
+                path_verdict(s),
+                s.speed_dip_max,
+                s.speed_overshoot_max,
+                s.constraint_violations
+            )
+        })
+        .collect();
+    let failures = runs
+        .iter()
+        .filter_map(|(label, s)| s.failure.as_ref().map(|f| format!("{} {label}: {f}", sc.name)))
+        .collect();
+    Ok(Comparison {
+        markdown: md,
+        lines,
+        failures,
+    })
+}
+
+/// Exit 1 naming the runs that ended early, if any did (their files are written).
+fn failed_runs(failures: Vec<String>) -> Result<(), PlantError> {
+    if failures.is_empty() {
+        Ok(())
+    } else {
+        Err(PlantError::run(format!(
+            "{} run(s) ended early (their files are written): {}",
+            failures.len(),
+            failures.join("; ")
+        )))
+    }
 }
 
 /// The report's line of links to one scenario's tables and figures (relative to report.md).
@@ -569,49 +594,4 @@ fn progress_bar(len: u64) -> indicatif::ProgressBar {
         bar.set_style(style.progress_chars("=> "));
     }
     bar
-}
-
-fn fmt_list(v: &[f64]) -> String {
-    v.iter()
-        .map(|x| format!("{x:.4}"))
-        .collect::<Vec<_>>()
-        .join(" / ")
-}
-
-/// The SMPC-against-MBD table as Markdown and CSV.
-fn comparison_table(sc: &Scenario, smpc: &Summary, mbd: &Summary) -> (String, String) {
-    type Getter = fn(&Summary) -> String;
-    let rows: [(&str, Getter); 13] = [
-        ("waypoints reached", |s| s.waypoints_reached.to_string()),
-        ("speed dip per turn (m/s)", |s| fmt_list(&s.speed_dip_per_turn)),
-        ("speed dip max (m/s)", |s| format!("{:.4}", s.speed_dip_max)),
-        ("speed overshoot per turn (m/s)", |s| {
-            fmt_list(&s.speed_overshoot_per_turn)
-        }),
-        ("speed overshoot max (m/s)", |s| {
-            format!("{:.4}", s.speed_overshoot_max)
-        }),
-        ("speed RMS (m/s)", |s| format!("{:.4}", s.speed_rmse)),
-        ("cross-track RMS (m)", |s| format!("{:.4}", s.cross_track_rmse)),
-        ("cross-track max after turn (m)", |s| {
-            format!("{:.3}", s.cross_track_max_after_turn)
-        }),
-        ("cross-track final (m)", |s| format!("{:.4}", s.cross_track_final)),
-        ("heading RMS (rad)", |s| format!("{:.4}", s.heading_rmse)),
-        ("constraint violations", |s| s.constraint_violations.to_string()),
-        ("QP iterations max (heading/surge)", |s| {
-            format!("{}/{}", s.qp_iterations_max.heading, s.qp_iterations_max.surge)
-        }),
-        ("QP fallbacks", |s| s.qp_fallbacks.to_string()),
-    ];
-    let mut md = format!(
-        "### {}: SMPC against MBD\n\n| metric | SMPC | MBD |\n|---|---|---|\n",
-        sc.name
-    );
-    let mut csv = String::from("metric,smpc,mbd\n");
-    for (name, get) in rows {
-        md += &format!("| {name} | {} | {} |\n", get(smpc), get(mbd));
-        csv += &format!("\"{name}\",\"{}\",\"{}\"\n", get(smpc), get(mbd));
-    }
-    (md, csv)
 }

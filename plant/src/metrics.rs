@@ -1,4 +1,4 @@
-//! The metrics of summary.json, as shared/notes/design.md defines them.
+//! The metrics of summary.json; docs/metrics.md defines each one.
 
 use crate::scenario::Scenario;
 use crate::sim::{Row, SimResult, Timing};
@@ -40,23 +40,39 @@ pub struct Summary {
     pub precision: String,
     pub ticks: usize,
     pub waypoints_reached: usize,
+    /// The way-points after the start.
+    pub waypoints_total: usize,
+    /// Full turns of the heading beyond what the path's own turns need (a vessel circling a
+    /// way-point); see [`loops`].
+    pub loops: u32,
+    /// Every way-point reached and no loop.
+    pub path_kept: bool,
     /// Times of the leg switches (the turns), s.
     pub turn_times: Vec<f64>,
     pub speed_dip_per_turn: Vec<f64>,
     pub speed_dip_max: f64,
     pub speed_overshoot_per_turn: Vec<f64>,
     pub speed_overshoot_max: f64,
-    pub speed_rmse: f64,
-    pub cross_track_rmse: f64,
-    pub cross_track_max_after_turn: f64,
+    /// RMS of u - u_d over t >= 10 s, m/s; `None` (null) for a run that ends before 10 s.
+    pub speed_rmse: Option<f64>,
+    /// RMS of y_e over t >= 10 s, m; `None` for a run that ends before 10 s.
+    pub cross_track_rmse: Option<f64>,
+    /// Per turn: the largest excursion beyond the new leg on the far side (the side the
+    /// vessel was not on at the switch), from the switch to the next one or 40 s, m.
+    pub cross_track_overshoot_after_turn: Vec<f64>,
+    pub cross_track_overshoot_max: f64,
     /// |y_e| at the last tick on each leg (before its switch; the final leg at the end).
     pub cross_track_end_of_leg: Vec<f64>,
     pub cross_track_final: f64,
-    pub heading_rmse: f64,
+    /// RMS of the wrapped heading error psi_d - psi over t >= 10 s, rad; `None` before 10 s.
+    pub heading_rmse: Option<f64>,
     pub constraint_violations: usize,
     pub qp_iterations_max: QpIterationsMax,
     /// Ticks on which a QP was not optimal and the fallback command was used.
     pub qp_fallbacks: usize,
+    /// Why the run ended before its duration (its rows up to then were kept), if it did.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub failure: Option<String>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub timing: Option<Timing>,
     /// The shared-memory link of a `plant hil` run.
@@ -73,17 +89,72 @@ fn wrap(a: f64) -> f64 {
     }
 }
 
-fn rms<I: Iterator<Item = f64>>(it: I) -> f64 {
+/// The root mean square, `None` without samples (a run shorter than the window is not 0).
+fn rms<I: Iterator<Item = f64>>(it: I) -> Option<f64> {
     let (mut s, mut n) = (0.0, 0usize);
     for v in it {
         s += v * v;
         n += 1;
     }
-    if n == 0 {
-        0.0
-    } else {
-        (s / n as f64).sqrt()
+    (n > 0).then(|| (s / n as f64).sqrt())
+}
+
+/// The path angle gamma_p of leg `leg` (from way-point `leg` to `leg + 1`), rad.
+fn leg_angle(waypoints: &[[f64; 2]], leg: usize) -> f64 {
+    let last = waypoints.len().saturating_sub(2);
+    let k = leg.min(last);
+    match (waypoints.get(k), waypoints.get(k + 1)) {
+        (Some(a), Some(b)) => (b[1] - a[1]).atan2(b[0] - a[0]),
+        _ => 0.0,
     }
+}
+
+/// Full turns of the heading beyond what the path's own turns need. The run is cut into
+/// segments at the leg switches; in each, e = psi - gamma_p of the segment's leg, unwrapped
+/// along the segment (psi is continuous) and offset by a whole number of turns so that it
+/// starts in (-pi, pi]. Following the leg, e stays within about the turn's angle of its
+/// start (at most pi: even a U-turn taken either way round spans pi); a vessel that circles
+/// sweeps e through 2 pi per circle. A segment's loops are floor((max e - min e) / 2 pi).
+pub fn loops(waypoints: &[[f64; 2]], rows: &[Row]) -> u32 {
+    let two_pi = 2.0 * std::f64::consts::PI;
+    let mut total = 0u32;
+    let mut k = 0;
+    while k < rows.len() {
+        let leg = rows[k].leg;
+        let gamma = leg_angle(waypoints, leg);
+        let offset = rows[k].psi - gamma - wrap(rows[k].psi - gamma);
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        while k < rows.len() && rows[k].leg == leg {
+            let e = rows[k].psi - gamma - offset;
+            lo = lo.min(e);
+            hi = hi.max(e);
+            k += 1;
+        }
+        if hi >= lo {
+            total += ((hi - lo) / two_pi).floor() as u32;
+        }
+    }
+    total
+}
+
+/// The cross-track overshoot of the turn at row `k` (the first row on the new leg): the
+/// largest excursion to the far side of the new leg, from the switch to the next switch or
+/// [`TURN_AFTER`] s, m. The near side is the side of y_e at the switch (legs switch before
+/// the way-point, so the vessel starts off the new leg and the jump there is not an error);
+/// a switch exactly on the new leg counts excursions to either side.
+fn cross_track_overshoot(rows: &[Row], k: usize) -> f64 {
+    let (leg, t0, e0) = (rows[k].leg, rows[k].t, rows[k].y_e);
+    rows[k..]
+        .iter()
+        .take_while(|r| r.leg == leg && r.t <= t0 + TURN_AFTER)
+        .map(|r| {
+            if e0 == 0.0 {
+                r.y_e.abs()
+            } else {
+                -e0.signum() * r.y_e
+            }
+        })
+        .fold(0.0, f64::max)
 }
 
 /// Computes the summary of a run.
@@ -116,7 +187,7 @@ pub fn summarize(
     };
     let mut dips = Vec::new();
     let mut overshoots = Vec::new();
-    let mut yemax_after = 0.0f64;
+    let track_overshoots: Vec<f64> = switches.iter().map(|&k| cross_track_overshoot(rows, k)).collect();
     for &ts in &turn_times {
         // A step down of u_d makes u > u_d for a while: that is left out of the overshoot
         // only (design.md); the speed is above the command then, so it cannot fake a dip.
@@ -127,12 +198,6 @@ pub fn summarize(
             .fold(0.0, f64::max);
         dips.push(dip);
         overshoots.push(over);
-        let ye = rows
-            .iter()
-            .filter(|r| r.t >= ts && r.t <= ts + TURN_AFTER)
-            .map(|r| r.y_e.abs())
-            .fold(0.0, f64::max);
-        yemax_after = yemax_after.max(ye);
     }
     let mut end_of_leg: Vec<f64> = switches.iter().map(|&k| rows[k - 1].y_e.abs()).collect();
     if let Some(last) = rows.last() {
@@ -157,12 +222,17 @@ pub fn summarize(
         heading: rows.iter().map(|r| r.qp_iter_heading).max().unwrap_or(0),
         surge: rows.iter().map(|r| r.qp_iter_surge).max().unwrap_or(0),
     };
+    let waypoints_total = scenario.waypoints.len().saturating_sub(1);
+    let loops = loops(&scenario.waypoints, rows);
     Summary {
         scenario: scenario.name.clone(),
         controller: controller.into(),
         precision: precision.into(),
         ticks: rows.len(),
         waypoints_reached: result.waypoints_reached,
+        waypoints_total,
+        loops,
+        path_kept: loops == 0 && result.waypoints_reached >= waypoints_total,
         turn_times,
         speed_dip_max: dips.iter().copied().fold(0.0, f64::max),
         speed_dip_per_turn: dips,
@@ -170,13 +240,15 @@ pub fn summarize(
         speed_overshoot_per_turn: overshoots,
         speed_rmse: rms(late().map(|r| r.u - r.u_d)),
         cross_track_rmse: rms(late().map(|r| r.y_e)),
-        cross_track_max_after_turn: yemax_after,
+        cross_track_overshoot_max: track_overshoots.iter().copied().fold(0.0, f64::max),
+        cross_track_overshoot_after_turn: track_overshoots,
         cross_track_end_of_leg: end_of_leg,
         cross_track_final: rows.last().map_or(0.0, |r| r.y_e.abs()),
         heading_rmse: rms(late().map(|r| wrap(r.psi_d - r.psi))),
         constraint_violations: violations,
         qp_iterations_max: qp_max,
         qp_fallbacks: result.qp_fallbacks,
+        failure: result.failure.clone(),
         timing: with_timing.then_some(result.timing),
         ipc: None,
     }

@@ -1,4 +1,4 @@
-//! The files of a run: trajectory.csv and summary.json (shared/notes/design.md).
+//! The files of a run: trajectory.csv and summary.json (docs/formats.md).
 
 use crate::error::PlantError;
 use crate::metrics::Summary;
@@ -37,4 +37,23 @@ pub fn ensure_dir(dir: &Path) -> Result<(), PlantError> {
             dir.display()
         ))
     })
+}
+
+/// Removes the files named `files` from `dir` where they exist: the files a command writes,
+/// so that none of an earlier run's is left beside this run's (other files stay).
+pub fn remove_owned(dir: &Path, files: &[&str]) -> Result<(), PlantError> {
+    for f in files {
+        let p = dir.join(f);
+        match std::fs::remove_file(&p) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => {
+                return Err(PlantError::usage(format!(
+                    "cannot remove {} of an earlier run: {e}",
+                    p.display()
+                )))
+            }
+        }
+    }
+    Ok(())
 }

@@ -11,46 +11,89 @@ use std::path::Path;
 /// One input row.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct InputRow {
+    /// Time the row's input starts, s.
     pub t: f64,
+    /// Surge force, N.
     pub tau_x: f64,
+    /// Rudder force, N.
     pub tau_z: f64,
+    /// The row's line in the file (the header is line 1), for error messages.
+    pub line: usize,
 }
 
+/// The longest line of an input file, bytes: a row is three numbers (a file without line
+/// breaks, `/dev/zero` say, is refused, not read into memory).
+pub const MAX_LINE: usize = 4096;
+/// The most rows an input file may have (the tick limit of a scenario).
+pub const MAX_ROWS: usize = crate::scenario::MAX_TICKS;
+/// The longest interval between two rows, s: 10^4 s is 10^6 RK4 steps, seconds of work.
+pub const MAX_GAP: f64 = 1.0e4;
+
 /// Reads an input CSV with header `t,tau_x,tau_z`; errors name the row (1-based, the
-/// header is row 1) and the column.
+/// header is row 1) and the column. Lines are read bounded ([`MAX_LINE`], [`MAX_ROWS`]).
 pub fn read_inputs(path: &Path) -> Result<Vec<InputRow>, PlantError> {
-    let mut rdr = csv::ReaderBuilder::new()
-        .trim(csv::Trim::All)
-        .from_path(path)
-        .map_err(|e| PlantError::usage(format!("cannot read {}: {e}", path.display())))?;
-    let headers = rdr
-        .headers()
-        .map_err(|e| PlantError::usage(format!("{}: {e}", path.display())))?
-        .clone();
+    use std::io::BufRead;
+    let name = path.display();
+    let file =
+        std::fs::File::open(path).map_err(|e| PlantError::usage(format!("cannot read {name}: {e}")))?;
+    let mut reader = std::io::BufReader::new(file);
     let want = ["t", "tau_x", "tau_z"];
-    if headers.iter().collect::<Vec<_>>() != want {
-        return Err(PlantError::usage(format!(
-            "{}: the header must be exactly `t,tau_x,tau_z`, got `{}`",
-            path.display(),
-            headers.iter().collect::<Vec<_>>().join(",")
-        )));
-    }
     let mut rows: Vec<InputRow> = Vec::new();
-    for (i, rec) in rdr.records().enumerate() {
-        let line = i + 2;
-        let rec = rec.map_err(|e| PlantError::usage(format!("{} row {line}: {e}", path.display())))?;
+    let mut buf = Vec::new();
+    for line in 1.. {
+        buf.clear();
+        let n = std::io::Read::take(&mut reader, MAX_LINE as u64 + 1)
+            .read_until(b'\n', &mut buf)
+            .map_err(|e| PlantError::usage(format!("{name} row {line}: {e}")))?;
+        if n == 0 {
+            if line == 1 {
+                return Err(PlantError::usage(format!(
+                    "{name} is empty: the header `t,tau_x,tau_z` and at least 2 rows are needed"
+                )));
+            }
+            break;
+        }
+        if buf.len() > MAX_LINE {
+            return Err(PlantError::usage(format!(
+                "{name} row {line}: longer than {MAX_LINE} bytes (is this an input CSV?)"
+            )));
+        }
+        let text = std::str::from_utf8(&buf)
+            .map_err(|_| PlantError::usage(format!("{name} row {line}: not UTF-8 text")))?;
+        let text = text.trim_end_matches(['\n', '\r']);
+        let fields: Vec<&str> = text.split(',').map(str::trim).collect();
+        if line == 1 {
+            if fields != want {
+                return Err(PlantError::usage(format!(
+                    "{name}: the header must be exactly `t,tau_x,tau_z`, got `{}`",
+                    text.escape_default()
+                )));
+            }
+            continue;
+        }
+        if text.trim().is_empty() {
+            continue;
+        }
+        if fields.len() != 3 {
+            return Err(PlantError::usage(format!(
+                "{name} row {line}: needs 3 values t,tau_x,tau_z, got {}",
+                fields.len()
+            )));
+        }
+        if rows.len() == MAX_ROWS {
+            return Err(PlantError::usage(format!("{name}: more than {MAX_ROWS} rows")));
+        }
         let mut vals = [0.0; 3];
         for (j, v) in vals.iter_mut().enumerate() {
-            let field = rec.get(j).unwrap_or("");
-            *v = field
+            *v = fields[j]
                 .parse::<f64>()
                 .ok()
                 .filter(|v| v.is_finite())
                 .ok_or_else(|| {
                     PlantError::usage(format!(
-                        "{} row {line}: `{}` = \"{field}\" is not a finite number",
-                        path.display(),
-                        want[j]
+                        "{name} row {line}: `{}` = \"{}\" is not a finite number",
+                        want[j],
+                        fields[j].escape_default()
                     ))
                 })?;
         }
@@ -58,14 +101,20 @@ pub fn read_inputs(path: &Path) -> Result<Vec<InputRow>, PlantError> {
             t: vals[0],
             tau_x: vals[1],
             tau_z: vals[2],
+            line,
         };
         if let Some(prev) = rows.last() {
             if row.t <= prev.t {
                 return Err(PlantError::usage(format!(
-                    "{} row {line}: t = {} is not after the previous row's t = {}",
-                    path.display(),
+                    "{name} row {line}: t = {} is not after the previous row's t = {}",
+                    row.t, prev.t
+                )));
+            }
+            if row.t - prev.t > MAX_GAP {
+                return Err(PlantError::usage(format!(
+                    "{name} row {line}: t = {} is {:.3e} s after the previous row, more than the limit of {MAX_GAP} s",
                     row.t,
-                    prev.t
+                    row.t - prev.t
                 )));
             }
         }
@@ -73,15 +122,15 @@ pub fn read_inputs(path: &Path) -> Result<Vec<InputRow>, PlantError> {
     }
     if rows.len() < 2 {
         return Err(PlantError::usage(format!(
-            "{}: needs at least 2 input rows (the last interval's length comes from the one before)",
-            path.display()
+            "{name}: needs at least 2 input rows (the last interval's length comes from the one before)"
         )));
     }
     Ok(rows)
 }
 
 /// Replays the inputs from x0: one output state per input row (at the start of its
-/// interval) plus the final state.
+/// interval) plus the final state. Inputs that drive the state to a non-finite value are
+/// refused, naming the row whose interval did it.
 pub fn replay(
     inputs: &[InputRow],
     x0: VesselState<f64>,
@@ -96,6 +145,12 @@ pub fn replay(
         };
         out.push((row.t, plant.state));
         plant.advance(row.tau_x, row.tau_z, Vector3::zeros(), dt);
+        if let Some(why) = crate::sim::non_finite(&plant.state, row.t + dt) {
+            return Err(PlantError::usage(format!(
+                "input row {} (t = {}, tau_x = {}, tau_z = {}): {why}",
+                row.line, row.t, row.tau_x, row.tau_z
+            )));
+        }
     }
     let last = inputs[inputs.len() - 1].t + (inputs[inputs.len() - 1].t - inputs[inputs.len() - 2].t);
     out.push((last, plant.state));

@@ -1,13 +1,18 @@
-//! Scenarios: the built-in ones of shared/notes/model.md and TOML files with the same fields
-//! (shared/notes/design.md). Every field but `name`, `duration`, `waypoints` and `speed` has
-//! a default; an unknown field or a bad value is an error that names the field.
+//! Scenarios: the built-in ones (docs/model.md, section Scenarios) and TOML files with the
+//! same fields (docs/formats.md, docs/scenario-example.toml). Every field but `name`,
+//! `duration`, `waypoints` and `speed` has a default; an unknown field or a bad value is an
+//! error that names the field, and so is a value the chosen float type cannot hold.
 
 use crate::error::PlantError;
-use controller::controller::{PAPER_NP, PAPER_NPU, PAPER_NU, PAPER_NUU};
+use crate::names::{serde_named, serde_named_opt};
+use crate::sim::Precision;
+use controller::controller::{
+    MAX_HEADING, MAX_POSITION, MAX_SPEED, MAX_YAW_RATE, PAPER_NP, PAPER_NPU, PAPER_NU, PAPER_NUU,
+};
 use controller::guidance::MAX_WAYPOINTS;
 use controller::{
-    BetaMode, ConfigError, ControllerConfig, GuidanceConfig, MpcTuning, PaperController, ParamSet,
-    QpSettings, Real, SurgeMethod, SurgeModelForm, VesselParams, VesselState,
+    BetaMode, ConfigError, ControllerConfig, GuidanceConfig, GuidanceError, MpcTuning, PaperController,
+    ParamSet, QpSettings, Real, SurgeMethod, SurgeModelForm, VesselParams, VesselState,
 };
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -26,8 +31,8 @@ pub struct Scenario {
     #[serde(default = "default_ts")]
     pub ts: f64,
     /// Vessel parameter set: "cs2" (Iz = 1.76) or "cs2-table-literal" (Iz = 17.6).
-    #[serde(default = "default_params")]
-    pub params: String,
+    #[serde(default = "default_params", with = "serde_named")]
+    pub params: ParamSet,
     /// Way-points [x, y], NED, m.
     pub waypoints: Vec<[f64; 2]>,
     /// Commanded speed steps [t, u_d].
@@ -48,9 +53,17 @@ pub struct Scenario {
 fn default_ts() -> f64 {
     0.1
 }
-fn default_params() -> String {
-    "cs2".into()
+fn default_params() -> ParamSet {
+    ParamSet::Cs2
 }
+
+/// The most controller ticks a run may have: 10^7 (11.6 days at Ts = 0.1 s). A run keeps
+/// about 130 bytes per tick for its metrics and figures (1.3 GB at the limit) and writes
+/// about 200 bytes per tick to trajectory.csv.
+pub const MAX_TICKS: usize = 10_000_000;
+
+/// The longest scenario name: it names output directories.
+pub const MAX_NAME_LEN: usize = 64;
 
 /// Initial state; omitted fields are zero.
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
@@ -73,7 +86,8 @@ pub struct GuidanceSection {
     /// Leg switch when the along-track distance left is below this, m.
     pub switch_distance: f64,
     /// "measured" | "filtered" | "zero" | "adaptive".
-    pub beta: String,
+    #[serde(with = "serde_named")]
+    pub beta: BetaMode,
     /// Time constant of the "filtered" beta, s.
     pub beta_time_constant: f64,
     /// Gain of the "adaptive" beta.
@@ -89,7 +103,7 @@ impl Default for GuidanceSection {
             // on 90 deg turns, "filtered" is underdamped at 2 s and loses SMPC's path on
             // `sharp` at 5 s, "zero" leaves an offset under a steady sway force; the
             // adaptive LOS converges on every built-in scenario and removes that offset.
-            beta: "adaptive".into(),
+            beta: BetaMode::Adaptive,
             beta_time_constant: 5.0,
             adaptive_gain: 0.005,
         }
@@ -109,8 +123,8 @@ pub struct MpcSection {
     pub tau_max: f64,
     pub dtau_max: f64,
     /// Surge only: "jacobian" or "literal" (A1 = exp(a1 Ts)).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub model: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none", with = "serde_named_opt")]
+    pub model: Option<SurgeModelForm>,
 }
 
 impl Default for MpcSection {
@@ -138,7 +152,8 @@ struct PartialMpc {
     r: Option<f64>,
     tau_max: Option<f64>,
     dtau_max: Option<f64>,
-    model: Option<String>,
+    #[serde(default, with = "serde_named_opt")]
+    model: Option<SurgeModelForm>,
 }
 
 impl PartialMpc {
@@ -173,7 +188,7 @@ impl MpcSection {
             r: 1.0,
             tau_max: 5.0,
             dtau_max: 5.0,
-            model: Some("jacobian".into()),
+            model: Some(SurgeModelForm::Jacobian),
         }
     }
 }
@@ -218,13 +233,15 @@ const SHARP_PATH: [[f64; 2]; 5] = [
 ];
 
 /// The names of the built-in scenarios, in listing order.
-pub const BUILTIN: [&str; 6] = [
+pub const BUILTIN: [&str; 8] = [
     "paper",
     "paper-dist1",
     "paper-dist2",
     "sharp",
     "sharp-dist1",
     "sharp-dist2",
+    "paper-table1",
+    "sharp-table1",
 ];
 
 impl Scenario {
@@ -286,6 +303,23 @@ impl Scenario {
                 disturbance: Some(dist2),
                 ..Self::base(name, "sharp path, disturbance 2: noise only", &SHARP_PATH)
             },
+            // Table 1 as printed (Iz = 17.6 kg m^2, ten times CyberShip II's inertia).
+            "paper-table1" => Scenario {
+                params: ParamSet::Cs2TableLiteral,
+                ..Self::base(
+                    name,
+                    "paper path with Table 1 as printed (Iz = 17.6 kg m^2)",
+                    &PAPER_PATH,
+                )
+            },
+            "sharp-table1" => Scenario {
+                params: ParamSet::Cs2TableLiteral,
+                ..Self::base(
+                    name,
+                    "sharp path with Table 1 as printed (Iz = 17.6 kg m^2)",
+                    &SHARP_PATH,
+                )
+            },
             _ => return None,
         };
         Some(s)
@@ -310,51 +344,100 @@ impl Scenario {
 
     /// Parses and checks scenario TOML; `file` names it in the errors.
     pub fn load_str(text: &str, file: &str) -> Result<Self, PlantError> {
-        // toml's message names the field (unknown, missing, or of the wrong type) and the line.
-        let s: Scenario =
-            toml::from_str(text).map_err(|e| PlantError::usage(format!("scenario file {file}: {e}")))?;
-        s.validate()
-            .and_then(|()| s.check_controller())
+        // toml's message shows the line; the path names the field, also for errors the
+        // message alone would not place (a bad name in `[surge] model` says only `model`).
+        let bad = |e: &dyn std::fmt::Display| PlantError::usage(format!("scenario file {file}: {e}"));
+        let de = toml::Deserializer::parse(text).map_err(|e| bad(&e))?;
+        let s: Scenario = serde_path_to_error::deserialize(de).map_err(|e| {
+            let path = e.path().to_string();
+            if path == "." || path.is_empty() {
+                bad(e.inner())
+            } else {
+                bad(&format!("`{path}`: {}", e.inner()))
+            }
+        })?;
+        s.check(Precision::F64)
             .map_err(|e| PlantError::usage(format!("scenario file {file}: {e}")))?;
         Ok(s)
     }
 
-    /// Builds the f64 controller of both surge methods from this scenario, so that what
-    /// `validate` cannot see (a QP that cannot be set up with these weights) is an error of
-    /// the file, not of a run.
-    pub fn check_controller(&self) -> Result<(), String> {
-        fn build<T: Real>(sc: &Scenario, method: SurgeMethod) -> Result<(), String> {
-            let config = sc.controller_config::<T>(method)?;
-            PaperController::<T>::new(config).map(drop).map_err(|e| {
-                let what = match e {
-                    ConfigError::Guidance(g) => format!("`waypoints`: {g:?}"),
-                    ConfigError::Model => format!("`params` \"{}\": singular mass matrix", sc.params),
-                    ConfigError::SampleTime => "`ts` is out of range".into(),
-                    ConfigError::SpeedSchedule => "`speed` is out of range".into(),
-                    ConfigError::Tuning(sec) => format!(
-                        "`{sec}.q`/`{sec}.r`/`{sec}.tau_max`/`{sec}.dtau_max` are out of range"
-                    ),
-                    ConfigError::Qp(sec, status) => format!(
-                        "the {sec} QP cannot be set up ({status:?}): check `{sec}.q`, `{sec}.r` and `{sec}.tau_max`/`{sec}.dtau_max`"
-                    ),
-                };
-                format!(
-                    "{what} (building the {} controller in {})",
-                    method_name(method),
-                    std::any::type_name::<T>()
-                )
-            })
-        }
-        fn method_name(m: SurgeMethod) -> &'static str {
-            match m {
-                SurgeMethod::Mbd => "MBD",
-                SurgeMethod::Smpc => "SMPC",
+    /// Every check of a scenario for a controller in `precision`: the values ([`validate`]),
+    /// then the controllers built from them (both surge methods, every commanded speed), so
+    /// that what the values alone do not show (a QP that cannot be set up, a value beyond
+    /// f32) is an error of the scenario that names the field, not a run that falls back on
+    /// every tick.
+    ///
+    /// [`validate`]: Scenario::validate
+    pub fn check(&self, precision: Precision) -> Result<(), String> {
+        self.validate()?;
+        for method in [SurgeMethod::Mbd, SurgeMethod::Smpc] {
+            match precision {
+                Precision::F64 => drop(self.build_controller::<f64>(method)?),
+                Precision::F32 => drop(self.build_controller::<f32>(method)?),
             }
         }
-        for method in [SurgeMethod::Smpc, SurgeMethod::Mbd] {
-            build::<f64>(self, method)?;
-        }
         Ok(())
+    }
+
+    /// The controller of this scenario in float type T (boxed: it holds every buffer, 27 KB
+    /// in f32 and 54 KB in f64). It is also built once at each later commanded speed, where
+    /// the running controller re-linearizes, so that every operating point of the schedule
+    /// is known to set up. Errors name the field.
+    pub fn build_controller<T: Real>(&self, method: SurgeMethod) -> Result<Box<PaperController<T>>, String> {
+        let config = self.controller_config::<T>(method)?;
+        let at_speed = |u: f64| {
+            let mut c = config.clone();
+            c.speed.clear();
+            let _ = c.speed.push([T::zero(), T::of(u)]);
+            PaperController::<T>::new(c).map(Box::new)
+        };
+        for (i, step) in self.speed.iter().enumerate().skip(1) {
+            at_speed(step[1]).map_err(|e| self.describe::<T>(e, i, &at_speed))?;
+        }
+        PaperController::<T>::new(config.clone())
+            .map(Box::new)
+            .map_err(|e| self.describe::<T>(e, 0, &at_speed))
+    }
+
+    /// What a refused configuration means in the scenario's fields. `i` is the speed step the
+    /// controller was linearized at; a QP that cannot be set up there but can at the paper's
+    /// 0.8 m/s is the speed's fault, else the tuning's.
+    fn describe<T: Real>(
+        &self,
+        e: ConfigError,
+        i: usize,
+        at_speed: &dyn Fn(f64) -> Result<Box<PaperController<T>>, ConfigError>,
+    ) -> String {
+        let in_t = if core::mem::size_of::<T>() == 4 {
+            " (in f32)"
+        } else {
+            ""
+        };
+        let what = match e {
+            ConfigError::Guidance(GuidanceError::Parameter(f)) => {
+                format!("`guidance.{f}` is out of range")
+            }
+            ConfigError::Guidance(g) => format!("`waypoints`: {g:?}"),
+            ConfigError::Model => format!("`params` \"{}\": singular mass matrix", self.params.name()),
+            ConfigError::SampleTime => "`ts` is out of range".into(),
+            ConfigError::SpeedSchedule => "`speed` is out of range".into(),
+            ConfigError::Tuning(sec) => {
+                format!("`{sec}.q`/`{sec}.r`/`{sec}.tau_max`/`{sec}.dtau_max` are out of range")
+            }
+            ConfigError::Qp(sec, status) => {
+                let u = self.speed[i][1];
+                if at_speed(0.8).is_ok() {
+                    format!(
+                        "`speed[{i}]`: the {sec} MPC cannot be set up at u_d = {u} m/s ({status:?}); it can at 0.8 m/s"
+                    )
+                } else {
+                    format!(
+                        "the {sec} QP cannot be set up ({status:?}) at any speed: check `{sec}.q`, `{sec}.r`, `{sec}.tau_max` and `{sec}.dtau_max`"
+                    )
+                }
+            }
+        };
+        format!("{what}{in_t}")
     }
 
     /// The scenario as TOML (what `plant scenarios --show` prints).
@@ -362,15 +445,29 @@ impl Scenario {
         toml::to_string(self).unwrap_or_else(|e| format!("# cannot serialize: {e}\n"))
     }
 
-    /// Checks every value; the error names the field.
+    /// Checks every value and the range it is accepted in (docs/formats.md lists them); the
+    /// error names the field.
     pub fn validate(&self) -> Result<(), String> {
         let pos = |name: &str, v: f64| -> Result<(), String> {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(format!("`{name}` must be positive and finite, got {v}"))
+                Err(format!("`{name}` must be positive and finite, got {v:?}"))
             }
         };
+        let plain = !self.name.is_empty()
+            && self.name.len() <= MAX_NAME_LEN
+            && !self.name.starts_with('.')
+            && self
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'));
+        if !plain {
+            return Err(format!(
+                "`name` names the output directory: 1 to {MAX_NAME_LEN} of A-Z a-z 0-9 - _ . (not first), got \"{}\"",
+                self.name.escape_default()
+            ));
+        }
         pos("duration", self.duration)?;
         pos("ts", self.ts)?;
         if self.duration < self.ts {
@@ -379,10 +476,10 @@ impl Scenario {
                 self.duration, self.ts
             ));
         }
-        if ParamSet::from_name(&self.params).is_none() {
+        if self.duration / self.ts > MAX_TICKS as f64 {
             return Err(format!(
-                "`params` must be \"cs2\" or \"cs2-table-literal\", got \"{}\"",
-                self.params
+                "`duration` / `ts` = {:.3e} ticks, more than the limit of {MAX_TICKS}",
+                self.duration / self.ts
             ));
         }
         if self.waypoints.len() < 2 {
@@ -398,8 +495,11 @@ impl Scenario {
             ));
         }
         for (i, w) in self.waypoints.iter().enumerate() {
-            if !(w[0].is_finite() && w[1].is_finite()) {
-                return Err(format!("`waypoints[{i}]` is not finite"));
+            if !(w[0].abs() <= MAX_POSITION && w[1].abs() <= MAX_POSITION) {
+                return Err(format!(
+                    "`waypoints[{i}]` = [{}, {}] is not within +-{MAX_POSITION:e} m",
+                    w[0], w[1]
+                ));
             }
             if i > 0 && *w == self.waypoints[i - 1] {
                 return Err(format!(
@@ -425,24 +525,29 @@ impl Scenario {
             if i > 0 && s[0] <= self.speed[i - 1][0] {
                 return Err(format!("`speed[{i}]`: times must be strictly ascending"));
             }
-            if s[1] <= 0.0 {
+            if !(s[1] > 0.0 && s[1] <= MAX_SPEED) {
                 return Err(format!(
-                    "`speed[{i}]`: the commanded speed u_d must be positive, got {}",
+                    "`speed[{i}]`: the commanded speed u_d must be in (0, {MAX_SPEED}] m/s, got {}",
                     s[1]
                 ));
             }
         }
+        // The initial state must be one the controller accepts as a measurement: beyond the
+        // plausibility limits every tick would get the safe command, a run that looks
+        // perfect and controls nothing.
         let i = &self.initial;
-        for (n, v) in [
-            ("x", i.x),
-            ("y", i.y),
-            ("psi", i.psi),
-            ("u", i.u),
-            ("v", i.v),
-            ("r", i.r),
+        for (n, v, limit, unit) in [
+            ("x", i.x, MAX_POSITION, "m"),
+            ("y", i.y, MAX_POSITION, "m"),
+            ("psi", i.psi, MAX_HEADING, "rad"),
+            ("u", i.u, MAX_SPEED, "m/s"),
+            ("v", i.v, MAX_SPEED, "m/s"),
+            ("r", i.r, MAX_YAW_RATE, "rad/s"),
         ] {
-            if !v.is_finite() {
-                return Err(format!("`initial.{n}` is not finite"));
+            if !(v.is_finite() && v.abs() <= limit) {
+                return Err(format!(
+                    "`initial.{n}` = {v:?} is beyond the controller's plausibility limit of +-{limit} {unit}"
+                ));
             }
         }
         let g = &self.guidance;
@@ -455,11 +560,16 @@ impl Scenario {
                 g.adaptive_gain
             ));
         }
-        if BetaMode::from_name(&g.beta).is_none() {
-            return Err(format!(
-                "`guidance.beta` must be \"measured\", \"filtered\", \"zero\" or \"adaptive\", got \"{}\"",
-                g.beta
-            ));
+        // A leg no longer than the switch distance is switched past at once, never sailed.
+        for (k, w) in self.waypoints.windows(2).enumerate() {
+            let length = (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]);
+            if g.switch_distance >= length {
+                return Err(format!(
+                    "`guidance.switch_distance` = {} m is not shorter than leg {k} (waypoints[{k}] to waypoints[{}], {length:.3} m): the leg would be skipped",
+                    g.switch_distance,
+                    k + 1
+                ));
+            }
         }
         for (sec, m, np, nu) in [
             ("heading", &self.heading, PAPER_NP, PAPER_NU),
@@ -478,14 +588,6 @@ impl Scenario {
         }
         if self.heading.model.is_some() {
             return Err("`heading.model` is not a field (only `surge.model` is)".into());
-        }
-        match self.surge.model.as_deref() {
-            None | Some("jacobian") | Some("literal") => {}
-            Some(other) => {
-                return Err(format!(
-                    "`surge.model` must be \"jacobian\" or \"literal\", got \"{other}\""
-                ))
-            }
         }
         if let Some(d) = &self.disturbance {
             if !(d.noise_power.is_finite() && d.noise_power >= 0.0) {
@@ -512,7 +614,7 @@ impl Scenario {
 
     /// The parameter set.
     pub fn param_set(&self) -> ParamSet {
-        ParamSet::from_name(&self.params).unwrap_or(ParamSet::Cs2)
+        self.params
     }
 
     /// The initial vessel state.
@@ -528,48 +630,60 @@ impl Scenario {
         }
     }
 
-    /// The controller configuration of this scenario in float type T.
+    /// The controller configuration of this scenario in float type T. A value that T cannot
+    /// hold (1e300 in f32 is infinite) is an error naming the field.
     pub fn controller_config<T: Real>(&self, method: SurgeMethod) -> Result<ControllerConfig<T>, String> {
         self.validate()?;
-        let c = T::of;
+        let c = |field: &str, v: f64| -> Result<T, String> {
+            let t = T::of(v);
+            if t.is_finite() {
+                Ok(t)
+            } else {
+                Err(format!(
+                    "`{field}` = {v:?} is beyond the range of {}",
+                    std::any::type_name::<T>()
+                ))
+            }
+        };
         let mut waypoints = heapless::Vec::new();
-        for w in &self.waypoints {
+        for (i, w) in self.waypoints.iter().enumerate() {
+            let f = format!("waypoints[{i}]");
             waypoints
-                .push([c(w[0]), c(w[1])])
+                .push([c(&f, w[0])?, c(&f, w[1])?])
                 .map_err(|_| "`waypoints`: too many".to_string())?;
         }
         let mut speed = heapless::Vec::new();
-        for s in &self.speed {
+        for (i, s) in self.speed.iter().enumerate() {
+            let f = format!("speed[{i}]");
             speed
-                .push([c(s[0]), c(s[1])])
+                .push([c(&f, s[0])?, c(&f, s[1])?])
                 .map_err(|_| "`speed`: too many steps".to_string())?;
         }
-        let tuning = |m: &MpcSection| MpcTuning {
-            q: c(m.q),
-            r: c(m.r),
-            tau_max: c(m.tau_max),
-            dtau_max: c(m.dtau_max),
+        let tuning = |sec: &str, m: &MpcSection| -> Result<MpcTuning<T>, String> {
+            Ok(MpcTuning {
+                q: c(&format!("{sec}.q"), m.q)?,
+                r: c(&format!("{sec}.r"), m.r)?,
+                tau_max: c(&format!("{sec}.tau_max"), m.tau_max)?,
+                dtau_max: c(&format!("{sec}.dtau_max"), m.dtau_max)?,
+            })
         };
         let g = &self.guidance;
         Ok(ControllerConfig {
-            params: VesselParams::<f64>::named(self.param_set()).cast(),
-            ts: c(self.ts),
+            params: VesselParams::<f64>::named(self.params).cast(),
+            ts: c("ts", self.ts)?,
             method,
             waypoints,
             speed,
             guidance: GuidanceConfig {
-                delta: c(g.delta),
-                switch_distance: c(g.switch_distance),
-                beta_mode: BetaMode::from_name(&g.beta).unwrap_or(BetaMode::Filtered),
-                beta_time_constant: c(g.beta_time_constant),
-                adaptive_gain: c(g.adaptive_gain),
+                delta: c("guidance.delta", g.delta)?,
+                switch_distance: c("guidance.switch_distance", g.switch_distance)?,
+                beta_mode: g.beta,
+                beta_time_constant: c("guidance.beta_time_constant", g.beta_time_constant)?,
+                adaptive_gain: c("guidance.adaptive_gain", g.adaptive_gain)?,
             },
-            heading: tuning(&self.heading),
-            surge: tuning(&self.surge),
-            surge_model: match self.surge.model.as_deref() {
-                Some("literal") => SurgeModelForm::Literal,
-                _ => SurgeModelForm::Jacobian,
-            },
+            heading: tuning("heading", &self.heading)?,
+            surge: tuning("surge", &self.surge)?,
+            surge_model: self.surge.model.unwrap_or(SurgeModelForm::Jacobian),
             qp: QpSettings::default(),
         })
     }

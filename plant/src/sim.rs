@@ -22,11 +22,17 @@ pub const RK4_STEP: f64 = 0.01;
 /// Controller float type.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Precision {
+    /// f64: the host's default.
     F64,
+    /// f32: what the Cortex-M4F's FPU computes in.
     F32,
 }
 
 impl Precision {
+    /// Both float types.
+    pub const ALL: [Precision; 2] = [Precision::F64, Precision::F32];
+
+    /// The command-line name.
     pub fn name(self) -> &'static str {
         match self {
             Precision::F64 => "f64",
@@ -81,6 +87,8 @@ pub struct SimResult {
     pub qp_not_optimal: usize,
     pub invalid_measurements: usize,
     pub timing: Timing,
+    /// Why the run ended early (the rows up to then are kept), if it did.
+    pub failure: Option<String>,
 }
 
 /// Options of one run.
@@ -183,13 +191,11 @@ pub fn simulate(scenario: &Scenario, opts: SimOptions<'_>) -> Result<SimResult, 
 }
 
 fn run<T: Real>(scenario: &Scenario, mut opts: SimOptions<'_>) -> Result<SimResult, PlantError> {
-    let config = scenario
-        .controller_config::<T>(opts.method)
-        .map_err(PlantError::usage)?;
-    let mut ctl = Box::new(
-        PaperController::<T>::new(config)
-            .map_err(|e| PlantError::usage(format!("controller configuration: {e:?}")))?,
-    );
+    // Built (and so checked) in the run's own float type: a value that f32 cannot hold is
+    // refused here, naming the field, rather than falling back on every tick.
+    let mut ctl = scenario
+        .build_controller::<T>(opts.method)
+        .map_err(|e| PlantError::usage(format!("scenario {}: {e}", scenario.name)))?;
     let (mut plant, mut dist) = Plant::for_scenario(scenario, opts.seed)?;
     let ticks = scenario.ticks();
     let mut rows = Vec::with_capacity(ticks);
@@ -197,6 +203,7 @@ fn run<T: Real>(scenario: &Scenario, mut opts: SimOptions<'_>) -> Result<SimResu
     let mut clock = WallClock(Instant::now());
     let (mut fallbacks, mut not_optimal, mut invalid) = (0, 0, 0);
     let mut tick_ns_sum = 0.0;
+    let mut failure = None;
     let run_start = Instant::now();
     for k in 0..ticks {
         let t = k as f64 * scenario.ts;
@@ -243,11 +250,9 @@ fn run<T: Real>(scenario: &Scenario, mut opts: SimOptions<'_>) -> Result<SimResu
         });
         let f = dist.sample();
         plant.advance(tau_x, tau_z, f, scenario.ts);
-        let fs = plant.state.to_array();
-        if fs.iter().any(|v| !v.is_finite()) {
-            return Err(PlantError::run(format!(
-                "the plant state became non-finite at t = {t:.1} s"
-            )));
+        if let Some(why) = non_finite(&plant.state, t + scenario.ts) {
+            failure = Some(why);
+            break;
         }
     }
     timing.run_wall_s = run_start.elapsed().as_secs_f64();
@@ -264,7 +269,20 @@ fn run<T: Real>(scenario: &Scenario, mut opts: SimOptions<'_>) -> Result<SimResu
         qp_not_optimal: not_optimal,
         invalid_measurements: invalid,
         timing,
+        failure,
     })
+}
+
+/// Why the plant state at time t is unusable, if it is: a non-finite value ends the run
+/// (its rows so far are kept and written).
+pub fn non_finite(s: &VesselState<f64>, t: f64) -> Option<String> {
+    const NAMES: [&str; 6] = ["x", "y", "psi", "u", "v", "r"];
+    let a = s.to_array();
+    let i = a.iter().position(|v| !v.is_finite())?;
+    Some(format!(
+        "the plant state became non-finite at t = {t:.2} s ({} = {})",
+        NAMES[i], a[i]
+    ))
 }
 
 /// The status name used in the QP export.

@@ -81,6 +81,56 @@ fn scenario_files_with_bad_values() {
             "disturbance.noise_power",
         ),
         ("nan.toml", format!("{GOOD}[initial]\nu = nan\n"), "initial.u"),
+        // A tick count beyond the limit is refused before anything is allocated (was an
+        // allocation failure, exit 134).
+        (
+            "long.toml",
+            GOOD.replace("duration = 5.0", "duration = 1e8"),
+            "duration",
+        ),
+        (
+            "tiny-ts.toml",
+            format!(
+                "{}ts = 1e-6\n",
+                GOOD.replace("duration = 5.0", "duration = 400.0")
+            ),
+            "duration",
+        ),
+        // The name becomes a directory under out/: no path separators (was written outside).
+        (
+            "escape.toml",
+            GOOD.replace("name = \"t\"", "name = \"../../escape\""),
+            "`name`",
+        ),
+        (
+            "empty-name.toml",
+            GOOD.replace("name = \"t\"", "name = \"\""),
+            "`name`",
+        ),
+        // The message names the speed, not the heading tuning or "the SMPC controller".
+        (
+            "fast.toml",
+            GOOD.replace("[[0.0, 0.8]]", "[[0.0, 1e6]]"),
+            "speed[0]",
+        ),
+        // Beyond the measurement plausibility limits every tick would get the safe command:
+        // a run that looks perfect and controls nothing.
+        (
+            "implausible.toml",
+            format!("{GOOD}[initial]\nu = 1e3\n"),
+            "initial.u",
+        ),
+        // A leg no longer than the switch distance would be skipped at once.
+        (
+            "switch.toml",
+            format!("{GOOD}[guidance]\nswitch_distance = 20.0\n"),
+            "guidance.switch_distance",
+        ),
+        (
+            "far.toml",
+            GOOD.replace("[20.0, 0.0]]", "[1e300, 0.0]]"),
+            "waypoints[1]",
+        ),
         ("not-toml.toml", "this is not toml".into(), "not-toml.toml"),
     ];
     for (file, text, field) in cases {
@@ -103,9 +153,23 @@ fn replay_files_with_bad_rows() {
         ("short.csv", "t,tau_x,tau_z\n0,1\n0.1,1,0\n", "row 2"),
         ("one-row.csv", "t,tau_x,tau_z\n0,1,0\n", "at least 2"),
         ("empty.csv", "", "header"),
+        // Inputs that drive the state non-finite (was exit 0 with every row NaN).
+        (
+            "huge.csv",
+            "t,tau_x,tau_z\n0,1,0\n0.1,1e300,0\n0.2,0,0\n",
+            "row 3",
+        ),
+        // A gap of 1e9 s between rows (was 10^11 RK4 steps, a hang).
+        ("gap.csv", "t,tau_x,tau_z\n0,1,0\n1e9,1,0\n", "row 3"),
+        (
+            "long-line.csv",
+            &format!("t,tau_x,tau_z\n0,1,{}\n", "0".repeat(10_000)),
+            "row 2",
+        ),
     ];
     for (file, text, needle) in cases {
         let f = dir.join(file);
+        let text: &str = text;
         std::fs::write(&f, text).unwrap();
         let o = std::process::Command::new(plant_bin())
             .args(["replay", "--inputs", f.to_str().unwrap(), "--out"])
@@ -149,4 +213,105 @@ fn partial_sections_keep_their_own_defaults() {
         (sc.heading.np, sc.heading.nu, sc.heading.tau_max, sc.heading.r),
         (70, 30, 1.0, 3.0)
     );
+}
+
+fn replay(inputs: &str, out: &std::path::Path) -> Output {
+    std::process::Command::new(plant_bin())
+        .args(["replay", "--inputs", inputs, "--out"])
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
+/// `/dev/zero` has no line breaks: it is refused after one bounded line, not read into memory
+/// without end.
+#[test]
+fn replay_of_an_endless_file_is_refused_at_its_first_line() {
+    let dir = scratch("bad-input-dev-zero");
+    let o = replay("/dev/zero", &dir.join("o.csv"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("row 1") && err.contains("longer than"), "{err}");
+}
+
+#[test]
+fn a_scenario_name_never_writes_outside_the_output_directory() {
+    let dir = scratch("bad-input-name-escape");
+    let f = dir.join("s.toml");
+    std::fs::write(&f, GOOD.replace("name = \"t\"", "name = \"../escaped\"")).unwrap();
+    // No --out: the default out/<name>-<controller> is where the name would land.
+    let o = std::process::Command::new(plant_bin())
+        .args([
+            "simulate",
+            "--scenario",
+            f.to_str().unwrap(),
+            "--controller",
+            "mbd",
+        ])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(!dir.join("escaped-mbd").exists() && !dir.join("out").exists());
+}
+
+/// Values are checked in the run's float type: 1e300 is a number in f64 and infinite in f32.
+#[test]
+fn values_beyond_f32_are_refused_for_an_f32_run() {
+    let dir = scratch("bad-input-f32");
+    let f = dir.join("d.toml");
+    std::fs::write(&f, format!("{GOOD}[guidance]\ndelta = 1e300\n")).unwrap();
+    let run = |precision: &str| {
+        std::process::Command::new(plant_bin())
+            .args([
+                "simulate",
+                "--scenario",
+                f.to_str().unwrap(),
+                "--controller",
+                "mbd",
+            ])
+            .args(["--precision", precision, "--out"])
+            .arg(dir.join(precision))
+            .output()
+            .unwrap()
+    };
+    let o = run("f32");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("guidance.delta") && err.contains("f32"), "{err}");
+    assert!(run("f64").status.success(), "the same file is a valid f64 run");
+}
+
+/// A state that becomes non-finite mid-run ends it with exit 1, and what was computed up
+/// to then is written (was: exit 1 and no files).
+#[test]
+fn a_run_whose_state_blows_up_writes_its_rows_and_says_why() {
+    let dir = scratch("bad-input-blow-up");
+    let f = dir.join("u49.toml");
+    std::fs::write(&f, format!("{GOOD}[initial]\nu = 49.0\n")).unwrap();
+    let out = dir.join("out");
+    let o = std::process::Command::new(plant_bin())
+        .args([
+            "simulate",
+            "--scenario",
+            f.to_str().unwrap(),
+            "--controller",
+            "mbd",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("non-finite"), "{err}");
+    let traj = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    assert!(
+        traj.lines().count() >= 2,
+        "the header and the rows before the failure"
+    );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert!(s["failure"].as_str().unwrap().contains("non-finite"), "{s}");
+    assert_eq!(s["path_kept"], false);
 }

@@ -6,6 +6,11 @@ use plant::metrics::summarize;
 use plant::scenario::BUILTIN;
 use plant::{simulate, Precision, Scenario, SimOptions};
 
+/// An RMS metric of a 400 s run (it exists: the run is longer than the 10 s window).
+fn rms(v: Option<f64>) -> f64 {
+    v.expect("an RMS over a 400 s run")
+}
+
 fn run(sc: &Scenario, method: SurgeMethod, precision: Precision) -> plant::metrics::Summary {
     let res = simulate(
         sc,
@@ -46,12 +51,17 @@ fn f32_closes_the_loop_within_5_percent_of_f64() {
                     b.speed_overshoot_max,
                     1e-3,
                 ),
-                ("speed_rmse", a.speed_rmse, b.speed_rmse, 1e-3),
-                ("cross_track_rmse", a.cross_track_rmse, b.cross_track_rmse, 5e-3),
+                ("speed_rmse", rms(a.speed_rmse), rms(b.speed_rmse), 1e-3),
                 (
-                    "cross_track_max_after_turn",
-                    a.cross_track_max_after_turn,
-                    b.cross_track_max_after_turn,
+                    "cross_track_rmse",
+                    rms(a.cross_track_rmse),
+                    rms(b.cross_track_rmse),
+                    5e-3,
+                ),
+                (
+                    "cross_track_overshoot_max",
+                    a.cross_track_overshoot_max,
+                    b.cross_track_overshoot_max,
                     5e-3,
                 ),
                 (
@@ -60,7 +70,7 @@ fn f32_closes_the_loop_within_5_percent_of_f64() {
                     b.cross_track_final,
                     5e-3,
                 ),
-                ("heading_rmse", a.heading_rmse, b.heading_rmse, 1e-3),
+                ("heading_rmse", rms(a.heading_rmse), rms(b.heading_rmse), 1e-3),
             ];
             for (m, x64, x32, floor) in metrics {
                 let tol = (0.05 * x64.abs()).max(floor);

@@ -1,0 +1,157 @@
+//! The SMPC-against-MBD comparison of `plant compare`: `table.md` (for reading) and
+//! `table.csv` (for tools: one value per cell, a column per turn), and the one-line verdict
+//! of a run that `simulate` prints.
+
+use crate::metrics::Summary;
+
+/// A per-turn metric: its column stem and how to read it off a summary.
+type PerTurn = (&'static str, fn(&Summary) -> &[f64]);
+
+/// The per-turn metrics, in table order.
+const PER_TURN: [PerTurn; 3] = [
+    ("speed_dip", |s| &s.speed_dip_per_turn),
+    ("speed_overshoot", |s| &s.speed_overshoot_per_turn),
+    ("cross_track_overshoot", |s| &s.cross_track_overshoot_after_turn),
+];
+
+/// A cell of the CSV: a number, or empty when the value does not exist (a turn the run did
+/// not reach, an RMS of a run shorter than its window).
+fn cell(v: Option<f64>) -> String {
+    v.map_or_else(String::new, |x| format!("{x}"))
+}
+
+fn opt4(v: Option<f64>) -> String {
+    v.map_or_else(|| "n/a".into(), |x| format!("{x:.4}"))
+}
+
+fn list4(v: &[f64]) -> String {
+    if v.is_empty() {
+        return "-".into();
+    }
+    v.iter()
+        .map(|x| format!("{x:.4}"))
+        .collect::<Vec<_>>()
+        .join(" / ")
+}
+
+/// The way-points reached, with the loops and whether the path was kept, in words.
+pub fn path_verdict(s: &Summary) -> String {
+    let mut v = format!("{} of {} way-points", s.waypoints_reached, s.waypoints_total);
+    if s.loops > 0 {
+        v += &format!(
+            ", {} loop{} (the path was not kept)",
+            s.loops,
+            if s.loops == 1 { "" } else { "s" }
+        );
+    } else if !s.path_kept {
+        v += " (the path was not kept)";
+    }
+    v
+}
+
+/// The comparison of the summaries `runs` (label, summary) of one scenario as Markdown.
+pub fn comparison_markdown(scenario: &str, runs: &[(&str, &Summary)]) -> String {
+    type Getter = fn(&Summary) -> String;
+    let rows: [(&str, Getter); 16] = [
+        ("way-points reached", |s| {
+            format!("{} of {}", s.waypoints_reached, s.waypoints_total)
+        }),
+        ("loops (full turns beyond the path's)", |s| s.loops.to_string()),
+        ("path kept", |s| if s.path_kept { "yes" } else { "no" }.into()),
+        ("speed dip per turn (m/s)", |s| list4(&s.speed_dip_per_turn)),
+        ("speed dip max (m/s)", |s| format!("{:.4}", s.speed_dip_max)),
+        ("speed overshoot per turn (m/s)", |s| {
+            list4(&s.speed_overshoot_per_turn)
+        }),
+        ("speed overshoot max (m/s)", |s| {
+            format!("{:.4}", s.speed_overshoot_max)
+        }),
+        ("speed RMS (m/s)", |s| opt4(s.speed_rmse)),
+        ("cross-track RMS (m)", |s| opt4(s.cross_track_rmse)),
+        ("cross-track overshoot per turn (m)", |s| {
+            list4(&s.cross_track_overshoot_after_turn)
+        }),
+        ("cross-track final (m)", |s| format!("{:.4}", s.cross_track_final)),
+        ("heading RMS (rad)", |s| opt4(s.heading_rmse)),
+        ("constraint violations", |s| s.constraint_violations.to_string()),
+        ("QP iterations max (heading/surge)", |s| {
+            format!("{}/{}", s.qp_iterations_max.heading, s.qp_iterations_max.surge)
+        }),
+        ("QP fallbacks", |s| s.qp_fallbacks.to_string()),
+        ("ended early", |s| {
+            s.failure.clone().unwrap_or_else(|| "no".into())
+        }),
+    ];
+    let labels: Vec<&str> = runs.iter().map(|r| r.0).collect();
+    let mut md = format!(
+        "### {scenario}: {}\n\n| metric | {} |\n|---|{}\n",
+        labels.join(" against "),
+        labels.join(" | "),
+        "---|".repeat(runs.len())
+    );
+    for (name, get) in rows {
+        let cells: Vec<String> = runs.iter().map(|r| get(r.1)).collect();
+        md += &format!("| {name} | {} |\n", cells.join(" | "));
+    }
+    md
+}
+
+/// The comparison as CSV: one row per run, one number per cell; per-turn metrics get a
+/// column per turn (`speed_dip_turn1`, ...), as many as the run with the most turns has,
+/// empty where a run has fewer.
+pub fn comparison_csv(runs: &[(&str, &Summary)]) -> String {
+    let turns = runs.iter().map(|r| r.1.turn_times.len()).max().unwrap_or(0);
+    let mut header: Vec<String> = [
+        "controller",
+        "waypoints_reached",
+        "waypoints_total",
+        "loops",
+        "path_kept",
+    ]
+    .map(String::from)
+    .to_vec();
+    for (stem, _) in PER_TURN {
+        header.extend((1..=turns).map(|i| format!("{stem}_turn{i}")));
+        header.push(format!("{stem}_max"));
+    }
+    header.extend(
+        [
+            "speed_rmse",
+            "cross_track_rmse",
+            "cross_track_final",
+            "heading_rmse",
+            "constraint_violations",
+            "qp_iterations_max_heading",
+            "qp_iterations_max_surge",
+            "qp_fallbacks",
+        ]
+        .map(String::from),
+    );
+    let mut csv = header.join(",") + "\n";
+    for (label, s) in runs {
+        let mut row = vec![
+            label.to_string(),
+            s.waypoints_reached.to_string(),
+            s.waypoints_total.to_string(),
+            s.loops.to_string(),
+            u8::from(s.path_kept).to_string(),
+        ];
+        for (_, get) in PER_TURN {
+            let v = get(s);
+            row.extend((0..turns).map(|i| cell(v.get(i).copied())));
+            row.push(cell(Some(v.iter().copied().fold(0.0, f64::max))));
+        }
+        row.extend([
+            cell(s.speed_rmse),
+            cell(s.cross_track_rmse),
+            cell(Some(s.cross_track_final)),
+            cell(s.heading_rmse),
+            s.constraint_violations.to_string(),
+            s.qp_iterations_max.heading.to_string(),
+            s.qp_iterations_max.surge.to_string(),
+            s.qp_fallbacks.to_string(),
+        ]);
+        csv += &(row.join(",") + "\n");
+    }
+    csv
+}
