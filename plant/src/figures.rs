@@ -26,6 +26,7 @@ use crate::scenario::Scenario;
 use crate::sim::{Precision, Row};
 use controller::controller::PAPER_NPU;
 use controller::{Measurement, NoClock, PaperController, Real, SurgeMethod, Vessel, VesselParams};
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
@@ -124,33 +125,159 @@ fn font(size: u32) -> TextStyle<'static> {
 
 /// Draws every figure of [`FIGURES`] for these runs into `dir`; returns the files written.
 pub fn write_figures(sc: &Scenario, tracks: &[Track<'_>], dir: &Path) -> Result<Vec<PathBuf>, PlantError> {
-    register_font()?;
-    if tracks.is_empty() || tracks.iter().any(|t| t.rows.is_empty()) {
-        return Err(PlantError::run("figures: a run without any tick"));
-    }
-    let prediction = tracks
-        .iter()
-        .find(|t| t.method == SurgeMethod::Mbd)
-        .map(|t| -> Result<_, PlantError> { Ok((t.label, predicted_plans(sc, t)?)) })
-        .transpose()?;
+    check_runs(tracks)?;
+    let prediction = mbd_prediction(sc, tracks)?;
     let mut written = Vec::new();
-    for fig in FIGURES {
+    for fig in &FIGURES {
         let path = dir.join(fig.file);
         let drawn = {
             let root = BitMapBackend::new(&path, (fig.width, fig.height)).into_drawing_area();
-            let r = match fig.file {
-                "path.png" => path_figure(&root, sc, tracks),
-                "surge.png" => surge_figure(&root, sc, tracks),
-                "cross_track.png" => cross_track_figure(&root, sc, tracks),
-                "heading.png" => heading_figure(&root, sc, tracks),
-                _ => added_resistance_figure(&root, sc, tracks, prediction.as_ref()),
-            };
-            r.and_then(|()| root.present().map_err(Into::into))
+            let mut rec = Record::default();
+            draw(&root, fig, sc, tracks, prediction.as_ref(), &mut rec)
+                .and_then(|()| root.present().map_err(Into::into))
         };
         drawn.map_err(|e| PlantError::run(format!("cannot draw {}: {e}", path.display())))?;
         written.push(path);
     }
     Ok(written)
+}
+
+/// One figure drawn in memory instead of into a file, with what was drawn where.
+pub struct Drawn {
+    pub width: u32,
+    pub height: u32,
+    /// The pixels, RGB, row by row from the top left.
+    pub rgb: Vec<u8>,
+    /// The lines of every panel, in drawing order.
+    pub lines: Vec<DrawnLine>,
+    /// The plan views of `path.png` (the full path, then the zoom); empty for the others.
+    pub views: Vec<PlanView>,
+}
+
+impl Drawn {
+    /// The color of the pixel at (x, y) from the top left, if inside the figure.
+    pub fn pixel(&self, x: i32, y: i32) -> Option<(u8, u8, u8)> {
+        if x < 0 || y < 0 || x >= self.width as i32 || y >= self.height as i32 {
+            return None;
+        }
+        let i = 3 * (y as usize * self.width as usize + x as usize);
+        Some((self.rgb[i], self.rgb[i + 1], self.rgb[i + 2]))
+    }
+}
+
+/// A line as a panel drew it: legend text (empty when it has no entry), color, width in
+/// pixels and dash pattern (pixels on, off).
+#[derive(Clone, Debug, PartialEq)]
+pub struct DrawnLine {
+    pub label: String,
+    pub color: (u8, u8, u8),
+    pub width: u32,
+    pub dash: Option<(u32, u32)>,
+    /// The points (data coordinates: (t, value), or (East, North) in the plan views).
+    pub pts: Vec<(f64, f64)>,
+}
+
+/// One plan view of the path figure: its caption and where it puts a point.
+#[derive(Clone)]
+pub struct PlanView {
+    /// The caption, one string per text line.
+    pub caption: Vec<String>,
+    /// The East (horizontal) and North (vertical) ranges shown, m.
+    pub east: (f64, f64),
+    pub north: (f64, f64),
+    coord: Cartesian2d<RangedCoordf64, RangedCoordf64>,
+}
+
+impl PlanView {
+    /// The pixel (from the figure's top left) where the point (East, North) is drawn;
+    /// None when it is outside the view.
+    pub fn pixel(&self, east: f64, north: f64) -> Option<(i32, i32)> {
+        let inside =
+            (self.east.0..=self.east.1).contains(&east) && (self.north.0..=self.north.1).contains(&north);
+        inside.then(|| self.coord.translate(&(east, north)))
+    }
+}
+
+/// Draws one figure of [`FIGURES`] for these runs in memory.
+pub fn draw_figure(fig: &Figure, sc: &Scenario, tracks: &[Track<'_>]) -> Result<Drawn, PlantError> {
+    check_runs(tracks)?;
+    let prediction = if fig.file == "added_resistance.png" {
+        mbd_prediction(sc, tracks)?
+    } else {
+        None
+    };
+    let mut rgb = vec![0u8; 3 * fig.width as usize * fig.height as usize];
+    let mut rec = Record::default();
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (fig.width, fig.height)).into_drawing_area();
+        draw(&root, fig, sc, tracks, prediction.as_ref(), &mut rec)
+            .and_then(|()| root.present().map_err(Into::into))
+            .map_err(|e| PlantError::run(format!("cannot draw {}: {e}", fig.file)))?;
+    }
+    Ok(Drawn {
+        width: fig.width,
+        height: fig.height,
+        rgb,
+        lines: rec.lines,
+        views: rec.views,
+    })
+}
+
+/// What the figure functions drew (for [`draw_figure`]).
+#[derive(Default)]
+struct Record {
+    lines: Vec<DrawnLine>,
+    views: Vec<PlanView>,
+}
+
+impl Record {
+    fn lines(&mut self, lines: &[Line]) {
+        self.lines.extend(lines.iter().map(|l| DrawnLine {
+            label: l.label.clone(),
+            color: (l.color.0, l.color.1, l.color.2),
+            width: l.width,
+            dash: l.dashed.then_some(LINE_DASH),
+            pts: l.pts.clone(),
+        }));
+    }
+}
+
+fn check_runs(tracks: &[Track<'_>]) -> Result<(), PlantError> {
+    register_font()?;
+    if tracks.is_empty() || tracks.iter().any(|t| t.rows.is_empty()) {
+        return Err(PlantError::run("figures: a run without any tick"));
+    }
+    Ok(())
+}
+
+/// The label of the MBD run and its plans pc_{k+j|k} recovered by re-running it.
+type Prediction<'t> = (&'t str, Vec<[f64; PAPER_NPU]>);
+
+/// The MBD run's label and its re-run predictions, if there is an MBD run.
+fn mbd_prediction<'t>(sc: &Scenario, tracks: &[Track<'t>]) -> Result<Option<Prediction<'t>>, PlantError> {
+    tracks
+        .iter()
+        .find(|t| t.method == SurgeMethod::Mbd)
+        .map(|t| -> Result<_, PlantError> { Ok((t.label, predicted_plans(sc, t)?)) })
+        .transpose()
+}
+
+fn draw(
+    root: &Area<'_>,
+    fig: &Figure,
+    sc: &Scenario,
+    tracks: &[Track<'_>],
+    prediction: Option<&Prediction<'_>>,
+    rec: &mut Record,
+) -> DrawResult {
+    match fig.file {
+        "path.png" => path_figure(root, sc, tracks, rec),
+        "surge.png" => surge_figure(root, sc, tracks, rec),
+        "cross_track.png" => cross_track_figure(root, sc, tracks, rec),
+        "heading.png" => heading_figure(root, sc, tracks, rec),
+        "added_resistance.png" => added_resistance_figure(root, sc, tracks, prediction, rec),
+        other => Err(format!("no figure {other}").into()),
+    }
 }
 
 /// Re-runs the MBD controller on the measurements of `track` and returns, per tick, the
@@ -256,6 +383,9 @@ fn mark_entry() -> Entry {
     }
 }
 
+/// The dash pattern of dashed lines, pixels on and off.
+const LINE_DASH: (u32, u32) = (7, 5);
+
 const LEGEND_ROW: u32 = 24;
 const LEGEND_SAMPLE: i32 = 34;
 const LEGEND_GAP: i32 = 26;
@@ -354,7 +484,8 @@ struct Panel<'l> {
     legend: bool,
 }
 
-fn draw_panel(area: &Area<'_>, p: &Panel<'_>) -> DrawResult {
+fn draw_panel(area: &Area<'_>, p: &Panel<'_>, rec: &mut Record) -> DrawResult {
+    rec.lines(&p.lines);
     let mut items = entries(&p.lines);
     let mut bound_labels: Vec<&str> = Vec::new();
     for (_, label) in &p.bounds {
@@ -463,7 +594,7 @@ fn draw_line(chart: &mut Chart<'_, '_>, l: &Line) -> DrawResult {
     for (dx, dy) in brush(l.width) {
         let path = px.iter().map(|&(x, y)| (x + dx, y + dy));
         if l.dashed {
-            area.draw(&DashedPathElement::new(path, 7, 5, style))?;
+            area.draw(&DashedPathElement::new(path, LINE_DASH.0, LINE_DASH.1, style))?;
         } else {
             area.draw(&PathElement::new(path.collect::<Vec<_>>(), style))?;
         }
@@ -646,7 +777,7 @@ fn stack<'a>(area: &Area<'a>, n: usize) -> Vec<Area<'a>> {
 
 /// Fig. 2: East on the horizontal axis, North on the vertical (NED), one metre the same
 /// length on both; the right panel zooms on the turn with the largest cross-track error.
-fn path_figure(root: &Area<'_>, sc: &Scenario, tracks: &[Track<'_>]) -> DrawResult {
+fn path_figure(root: &Area<'_>, sc: &Scenario, tracks: &[Track<'_>], rec: &mut Record) -> DrawResult {
     let area = titled(
         root,
         &format!(
@@ -680,7 +811,9 @@ fn path_figure(root: &Area<'_>, sc: &Scenario, tracks: &[Track<'_>]) -> DrawResu
 
     let all: Vec<(f64, f64)> = lines.iter().flat_map(|l| l.pts.iter().copied()).collect();
     let bbox = bounding_box(&all);
-    plan_view(&left, &lines, &wp, bbox, "full path", false)?;
+    rec.lines(&lines);
+    rec.views
+        .push(plan_view(&left, &lines, &wp, bbox, "full path", false)?);
 
     // Zoom: the turn with the largest overshoot of the new leg. Right after a switch the
     // vessel is off the new leg by the geometry alone (the switch is `switch_distance`
@@ -713,10 +846,18 @@ fn path_figure(root: &Area<'_>, sc: &Scenario, tracks: &[Track<'_>]) -> DrawResu
                 near.push(*w);
             }
             let title = format!("zoom on WP{turn}: overshoot {over:.2} m at t = {tp:.0} s");
-            plan_view(&right, &lines, &wp, bounding_box(&near), &title, true)?;
+            rec.views
+                .push(plan_view(&right, &lines, &wp, bounding_box(&near), &title, true)?);
         }
         None => {
-            plan_view(&right, &lines, &wp, bbox, "no way-point switch in the run", true)?;
+            rec.views.push(plan_view(
+                &right,
+                &lines,
+                &wp,
+                bbox,
+                "no way-point switch in the run",
+                true,
+            )?);
         }
     }
     Ok(())
@@ -741,7 +882,7 @@ fn plan_view(
     bbox: (f64, f64, f64, f64),
     caption: &str,
     zoom: bool,
-) -> DrawResult {
+) -> Result<PlanView, Box<dyn Error>> {
     let build = |x: (f64, f64), y: (f64, f64)| {
         ChartBuilder::on(area)
             .caption(caption, font(15))
@@ -795,7 +936,12 @@ fn plan_view(
             .filter(|(_, p)| in_view(p))
             .map(|(i, p)| EmptyElement::at(*p) + Text::new(format!("WP{i}"), (6, 4), font(14))),
     )?;
-    Ok(())
+    Ok(PlanView {
+        caption: vec![caption.to_string()],
+        east: x,
+        north: y,
+        coord: chart.as_coord_spec().clone(),
+    })
 }
 
 /// Pads the box and widens one side so that one metre is as many pixels on both axes.
@@ -816,7 +962,7 @@ fn equal_aspect(b: (f64, f64, f64, f64), pw: u32, ph: u32, pad: f64) -> ((f64, f
 const SETTLE: f64 = 10.0;
 
 /// Fig. 3: u against u_d; u - u_d on a scale that shows the turns; tau_x.
-fn surge_figure(root: &Area<'_>, sc: &Scenario, tracks: &[Track<'_>]) -> DrawResult {
+fn surge_figure(root: &Area<'_>, sc: &Scenario, tracks: &[Track<'_>], rec: &mut Record) -> DrawResult {
     let area = titled(
         root,
         &format!("{}: surge speed and surge force ({})", sc.name, runs_text(tracks)),
@@ -847,6 +993,7 @@ fn surge_figure(root: &Area<'_>, sc: &Scenario, tracks: &[Track<'_>]) -> DrawRes
             note: None,
             legend: true,
         },
+        rec,
     )?;
 
     // Speed error, leaving out the start-up and the settling after each step of u_d
@@ -900,6 +1047,7 @@ fn surge_figure(root: &Area<'_>, sc: &Scenario, tracks: &[Track<'_>]) -> DrawRes
             )),
             legend: true,
         },
+        rec,
     )?;
 
     let tau = track_lines(tracks, "tau_x", |r| r.tau_x);
@@ -930,12 +1078,13 @@ fn surge_figure(root: &Area<'_>, sc: &Scenario, tracks: &[Track<'_>]) -> DrawRes
             }),
             legend: true,
         },
+        rec,
     )?;
     Ok(())
 }
 
 /// Fig. 4: y_e over time.
-fn cross_track_figure(root: &Area<'_>, sc: &Scenario, tracks: &[Track<'_>]) -> DrawResult {
+fn cross_track_figure(root: &Area<'_>, sc: &Scenario, tracks: &[Track<'_>], rec: &mut Record) -> DrawResult {
     let area = titled(
         root,
         &format!("{}: cross-track error ({})", sc.name, runs_text(tracks)),
@@ -955,11 +1104,12 @@ fn cross_track_figure(root: &Area<'_>, sc: &Scenario, tracks: &[Track<'_>]) -> D
             )),
             legend: true,
         },
+        rec,
     )
 }
 
 /// Figs. 5, 6: psi against psi_d (degrees, unwrapped), the heading error, tau_z and its bounds.
-fn heading_figure(root: &Area<'_>, sc: &Scenario, tracks: &[Track<'_>]) -> DrawResult {
+fn heading_figure(root: &Area<'_>, sc: &Scenario, tracks: &[Track<'_>], rec: &mut Record) -> DrawResult {
     let area = titled(
         root,
         &format!("{}: heading and steering input ({})", sc.name, runs_text(tracks)),
@@ -1021,6 +1171,7 @@ fn heading_figure(root: &Area<'_>, sc: &Scenario, tracks: &[Track<'_>]) -> DrawR
             note: None,
             legend: true,
         },
+        rec,
     )?;
 
     let err = track_lines(tracks, "psi_d - psi", |r| wrap(r.psi_d - r.psi) * deg);
@@ -1035,6 +1186,7 @@ fn heading_figure(root: &Area<'_>, sc: &Scenario, tracks: &[Track<'_>]) -> DrawR
             note: None,
             legend: true,
         },
+        rec,
     )?;
 
     let tau = track_lines(tracks, "tau_z", |r| r.tau_z);
@@ -1050,6 +1202,7 @@ fn heading_figure(root: &Area<'_>, sc: &Scenario, tracks: &[Track<'_>]) -> DrawR
             note: None,
             legend: true,
         },
+        rec,
     )?;
     Ok(())
 }
@@ -1059,7 +1212,8 @@ fn added_resistance_figure(
     root: &Area<'_>,
     sc: &Scenario,
     tracks: &[Track<'_>],
-    prediction: Option<&(&str, Vec<[f64; PAPER_NPU]>)>,
+    prediction: Option<&Prediction<'_>>,
+    rec: &mut Record,
 ) -> DrawResult {
     let area = titled(
         root,
@@ -1142,6 +1296,7 @@ fn added_resistance_figure(
             note,
             legend: true,
         },
+        rec,
     )?;
     // Zoom on the turn with the largest |true| value.
     let peak = truth
@@ -1171,6 +1326,7 @@ fn added_resistance_figure(
             )),
             legend: false,
         },
+        rec,
     )?;
     Ok(())
 }
