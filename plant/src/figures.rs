@@ -575,7 +575,7 @@ type Chart<'a, 'b> = ChartContext<
     Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
 >;
 
-/// Draws a line of any width as 1-pixel polylines stamped with a round brush: plotters'
+/// Draws a line of any width as 1-pixel segments stamped with a round brush: plotters'
 /// own thick lines are polygons whose joins fly off across the figure where a line turns
 /// back on itself (a step drawn at a few points per pixel).
 fn draw_line(chart: &mut Chart<'_, '_>, l: &Line) -> DrawResult {
@@ -590,16 +590,59 @@ fn draw_line(chart: &mut Chart<'_, '_>, l: &Line) -> DrawResult {
             px.push(c);
         }
     }
+    let segments = pixel_segments(&px, l.dashed.then_some(LINE_DASH));
     let style = l.color.stroke_width(1);
     for (dx, dy) in brush(l.width) {
-        let path = px.iter().map(|&(x, y)| (x + dx, y + dy));
-        if l.dashed {
-            area.draw(&DashedPathElement::new(path, LINE_DASH.0, LINE_DASH.1, style))?;
-        } else {
-            area.draw(&PathElement::new(path.collect::<Vec<_>>(), style))?;
+        for &(a, b) in &segments {
+            area.draw(&PathElement::new(
+                vec![(a.0 + dx, a.1 + dy), (b.0 + dx, b.1 + dy)],
+                style,
+            ))?;
         }
     }
     Ok(())
+}
+
+/// The 1-pixel segments that draw the pixel polyline `px`, solid or with the dash pattern
+/// `dash` (pixels on, off; continued across the vertices), each from left to right.
+///
+/// The order matters: the bitmap backend draws a 1-pixel horizontal segment as the pixels
+/// from its first end to one past its second, so one drawn from right to left loses its
+/// ends, and one a pixel long (a track sailed west at a few points per pixel) vanishes.
+fn pixel_segments(px: &[(i32, i32)], dash: Option<(u32, u32)>) -> Vec<((i32, i32), (i32, i32))> {
+    let rightward = |a: (i32, i32), b: (i32, i32)| if a.0 <= b.0 { (a, b) } else { (b, a) };
+    let Some((on, off)) = dash else {
+        if let [p] = px {
+            return vec![(*p, *p)];
+        }
+        return px.windows(2).map(|w| rightward(w[0], w[1])).collect();
+    };
+    let (on, period) = (on.max(1) as f64, (on.max(1) + off) as f64);
+    let mut out = Vec::new();
+    // Arc length at the start of the current segment.
+    let mut s = 0.0;
+    for w in px.windows(2) {
+        let (a, b) = ((w[0].0 as f64, w[0].1 as f64), (w[1].0 as f64, w[1].1 as f64));
+        let len = (b.0 - a.0).hypot(b.1 - a.1);
+        let at = |d: f64| {
+            let f = (d - s) / len;
+            (
+                (a.0 + f * (b.0 - a.0)).round() as i32,
+                (a.1 + f * (b.1 - a.1)).round() as i32,
+            )
+        };
+        // The dashes [k period, k period + on) that meet [s, s + len].
+        let mut start = (s / period).floor() * period;
+        while start < s + len {
+            let (lo, hi) = (start.max(s), (start + on).min(s + len));
+            if hi > lo {
+                out.push(rightward(at(lo), at(hi)));
+            }
+            start += period;
+        }
+        s += len;
+    }
+    out
 }
 
 /// The pixel offsets of a round brush of this width.
@@ -788,7 +831,8 @@ fn path_figure(root: &Area<'_>, sc: &Scenario, tracks: &[Track<'_>], rec: &mut R
     )?;
     let n = tracks.len();
     let wp: Vec<(f64, f64)> = sc.waypoints.iter().map(|w| (w[1], w[0])).collect();
-    let mut lines = vec![Line::new("reference path (way-points)", REF_COLOR, 1, wp.clone()).dashed()];
+    let reference = Line::new("reference path (way-points)", REF_COLOR, 1, wp.clone()).dashed();
+    let mut lines = Vec::new();
     for (i, t) in tracks.iter().enumerate() {
         lines.push(Line::new(
             format!("{} track", t.label),
@@ -797,7 +841,10 @@ fn path_figure(root: &Area<'_>, sc: &Scenario, tracks: &[Track<'_>], rec: &mut R
             t.rows.iter().map(|r| (r.y, r.x)).collect(),
         ));
     }
-    let mut items = entries(&lines);
+    let mut items = entries(std::slice::from_ref(&reference));
+    items.extend(entries(&lines));
+    // The reference on top of the tracks: where a track runs on it, it would be hidden.
+    lines.push(reference);
     items.push(Entry {
         label: "way-point WPi".into(),
         color: REF_COLOR,
@@ -1353,6 +1400,56 @@ mod unit {
         assert_eq!(clip_polyline(&p, x, y), vec![vec![(0.0, 5.0), (10.0, 5.0)]]);
         // Entirely outside.
         assert!(clip_polyline(&[(20.0, 20.0), (30.0, 25.0)], x, y).is_empty());
+    }
+
+    #[test]
+    fn segments_handed_to_the_backend_run_left_to_right_in_every_direction() {
+        // A polyline one pixel a step in each of the eight directions, then the same
+        // directions ten pixels a step.
+        let dirs = [
+            (1, 0),
+            (1, 1),
+            (0, 1),
+            (-1, 1),
+            (-1, 0),
+            (-1, -1),
+            (0, -1),
+            (1, -1),
+        ];
+        for step in [1, 10] {
+            let mut px = vec![(0, 0)];
+            for (dx, dy) in dirs {
+                for _ in 0..24 {
+                    let p = *px.last().unwrap();
+                    px.push((p.0 + step * dx, p.1 + step * dy));
+                }
+            }
+            let length: f64 = px
+                .windows(2)
+                .map(|w| ((w[1].0 - w[0].0) as f64).hypot((w[1].1 - w[0].1) as f64))
+                .sum();
+            // Solid: one segment per step, in either orientation the step's pixels.
+            let solid = pixel_segments(&px, None);
+            assert_eq!(solid.len(), px.len() - 1);
+            for (w, (a, b)) in px.windows(2).zip(&solid) {
+                assert!(a.0 <= b.0, "{a:?} -> {b:?}");
+                assert!((*a, *b) == (w[0], w[1]) || (*a, *b) == (w[1], w[0]));
+            }
+            // Dashed: left to right too, 7 of every 12 pixels drawn, in every direction.
+            let dashed = pixel_segments(&px, Some((7, 5)));
+            assert!(dashed.iter().all(|(a, b)| a.0 <= b.0), "{dashed:?}");
+            let on: f64 = dashed
+                .iter()
+                .map(|(a, b)| ((b.0 - a.0) as f64).hypot((b.1 - a.1) as f64))
+                .sum();
+            let want = length * 7.0 / 12.0;
+            assert!(
+                (on - want).abs() < 0.1 * want,
+                "step {step}: {on} of {length} drawn"
+            );
+        }
+        assert_eq!(pixel_segments(&[(3, 4)], None), vec![((3, 4), (3, 4))]);
+        assert!(pixel_segments(&[], None).is_empty());
     }
 
     #[test]

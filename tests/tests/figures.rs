@@ -3,6 +3,9 @@
 //! `compare --all` links every figure from report.md and stays quiet on a non-terminal;
 //! the commented example scenario file names every field and runs as the built-in it copies.
 
+use plant::figures::{draw_figure, Drawn, DrawnLine, Track, FIGURES};
+use plant::sim::Row;
+use plant::{Precision, Scenario, SimOptions};
 use std::path::Path;
 use std::process::{Command, Output};
 use tests::{plant_bin, scratch};
@@ -375,4 +378,221 @@ fn scenario_file_errors_name_the_file() {
     let o = plant(&["compare", "--scenario", missing.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("missing.toml"));
+}
+
+// ---------------------------------------------------------------------------------------
+// What the figures draw, from the pixels and lines of figures drawn in memory.
+
+/// The runs of a scenario with both controllers, in the order `compare` draws them.
+fn both_runs(sc: &Scenario) -> Vec<(&'static str, controller::SurgeMethod, Vec<Row>)> {
+    [
+        ("SMPC", controller::SurgeMethod::Smpc),
+        ("MBD", controller::SurgeMethod::Mbd),
+    ]
+    .into_iter()
+    .map(|(label, method)| {
+        let opts = SimOptions {
+            method,
+            precision: Precision::F64,
+            seed: None,
+            dump_qp: None,
+        };
+        let rows = plant::simulate(sc, opts)
+            .unwrap_or_else(|e| panic!("{}: {e}", sc.name))
+            .rows;
+        (label, method, rows)
+    })
+    .collect()
+}
+
+fn tracks<'a>(runs: &'a [(&'static str, controller::SurgeMethod, Vec<Row>)]) -> Vec<Track<'a>> {
+    runs.iter()
+        .map(|(label, method, rows)| Track {
+            label,
+            rows,
+            method: *method,
+            precision: Precision::F64,
+        })
+        .collect()
+}
+
+fn figure(file: &str, sc: &Scenario, tracks: &[Track<'_>]) -> Drawn {
+    let fig = FIGURES.iter().find(|f| f.file == file).unwrap();
+    draw_figure(fig, sc, tracks).unwrap_or_else(|e| panic!("{} {file}: {e}", sc.name))
+}
+
+fn line<'d>(d: &'d Drawn, label: &str) -> &'d DrawnLine {
+    d.lines
+        .iter()
+        .find(|l| l.label == label)
+        .unwrap_or_else(|| panic!("no line `{label}` among {:?}", labels(d)))
+}
+
+fn labels(d: &Drawn) -> Vec<&str> {
+    d.lines.iter().map(|l| l.label.as_str()).collect()
+}
+
+/// A pixel within `r` of (x, y) that passes `is`.
+fn near(d: &Drawn, (x, y): (i32, i32), r: i32, is: impl Fn((u8, u8, u8)) -> bool) -> bool {
+    (-r..=r).any(|dx| (-r..=r).any(|dy| d.pixel(x + dx, y + dy).is_some_and(&is)))
+}
+
+fn close_to(c: (u8, u8, u8)) -> impl Fn((u8, u8, u8)) -> bool {
+    move |p| {
+        let d = |a: u8, b: u8| (a as i32 - b as i32).pow(2);
+        d(p.0, c.0) + d(p.1, c.1) + d(p.2, c.2) <= 40 * 40
+    }
+}
+
+/// The sharp path turned so that its first leg heads into each quadrant, and a path whose
+/// first leg heads west from the start; the vessel starts on the first leg's heading.
+fn quadrant_scenarios() -> Vec<Scenario> {
+    let base = Scenario::builtin("sharp").unwrap();
+    let paths: [(&str, Vec<[f64; 2]>); 5] = [
+        (
+            "north-east",
+            vec![[0.0, 0.0], [25.0, 25.0], [25.0, 70.0], [60.0, 70.0]],
+        ),
+        (
+            "north-west",
+            vec![[0.0, 0.0], [25.0, -25.0], [60.0, -25.0], [60.0, -70.0]],
+        ),
+        (
+            "south-west",
+            vec![[0.0, 0.0], [-25.0, -25.0], [-25.0, -70.0], [-60.0, -70.0]],
+        ),
+        (
+            "south-east",
+            vec![[0.0, 0.0], [-25.0, 25.0], [-60.0, 25.0], [-60.0, 70.0]],
+        ),
+        (
+            "west",
+            vec![[0.0, 0.0], [0.0, -45.0], [-35.0, -45.0], [-35.0, 0.0]],
+        ),
+    ];
+    paths
+        .into_iter()
+        .map(|(name, waypoints)| {
+            let mut sc = base.clone();
+            sc.name = name.into();
+            sc.duration = 150.0;
+            sc.speed = vec![[0.0, 0.8]];
+            let (a, b) = (waypoints[0], waypoints[1]);
+            sc.initial.psi = (b[1] - a[1]).atan2(b[0] - a[0]);
+            sc.waypoints = waypoints;
+            sc
+        })
+        .collect()
+}
+
+/// Every leg of the reference path and every stretch of each track (the rows of each leg)
+/// shows in the full view of path.png, and in the zoom where the zoom shows it: on paths
+/// whose legs head into every quadrant and along every axis, for each run drawn alone (as
+/// `simulate --plot` does) and for both (as `compare` does).
+#[test]
+fn path_figure_draws_every_leg_in_every_quadrant() {
+    let mut scenarios = quadrant_scenarios();
+    scenarios.push(Scenario::builtin("sharp").unwrap());
+    let mut failures = Vec::new();
+    for sc in &scenarios {
+        let runs = both_runs(sc);
+        let both = tracks(&runs);
+        for drawn in [&both[..1], &both[1..], &both[..]] {
+            let d = figure("path.png", sc, drawn);
+            failures.extend(undrawn_legs(sc, drawn, &d));
+        }
+    }
+    assert!(failures.is_empty(), "not drawn:\n{}", failures.join("\n"));
+}
+
+/// The legs of the reference and of the tracks that path.png leaves out, one line each.
+fn undrawn_legs(sc: &Scenario, tracks: &[Track<'_>], d: &Drawn) -> Vec<String> {
+    let mut failures = Vec::new();
+    let runs = tracks.iter().map(|t| t.label).collect::<Vec<_>>().join("+");
+    assert_eq!(d.views.len(), 2, "{}: the full view and the zoom", sc.name);
+    // The reference is black: a pixel of it, anti-aliased on white or on a track, is dark.
+    assert_eq!(line(d, "reference path (way-points)").color, (0, 0, 0));
+    let dark = |p: (u8, u8, u8)| p.0.max(p.1).max(p.2) <= 110;
+    let colors: Vec<(u8, u8, u8)> = tracks
+        .iter()
+        .map(|t| line(d, &format!("{} track", t.label)).color)
+        .collect();
+    for (v, view) in d.views.iter().enumerate() {
+        let which = format!("{} {runs} {}", sc.name, if v == 0 { "full view" } else { "zoom" });
+        // Pixels well inside the view (off its border, where the axes are) and off the
+        // way-point markers, which are drawn on top.
+        let marks: Vec<(i32, i32)> = sc
+            .waypoints
+            .iter()
+            .filter_map(|w| view.pixel(w[1], w[0]))
+            .collect();
+        let inside = |e: f64, n: f64| {
+            let m = 0.02;
+            let (w, h) = (view.east.1 - view.east.0, view.north.1 - view.north.0);
+            let ok = e > view.east.0 + m * w && e < view.east.1 - m * w;
+            (ok && n > view.north.0 + m * h && n < view.north.1 - m * h)
+                .then(|| view.pixel(e, n))
+                .flatten()
+                .filter(|p| marks.iter().all(|m| (p.0 - m.0).abs().max((p.1 - m.1).abs()) > 6))
+        };
+        // The reference, dashed (drawn on top): along each leg, no gap between its
+        // pixels longer than the dashes' (5 px) with some slack.
+        for (k, w) in sc.waypoints.windows(2).enumerate() {
+            let (a, b) = ((w[0][1], w[0][0]), (w[1][1], w[1][0]));
+            let (mut longest, mut seen, mut hits) = (0.0f64, 0usize, 0usize);
+            let mut last_hit: Option<(i32, i32)> = None;
+            let steps = 4000;
+            for i in 0..=steps {
+                let s = i as f64 / steps as f64;
+                let Some(p) = inside(a.0 + s * (b.0 - a.0), a.1 + s * (b.1 - a.1)) else {
+                    // Out of view or on a marker: a new stretch.
+                    last_hit = None;
+                    continue;
+                };
+                seen += 1;
+                if near(d, p, 1, dark) {
+                    hits += 1;
+                    if let Some(h) = last_hit {
+                        longest = longest.max(((p.0 - h.0) as f64).hypot((p.1 - h.1) as f64));
+                    }
+                    last_hit = Some(p);
+                }
+            }
+            if seen > 100 && (hits == 0 || longest > 10.0) {
+                failures.push(format!(
+                    "{which}: reference leg WP{k} -> WP{}: a gap of {longest:.0} px{}",
+                    k + 1,
+                    if hits == 0 { " (not drawn at all)" } else { "" }
+                ));
+            }
+        }
+        // Each track, leg by leg: its color at its points, but where a run drawn later
+        // covers it.
+        for (i, t) in tracks.iter().enumerate() {
+            let shown = |p: (u8, u8, u8)| colors[i..].iter().any(|c| close_to(*c)(p));
+            let legs = t.rows.iter().map(|r| r.leg).max().unwrap_or(0);
+            for leg in 0..=legs {
+                let mut px: Vec<(i32, i32)> = t
+                    .rows
+                    .iter()
+                    .filter(|r| r.leg == leg)
+                    .filter_map(|r| inside(r.y, r.x))
+                    .collect();
+                px.dedup();
+                if px.len() < 10 {
+                    continue;
+                }
+                let missed = px.iter().filter(|p| !near(d, **p, 2, shown)).count();
+                if missed > 0 {
+                    failures.push(format!(
+                        "{which}: {} track on leg {leg} (WP{leg} -> WP{}): {missed} of its {} pixels not drawn",
+                        t.label,
+                        leg + 1,
+                        px.len()
+                    ));
+                }
+            }
+        }
+    }
+    failures
 }
