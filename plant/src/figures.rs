@@ -5,7 +5,8 @@
 //! The figures ([`FIGURES`]), each with a title, axes with units and a legend in a strip of
 //! its own above the data (so it never hides any):
 //! - `path.png`: the reference way-point path and the vessel tracks, equal aspect, with a
-//!   zoom on the turn of the largest cross-track error (the paper's Fig. 2);
+//!   zoom on the turn of the largest cross-track overshoot past the new leg, its caption
+//!   naming the turn and every run's overshoot there (the paper's Fig. 2);
 //! - `surge.png`: surge speed against the command, the speed error, and the surge force
 //!   tau_x, with the way-point switch times marked (Fig. 3);
 //! - `cross_track.png`: the cross-track error y_e over time (Fig. 4);
@@ -30,6 +31,7 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::error::Error;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -441,6 +443,9 @@ fn with_legend<'a>(area: &Area<'a>, items: &[Entry], left: i32) -> Result<Area<'
     Ok(rest)
 }
 
+const CAPTION_FONT: u32 = 14;
+const CAPTION_LINE: u32 = 18;
+
 const Y_LABEL_AREA: u32 = 78;
 const X_LABEL_AREA: u32 = 46;
 
@@ -819,7 +824,8 @@ fn stack<'a>(area: &Area<'a>, n: usize) -> Vec<Area<'a>> {
 // The figures.
 
 /// Fig. 2: East on the horizontal axis, North on the vertical (NED), one metre the same
-/// length on both; the right panel zooms on the turn with the largest cross-track error.
+/// length on both; the right panel zooms on the turn with the largest cross-track
+/// overshoot ([`turn_overshoots`]).
 fn path_figure(root: &Area<'_>, sc: &Scenario, tracks: &[Track<'_>], rec: &mut Record) -> DrawResult {
     let area = titled(
         root,
@@ -859,42 +865,44 @@ fn path_figure(root: &Area<'_>, sc: &Scenario, tracks: &[Track<'_>], rec: &mut R
     let all: Vec<(f64, f64)> = lines.iter().flat_map(|l| l.pts.iter().copied()).collect();
     let bbox = bounding_box(&all);
     rec.lines(&lines);
-    rec.views
-        .push(plan_view(&left, &lines, &wp, bbox, "full path", false)?);
+    rec.views.push(plan_view(
+        &left,
+        &lines,
+        &wp,
+        bbox,
+        &["full path".to_string()],
+        false,
+    )?);
 
-    // Zoom: the turn with the largest overshoot of the new leg. Right after a switch the
-    // vessel is off the new leg by the geometry alone (the switch is `switch_distance`
-    // before the way-point), so the overshoot is what crosses to the other side later.
-    let mut best: Option<(f64, f64, f64, usize)> = None; // (overshoot, switch t, peak t, way-point)
-    for t in tracks {
-        for k in 1..t.rows.len() {
-            if t.rows[k].leg != t.rows[k - 1].leg {
-                let (ts, side) = (t.rows[k].t, t.rows[k].y_e.signum());
-                let (over, tp) = t.rows[k..]
-                    .iter()
-                    .take_while(|r| r.leg == t.rows[k].leg && r.t <= ts + 60.0)
-                    .map(|r| (-side * r.y_e, r.t))
-                    .fold((0.0, ts), |a, b| if b.0 > a.0 { b } else { a });
-                if best.is_none_or(|b| over > b.0) {
-                    best = Some((over, ts, tp, t.rows[k].leg));
-                }
-            }
-        }
-    }
-    match best {
-        Some((over, ts, tp, turn)) => {
-            let mut near: Vec<(f64, f64)> = tracks
+    // Zoom: the turn with the largest overshoot of the new leg, whichever run made it.
+    let turns = turn_overshoots(tracks);
+    let zoom = turns.iter().max_by(|a, b| {
+        let top = |t: &&(usize, Vec<Overshoot>)| t.1.iter().map(|o| o.over).fold(0.0, f64::max);
+        top(a).total_cmp(&top(b))
+    });
+    match zoom {
+        Some((turn, runs)) => {
+            let mut near: Vec<(f64, f64)> = runs
                 .iter()
-                .flat_map(|t| t.rows.iter())
-                .filter(|r| r.t >= ts - 4.0 && r.t <= tp.max(ts + 10.0) + 8.0)
-                .map(|r| (r.y, r.x))
+                .flat_map(|o| {
+                    let rows = tracks[o.run].rows;
+                    rows.iter()
+                        .filter(|r| r.t >= o.switch - 4.0 && r.t <= o.peak.max(o.switch + 10.0) + 8.0)
+                        .map(|r| (r.y, r.x))
+                })
                 .collect();
-            if let Some(w) = wp.get(turn) {
+            if let Some(w) = wp.get(*turn) {
                 near.push(*w);
             }
-            let title = format!("zoom on WP{turn}: overshoot {over:.2} m at t = {tp:.0} s");
-            rec.views
-                .push(plan_view(&right, &lines, &wp, bounding_box(&near), &title, true)?);
+            let caption = zoom_caption(*turn, runs, tracks);
+            rec.views.push(plan_view(
+                &right,
+                &lines,
+                &wp,
+                bounding_box(&near),
+                &caption,
+                true,
+            )?);
         }
         None => {
             rec.views.push(plan_view(
@@ -902,12 +910,79 @@ fn path_figure(root: &Area<'_>, sc: &Scenario, tracks: &[Track<'_>], rec: &mut R
                 &lines,
                 &wp,
                 bbox,
-                "no way-point switch in the run",
+                &["no way-point switch in the run".to_string()],
                 true,
             )?);
         }
     }
     Ok(())
+}
+
+/// How far one run crossed past the new leg after a switch.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Overshoot {
+    /// Index of the run in the tracks.
+    run: usize,
+    /// Time of the switch and of the largest overshoot, s.
+    switch: f64,
+    peak: f64,
+    /// The largest cross-track distance past the new leg, m (0 if it never crossed).
+    over: f64,
+}
+
+/// Every turn some run made, in order, with each run's overshoot there. Turn k is the
+/// switch onto leg k (from WPk to WPk+1), at WPk. Right after a switch the vessel is off
+/// the new leg by the geometry alone (the switch is `switch_distance` before the
+/// way-point), so the overshoot is how far it crosses to the other side of the new leg
+/// within 60 s on it.
+fn turn_overshoots(tracks: &[Track<'_>]) -> Vec<(usize, Vec<Overshoot>)> {
+    let mut turns: Vec<(usize, Vec<Overshoot>)> = Vec::new();
+    for (run, t) in tracks.iter().enumerate() {
+        for k in (1..t.rows.len()).filter(|&k| t.rows[k].leg != t.rows[k - 1].leg) {
+            let (leg, switch, side) = (t.rows[k].leg, t.rows[k].t, t.rows[k].y_e.signum());
+            let (over, peak) = t.rows[k..]
+                .iter()
+                .take_while(|r| r.leg == leg && r.t <= switch + 60.0)
+                .map(|r| (-side * r.y_e, r.t))
+                .fold((0.0, switch), |a, b| if b.0 > a.0 { b } else { a });
+            let o = Overshoot {
+                run,
+                switch,
+                peak,
+                over,
+            };
+            match turns.iter_mut().find(|(l, _)| *l == leg) {
+                Some((_, runs)) => runs.push(o),
+                None => turns.push((leg, vec![o])),
+            }
+        }
+    }
+    turns.sort_by_key(|(leg, _)| *leg);
+    turns
+}
+
+/// The zoom's caption: which turn, why this one, and every run's overshoot there.
+fn zoom_caption(turn: usize, runs: &[Overshoot], tracks: &[Track<'_>]) -> Vec<String> {
+    let (first, last) = runs.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), o| {
+        (a.min(o.switch), b.max(o.switch))
+    });
+    let switch = if (last - first).round() == 0.0 {
+        format!("t = {first:.0} s")
+    } else {
+        format!("t = {first:.0}-{last:.0} s")
+    };
+    let mut lines = vec![
+        format!("zoom on turn {turn} at WP{turn} (switch at {switch}),"),
+        "the turn of the largest cross-track overshoot".to_string(),
+        "past the new leg:".to_string(),
+    ];
+    for (i, t) in tracks.iter().enumerate() {
+        lines.push(match runs.iter().find(|o| o.run == i) {
+            Some(o) => format!("{} {:.2} m at t = {:.0} s", t.label, o.over, o.peak),
+            None => format!("{}: does not reach WP{turn}", t.label),
+        });
+    }
+    lines
 }
 
 fn bounding_box(pts: &[(f64, f64)]) -> (f64, f64, f64, f64) {
@@ -927,12 +1002,21 @@ fn plan_view(
     lines: &[Line],
     wp: &[(f64, f64)],
     bbox: (f64, f64, f64, f64),
-    caption: &str,
+    caption: &[String],
     zoom: bool,
 ) -> Result<PlanView, Box<dyn Error>> {
+    // The caption, a line of text each, centred above the chart.
+    let (w, _) = area.dim_in_pixel();
+    let (strip, area) = area.split_vertically(CAPTION_LINE * caption.len() as u32 + 6);
+    for (i, text) in caption.iter().enumerate() {
+        strip.draw(&Text::new(
+            text.clone(),
+            ((w / 2) as i32, 4 + (i as u32 * CAPTION_LINE) as i32),
+            font(CAPTION_FONT).pos(Pos::new(HPos::Center, VPos::Top)),
+        ))?;
+    }
     let build = |x: (f64, f64), y: (f64, f64)| {
-        ChartBuilder::on(area)
-            .caption(caption, font(15))
+        ChartBuilder::on(&area)
             .margin_left(8)
             .margin_right(20)
             .margin_top(4)
@@ -941,8 +1025,7 @@ fn plan_view(
             .y_label_area_size(62)
             .build_cartesian_2d(x.0..x.1, y.0..y.1)
     };
-    // The plotting area's pixel size, from a first build that draws nothing but the
-    // caption (the real build draws it again at the same place).
+    // The plotting area's pixel size, from a first build that draws nothing.
     let (pw, ph) = build((0.0, 1.0), (0.0, 1.0))?.plotting_area().dim_in_pixel();
     let (x, y) = equal_aspect(bbox, pw.max(1), ph.max(1), if zoom { 0.15 } else { 0.05 });
     let mut chart = build(x, y)?;
@@ -984,7 +1067,7 @@ fn plan_view(
             .map(|(i, p)| EmptyElement::at(*p) + Text::new(format!("WP{i}"), (6, 4), font(14))),
     )?;
     Ok(PlanView {
-        caption: vec![caption.to_string()],
+        caption: caption.to_vec(),
         east: x,
         north: y,
         coord: chart.as_coord_spec().clone(),

@@ -596,3 +596,64 @@ fn undrawn_legs(sc: &Scenario, tracks: &[Track<'_>], d: &Drawn) -> Vec<String> {
     }
     failures
 }
+
+/// The overshoot of the new leg after each switch of a run: (leg, the largest distance
+/// past the new leg on the far side from where the switch left the vessel, in the first
+/// 60 s on the leg), as the zoom caption states it.
+fn overshoots(rows: &[Row]) -> Vec<(usize, f64)> {
+    (1..rows.len())
+        .filter(|&k| rows[k].leg != rows[k - 1].leg)
+        .map(|k| {
+            let (leg, ts, side) = (rows[k].leg, rows[k].t, rows[k].y_e.signum());
+            let over = rows[k..]
+                .iter()
+                .take_while(|r| r.leg == leg && r.t <= ts + 60.0)
+                .map(|r| -side * r.y_e)
+                .fold(0.0, f64::max);
+            (leg, over)
+        })
+        .collect()
+}
+
+/// The zoom of path.png says which turn it shows and whose overshoot is how large: the
+/// turn of the largest overshoot, with that turn's overshoot for every run drawn.
+#[test]
+fn path_zoom_caption_names_the_turn_and_each_runs_overshoot() {
+    let sc = Scenario::builtin("sharp").unwrap();
+    let runs = both_runs(&sc);
+    let all = tracks(&runs);
+    for drawn in [&all[..], &all[1..]] {
+        let d = figure("path.png", &sc, drawn);
+        let caption = d.views[1].caption.join(" ");
+        let per_run: Vec<Vec<(usize, f64)>> = drawn.iter().map(|t| overshoots(t.rows)).collect();
+        let (turn, _) = per_run
+            .iter()
+            .flatten()
+            .copied()
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .expect("sharp has turns");
+        let wp = sc.waypoints[turn];
+        assert!(
+            d.views[1].pixel(wp[1], wp[0]).is_some(),
+            "the zoom shows WP{turn}: {caption}"
+        );
+        for needle in [format!("turn {turn}"), format!("WP{turn}"), "overshoot".into()] {
+            assert!(
+                caption.contains(&needle),
+                "the zoom caption names `{needle}`: {caption}"
+            );
+        }
+        for (t, o) in drawn.iter().zip(&per_run) {
+            let over = o
+                .iter()
+                .find(|(leg, _)| *leg == turn)
+                .expect("each run turns there")
+                .1;
+            let needle = format!("{} {over:.2} m", t.label);
+            assert!(
+                caption.contains(&needle),
+                "the zoom caption gives `{needle}`: {caption}"
+            );
+        }
+    }
+}
