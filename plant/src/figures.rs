@@ -10,7 +10,8 @@
 //! - `surge.png`: surge speed against the command, the speed error, and the surge force
 //!   tau_x, with the way-point switch times marked (Fig. 3);
 //! - `cross_track.png`: the cross-track error y_e over time (Fig. 4);
-//! - `heading.png`: heading against the LOS reference, the heading error, and the steering
+//! - `heading.png`: each run's heading against its own LOS reference psi_d (a darker shade
+//!   of the run's color, a dash pattern of its own), the heading error, and the steering
 //!   input tau_z with its bounds (Figs. 5, 6);
 //! - `added_resistance.png`: the added resistance a4 v r + a5 r^2 the plant had (from the
 //!   true state) against what MBD predicted for that time 1 s and 2.9 s (the end of the surge
@@ -29,7 +30,6 @@ use controller::controller::PAPER_NPU;
 use controller::{Measurement, NoClock, PaperController, Real, SurgeMethod, Vessel, VesselParams};
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
-use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::error::Error;
@@ -238,7 +238,7 @@ impl Record {
             label: l.label.clone(),
             color: (l.color.0, l.color.1, l.color.2),
             width: l.width,
-            dash: l.dashed.then_some(LINE_DASH),
+            dash: l.dash,
             pts: l.pts.clone(),
         }));
     }
@@ -331,7 +331,8 @@ struct Line {
     label: String,
     color: RGBColor,
     width: u32,
-    dashed: bool,
+    /// Dash pattern, pixels on and off; solid if None.
+    dash: Option<(u32, u32)>,
     pts: Vec<(f64, f64)>,
 }
 
@@ -341,12 +342,15 @@ impl Line {
             label: label.into(),
             color,
             width,
-            dashed: false,
+            dash: None,
             pts,
         }
     }
-    fn dashed(mut self) -> Self {
-        self.dashed = true;
+    fn dashed(self) -> Self {
+        self.dash(LINE_DASH)
+    }
+    fn dash(mut self, pattern: (u32, u32)) -> Self {
+        self.dash = Some(pattern);
         self
     }
 }
@@ -356,7 +360,7 @@ struct Entry {
     label: String,
     color: RGBColor,
     width: u32,
-    dashed: bool,
+    dash: Option<(u32, u32)>,
     /// A dot instead of a line sample.
     marker: bool,
 }
@@ -369,7 +373,7 @@ fn entries(lines: &[Line]) -> Vec<Entry> {
             label: l.label.clone(),
             color: l.color,
             width: l.width,
-            dashed: l.dashed,
+            dash: l.dash,
             marker: false,
         })
         .collect()
@@ -380,13 +384,16 @@ fn mark_entry() -> Entry {
         label: "way-point switch".into(),
         color: MARK_COLOR,
         width: 1,
-        dashed: true,
+        dash: Some(MARK_DASH),
         marker: false,
     }
 }
 
-/// The dash pattern of dashed lines, pixels on and off.
+/// The dash patterns, pixels on and off: of dashed lines, of the way-point switch marks
+/// and of the bounds.
 const LINE_DASH: (u32, u32) = (7, 5);
+const MARK_DASH: (u32, u32) = (6, 4);
+const BOUND_DASH: (u32, u32) = (8, 5);
 
 const LEGEND_ROW: u32 = 24;
 const LEGEND_SAMPLE: i32 = 34;
@@ -424,14 +431,12 @@ fn with_legend<'a>(area: &Area<'a>, items: &[Entry], left: i32) -> Result<Area<'
     for (i, row) in rows.iter().enumerate() {
         let y = 4 + (i as u32 * LEGEND_ROW + LEGEND_ROW / 2) as i32;
         for (e, x) in row {
-            let style = e.color.stroke_width(e.width.max(2));
-            let seg = vec![(*x, y), (*x + LEGEND_SAMPLE, y)];
             if e.marker {
                 strip.draw(&Circle::new((*x + LEGEND_SAMPLE / 2, y), 4, e.color.filled()))?;
-            } else if e.dashed {
-                strip.draw(&DashedPathElement::new(seg, 6, 4, style))?;
             } else {
-                strip.draw(&PathElement::new(seg, style))?;
+                // The line's own dash pattern, at least 2 pixels wide.
+                let seg = [(*x, y), (*x + LEGEND_SAMPLE, y)];
+                stroke(&strip, &seg, e.width.max(2), e.dash, e.color)?;
             }
             strip.draw(&Text::new(
                 e.label.clone(),
@@ -500,7 +505,7 @@ fn draw_panel(area: &Area<'_>, p: &Panel<'_>, rec: &mut Record) -> DrawResult {
                 label: label.clone(),
                 color: BOUND_COLOR,
                 width: 1,
-                dashed: true,
+                dash: Some(BOUND_DASH),
                 marker: false,
             });
         }
@@ -553,20 +558,16 @@ fn draw_panel(area: &Area<'_>, p: &Panel<'_>, rec: &mut Record) -> DrawResult {
         .bold_line_style(RGBColor(215, 215, 215))
         .draw()?;
     for t in &marks {
-        chart.draw_series(DashedLineSeries::new(
-            vec![(*t, y.0), (*t, y.1)],
-            6,
-            4,
-            MARK_COLOR.stroke_width(1),
-        ))?;
+        draw_line(
+            &mut chart,
+            &Line::new("", MARK_COLOR, 1, vec![(*t, y.0), (*t, y.1)]).dash(MARK_DASH),
+        )?;
     }
     for (b, _) in &p.bounds {
-        chart.draw_series(DashedLineSeries::new(
-            vec![(p.x.0, *b), (p.x.1, *b)],
-            8,
-            5,
-            BOUND_COLOR.stroke_width(1),
-        ))?;
+        draw_line(
+            &mut chart,
+            &Line::new("", BOUND_COLOR, 1, vec![(p.x.0, *b), (p.x.1, *b)]).dash(BOUND_DASH),
+        )?;
     }
     for l in &p.lines {
         draw_line(&mut chart, l)?;
@@ -595,9 +596,20 @@ fn draw_line(chart: &mut Chart<'_, '_>, l: &Line) -> DrawResult {
             px.push(c);
         }
     }
-    let segments = pixel_segments(&px, l.dashed.then_some(LINE_DASH));
-    let style = l.color.stroke_width(1);
-    for (dx, dy) in brush(l.width) {
+    stroke(&area, &px, l.width, l.dash, l.color)
+}
+
+/// Draws the pixel polyline `px` `width` pixels wide with a round brush, solid or dashed.
+fn stroke(
+    area: &Area<'_>,
+    px: &[(i32, i32)],
+    width: u32,
+    dash: Option<(u32, u32)>,
+    color: RGBColor,
+) -> DrawResult {
+    let segments = pixel_segments(px, dash);
+    let style = color.stroke_width(1);
+    for (dx, dy) in brush(width) {
         for &(a, b) in &segments {
             area.draw(&PathElement::new(
                 vec![(a.0 + dx, a.1 + dy), (b.0 + dx, b.1 + dy)],
@@ -751,6 +763,23 @@ fn color_of(t: &Track<'_>) -> RGBColor {
     }
 }
 
+/// A run's own reference (its LOS psi_d): a darker shade of the run's color, so that it
+/// shows on the run's heading line and goes with it.
+fn reference_color_of(t: &Track<'_>) -> RGBColor {
+    let c = color_of(t);
+    let f = |v: u8| (v as f64 * 0.6).round() as u8;
+    RGBColor(f(c.0), f(c.1), f(c.2))
+}
+
+/// The dash pattern of a run's own reference: long dashes for SMPC, short ones for MBD,
+/// so that the two tell apart where they run together.
+fn reference_dash_of(t: &Track<'_>) -> (u32, u32) {
+    match t.method {
+        SurgeMethod::Smpc => (10, 4),
+        SurgeMethod::Mbd => (3, 3),
+    }
+}
+
 /// Earlier runs are drawn wider so a later one on top leaves them visible.
 fn width_of(i: usize, n: usize) -> u32 {
     if n > 1 && i + 1 < n {
@@ -855,7 +884,7 @@ fn path_figure(root: &Area<'_>, sc: &Scenario, tracks: &[Track<'_>], rec: &mut R
         label: "way-point WPi".into(),
         color: REF_COLOR,
         width: 1,
-        dashed: false,
+        dash: None,
         marker: true,
     });
     let rest = with_legend(&area, &items, 70)?;
@@ -1271,15 +1300,14 @@ fn heading_figure(root: &Area<'_>, sc: &Scenario, tracks: &[Track<'_>], rec: &mu
             .map(|(r, p)| (r.t, (p + wrap(r.psi_d - r.psi)) * deg))
             .collect();
         let c = color_of(t);
-        let dark = RGBColor(c.0 / 2, c.1 / 2, c.2 / 2);
         refs.push(
             Line::new(
                 format!("{} psi_d (LOS)", t.label),
-                if i == 0 { REF_COLOR } else { dark },
-                1,
+                reference_color_of(t),
+                2,
                 psi_d,
             )
-            .dashed(),
+            .dash(reference_dash_of(t)),
         );
         heading.push(Line::new(
             format!("{} psi", t.label),

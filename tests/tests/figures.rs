@@ -657,3 +657,59 @@ fn path_zoom_caption_names_the_turn_and_each_runs_overshoot() {
         }
     }
 }
+/// Hue (degrees) and saturation of a color.
+fn hue(c: (u8, u8, u8)) -> (f64, f64) {
+    let (r, g, b) = (c.0 as f64 / 255.0, c.1 as f64 / 255.0, c.2 as f64 / 255.0);
+    let (max, min) = (r.max(g).max(b), r.min(g).min(b));
+    let d = max - min;
+    let sat = if max > 0.0 { d / max } else { 0.0 };
+    if d == 0.0 {
+        return (0.0, sat);
+    }
+    let h = if max == r {
+        60.0 * ((g - b) / d).rem_euclid(6.0)
+    } else if max == g {
+        60.0 * ((b - r) / d + 2.0)
+    } else {
+        60.0 * ((r - g) / d + 4.0)
+    };
+    (h, sat)
+}
+
+/// In heading.png the LOS references of the two runs are told apart: each is named for its
+/// run, drawn in a shade of that run's color (not the heading line's own), and the two differ
+/// in color and in dash pattern.
+#[test]
+fn heading_figure_tells_the_two_los_references_apart() {
+    let sc = Scenario::builtin("sharp").unwrap();
+    let runs = both_runs(&sc);
+    let tracks = tracks(&runs);
+    let d = figure("heading.png", &sc, &tracks);
+    let refs: Vec<&DrawnLine> = d
+        .lines
+        .iter()
+        .filter(|l| l.label.contains("psi_d") && l.label.contains("LOS"))
+        .collect();
+    assert_eq!(refs.len(), 2, "one LOS reference per run: {:?}", labels(&d));
+    for (t, r) in tracks.iter().zip(&refs) {
+        assert!(r.label.starts_with(t.label), "`{}` names {}", r.label, t.label);
+        assert!(r.dash.is_some(), "`{}` is dashed", r.label);
+        let psi = line(&d, &format!("{} psi", t.label)).color;
+        assert_ne!(
+            r.color, psi,
+            "`{}` differs from the heading line it is drawn on",
+            r.label
+        );
+        let ((h, s), (hp, _)) = (hue(r.color), hue(psi));
+        let dh = (h - hp).abs().min(360.0 - (h - hp).abs());
+        assert!(
+            s > 0.3 && dh < 15.0,
+            "`{}` is a shade of {}'s color {psi:?}: {:?} (hue {h:.0} against {hp:.0}, saturation {s:.2})",
+            r.label,
+            t.label,
+            r.color
+        );
+    }
+    assert_ne!(refs[0].color, refs[1].color, "the references' colors differ");
+    assert_ne!(refs[0].dash, refs[1].dash, "the references' dash patterns differ");
+}
