@@ -250,8 +250,7 @@ fn controller_benches(c: &mut Criterion) {
                 SimOptions {
                     method: SurgeMethod::Mbd,
                     precision: Precision::F64,
-                    seed: None,
-                    dump_qp: None,
+                    ..SimOptions::default()
                 },
             )
             .expect("run");

@@ -156,8 +156,7 @@ mod tests {
                 SimOptions {
                     method,
                     precision: Precision::F64,
-                    seed: None,
-                    dump_qp: None,
+                    ..SimOptions::default()
                 },
             )
             .unwrap();

@@ -98,8 +98,8 @@ pub fn record(scenario: &Scenario, method: SurgeMethod) -> Result<Vec<QpRecord>,
         SimOptions {
             method,
             precision: Precision::F64,
-            seed: None,
             dump_qp: Some(&mut buf),
+            ..SimOptions::default()
         },
     )
     .map_err(|e| e.to_string())?;

@@ -17,6 +17,13 @@ impl PlantError {
             message: message.into(),
         }
     }
+    /// A run stopped by signal `sig` (its files written): exit code 128 + sig.
+    pub fn signal(sig: i32, message: impl Into<String>) -> Self {
+        PlantError {
+            code: 128 + sig,
+            message: message.into(),
+        }
+    }
     /// A run that failed: exit code 1.
     pub fn run(message: impl Into<String>) -> Self {
         PlantError {

@@ -1,31 +1,67 @@
-//! `plant hil`: the plant process driving a `controller-node` process over iceoryx2 shared
-//! memory, in lockstep (as fast as the two go) or paced (a fixed wall-clock tick).
+//! `plant hil`: the plant process driving a controller node over a link ([`PlantLink`];
+//! iceoryx2 shared memory today), in lockstep (as fast as the two go, the trajectory
+//! identical to `plant simulate`) or paced (a fixed wall-clock tick).
+//!
+//! The run is the loop of [`crate::stepping`]; this module is its [`HilPort`]: it sends the
+//! state, waits for the answer by the tick's deadline ([`Pacer`]), checks what it will apply
+//! and watches the node ([`FaultMonitor`]).
 
 use crate::error::PlantError;
+use crate::metrics::violation_slack;
 use crate::scenario::Scenario;
-use crate::sim::{Plant, Row, SimResult, Timing};
-use controller::SurgeMethod;
+use crate::sim::{Precision, SimResult, Timing};
+use crate::stepping::{run_loop, ControlPort, Exchange, RowSink, TickTelemetry};
+use controller::{SurgeMethod, VesselState};
 use serde::Serialize;
-use shm_bridge::{CommandMsg, ConfigMsg, PlantEndpoint, StateMsg, WaitMode, STATE_END, STATE_RUN};
-use std::path::PathBuf;
+use shm_bridge::clock::monotonic_ns;
+use shm_bridge::signals::StopFlag;
+use shm_bridge::{
+    CommandMsg, ConfigMsg, IceoryxPlant, LinkError, Peer, PlantLink, StateMsg, WaitMode, COMMAND_READY,
+    STATE_END, STATE_RUN,
+};
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
 /// The tick at which memory is first sampled (after warm-up).
 pub const MEMORY_WARMUP_TICKS: usize = 1000;
 
-/// Ticks without any message after which a live controller is declared stalled...
+/// Ticks without any message after which a live controller is declared stalled (paced)...
 pub const STALL_TICKS: u32 = 3;
-/// ...but never after less silence than this (a paced 1 kHz tick is shorter than the
-/// scheduling noise of a loaded machine).
-pub const STALL_MIN_SILENCE: Duration = Duration::from_millis(20);
+/// ...but never after less silence than this: a paced 1 kHz tick is far shorter than the
+/// scheduling noise of a loaded machine (two processes spinning on two busy cores are
+/// silent for tens of milliseconds at times; that is missed deadlines, not a stall).
+pub const STALL_MIN_SILENCE: Duration = Duration::from_millis(200);
+/// Lockstep: how long the plant waits for a command before the silence is a fault, unless
+/// `--deadline-ms` says otherwise. Independent of Ts: in lockstep a late command is a fault
+/// after this timeout, never a different trajectory.
+pub const LOCKSTEP_DEADLINE: Duration = Duration::from_secs(1);
+/// Lockstep: the node's liveness is checked this often while waiting.
+const LIVENESS_SLICE: Duration = Duration::from_millis(20);
+/// Lockstep, while in a fault: how long a tick waits for a (restarted) node's answer
+/// before the safe command.
+const FAULT_WAIT: Duration = Duration::from_millis(100);
 
+/// lockstep or paced.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum HilMode {
+    /// Each tick waits for its command: the trajectory equals `plant simulate`'s.
     Lockstep,
+    /// A wall-clock tick of Ts / rate-scale: a command that misses its tick is held over.
     Paced,
 }
 
+impl HilMode {
+    /// The name in summary.json.
+    pub fn name(self) -> &'static str {
+        match self {
+            HilMode::Lockstep => "lockstep",
+            HilMode::Paced => "paced",
+        }
+    }
+}
+
+/// What a controller fault does to the run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum OnFault {
     /// Write the files and exit 1.
@@ -34,7 +70,7 @@ pub enum OnFault {
     Wait,
 }
 
-/// Options of a hil run.
+/// Options of a hil run (ranges are checked by the command line; see `plant hil --help`).
 #[derive(Clone, Debug)]
 pub struct HilOptions {
     pub method: SurgeMethod,
@@ -46,15 +82,16 @@ pub struct HilOptions {
     pub spawn: bool,
     pub service: Option<String>,
     /// Precision of the spawned controller node.
-    pub precision: &'static str,
+    pub precision: Precision,
     pub seed: Option<u64>,
-    /// Lockstep: how long a command may take before it is a deadline miss.
+    /// Lockstep: how long a command may take before the silence is a fault.
     pub deadline: Duration,
     pub connect_timeout: Duration,
     pub on_fault: OnFault,
     pub reconnect_timeout: Duration,
+    /// The command applied after a fault [tau_x, tau_z] (within the scenario's limits).
     pub safe_command: (f64, f64),
-    /// Ticks of silence that make a live controller stalled.
+    /// Paced: ticks of silence that make a live controller stalled.
     pub stall_ticks: u32,
     /// Keep every row for trajectory.csv and the metrics (off for soaks: constant memory).
     pub keep_trajectory: bool,
@@ -71,6 +108,7 @@ pub struct Percentiles {
 /// Nanosecond samples in fixed memory (a soak of 10^6 ticks must not grow): 16 buckets per
 /// octave, so p50 and p99 are exact to 1/16 octave (4.4 %, reported at the bucket's lower
 /// edge); the maximum is exact.
+#[derive(Debug)]
 pub struct Histogram {
     counts: Vec<u64>,
     n: u64,
@@ -105,6 +143,7 @@ impl Histogram {
         (16 + sub) << (octave - 4)
     }
 
+    /// Adds a sample.
     pub fn record(&mut self, v: u64) {
         let b = Self::bucket(v).min(self.counts.len() - 1);
         self.counts[b] += 1;
@@ -124,6 +163,7 @@ impl Histogram {
         self.max
     }
 
+    /// p50, p99 and max (zeros without samples).
     pub fn percentiles(&self) -> Percentiles {
         if self.n == 0 {
             return Percentiles::default();
@@ -153,19 +193,205 @@ pub struct MemorySample {
 }
 
 /// A fault of the controller seen by the plant.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct Fault {
-    /// "died" (its process or iceoryx2 node is gone) or "stalled" (alive, not answering).
+    /// "died" (its process or node is gone), "stalled" (alive, not answering) or
+    /// "bad_command" (a command outside the limits, or not finite).
     pub kind: String,
     /// The tick at which the fault was declared (the safe command applies from it on).
     pub tick: usize,
     pub t: f64,
     /// The last tick that got a command.
     pub last_answered_tick: Option<usize>,
-    /// Ticks from the first missed deadline to the detection (inclusive).
+    /// Ticks from the first missed deadline to the detection (inclusive; 0 for a bad
+    /// command).
     pub detected_after_ticks: u32,
-    /// The tick at which a restarted controller answered again, if one did.
+    /// What was wrong with a bad command.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub detail: Option<String>,
+    /// The tick at which a controller answered again, if one did.
     pub resumed_tick: Option<usize>,
+}
+
+/// The fault state machine of a hil run: is the controller answering, slow, stalled, dead,
+/// or sending commands the plant must not apply; when is a fault declared and when is it
+/// over. Pure bookkeeping: the port tells it what happened at each tick.
+#[derive(Debug, Default)]
+pub struct FaultMonitor {
+    /// Ticks without a command in a row.
+    consecutive: u32,
+    /// Of those, ticks without any message at all.
+    silent: u32,
+    /// When the node was last heard from (any message of the run).
+    last_heard: Option<Instant>,
+    last_answered: Option<usize>,
+    /// Since when the current fault holds.
+    in_fault: Option<Instant>,
+    pub faults: Vec<Fault>,
+    pub bad_commands: usize,
+}
+
+impl FaultMonitor {
+    /// Whether a fault holds (the safe command applies).
+    pub fn in_fault(&self) -> bool {
+        self.in_fault.is_some()
+    }
+
+    /// How long the current fault has held.
+    pub fn fault_age(&self) -> Option<Duration> {
+        self.in_fault.map(|t| t.elapsed())
+    }
+
+    /// The last tick that got a command.
+    pub fn last_answered(&self) -> Option<usize> {
+        self.last_answered
+    }
+
+    /// A message of the run arrived (a late one counts: the node is alive, only slow).
+    pub fn heard(&mut self) {
+        self.last_heard = Some(Instant::now());
+    }
+
+    /// Tick k got a command that will be applied. Returns whether this ends a fault.
+    pub fn answered(&mut self, k: usize) -> bool {
+        self.heard();
+        self.consecutive = 0;
+        self.silent = 0;
+        self.last_answered = Some(k);
+        if self.in_fault.take().is_some() {
+            if let Some(f) = self.faults.last_mut() {
+                f.resumed_tick = Some(k);
+            }
+            return true;
+        }
+        false
+    }
+
+    fn declare(&mut self, kind: &str, k: usize, t: f64, detail: Option<String>) {
+        log::warn!(
+            "plant: controller fault `{kind}` at tick {k} ({} missed deadline(s)); applying the safe command",
+            self.consecutive
+        );
+        self.faults.push(Fault {
+            kind: kind.into(),
+            tick: k,
+            t,
+            last_answered_tick: self.last_answered,
+            detected_after_ticks: self.consecutive,
+            detail,
+            resumed_tick: None,
+        });
+        self.in_fault = Some(Instant::now());
+    }
+
+    /// Tick k got no command in time. `late`: a late answer arrived during the tick (slow,
+    /// not stalled); `peer`: what the link knows of the node; `timed_out`: lockstep's wait
+    /// ran out. Returns the kind of a fault declared now.
+    pub fn missed(
+        &mut self,
+        k: usize,
+        t: f64,
+        late: bool,
+        peer: Peer,
+        timed_out: bool,
+        stall_ticks: u32,
+    ) -> Option<&'static str> {
+        self.consecutive += 1;
+        if late {
+            self.silent = 0;
+        } else {
+            self.silent += 1;
+        }
+        if self.in_fault.is_some() {
+            return None;
+        }
+        let silence = self.last_heard.map_or(Duration::MAX, |h| h.elapsed());
+        let kind = if peer == Peer::Gone {
+            "died"
+        } else if timed_out || (self.silent >= stall_ticks && silence >= STALL_MIN_SILENCE) {
+            "stalled"
+        } else {
+            return None;
+        };
+        self.declare(kind, k, t, None);
+        Some(kind)
+    }
+
+    /// Tick k got a command the plant must not apply (`why`).
+    pub fn bad_command(&mut self, k: usize, t: f64, why: String) {
+        self.heard();
+        self.bad_commands += 1;
+        self.consecutive = 0;
+        self.silent = 0;
+        if self.in_fault.is_none() {
+            self.declare("bad_command", k, t, Some(why));
+        }
+    }
+}
+
+/// The wall-clock schedule of a paced run, in CLOCK_MONOTONIC ns (the clock the node stamps
+/// its commands with): tick k runs from start + k period to start + (k + 1) period, and its
+/// command must have been sent by the end.
+#[derive(Debug)]
+pub struct Pacer {
+    period_ns: u64,
+    start_ns: Option<u64>,
+    pub jitter: Histogram,
+    /// Ticks the plant itself started more than half a period late.
+    pub overruns: usize,
+}
+
+impl Pacer {
+    /// A schedule with this period.
+    pub fn new(period: Duration) -> Self {
+        Pacer {
+            period_ns: period.as_nanos().max(1) as u64,
+            start_ns: None,
+            jitter: Histogram::default(),
+            overruns: 0,
+        }
+    }
+
+    fn scheduled_ns(&self, k: usize) -> u64 {
+        self.start_ns.unwrap_or(0) + self.period_ns * k as u64
+    }
+
+    /// Waits for the start of tick k (sleeps, then spins the last 200 us), records the
+    /// plant's own lateness. The first call starts the schedule.
+    pub fn start_tick(&mut self, k: usize) {
+        if self.start_ns.is_none() {
+            self.start_ns = Some(monotonic_ns());
+        }
+        let at = self.scheduled_ns(k);
+        let now = monotonic_ns();
+        if at > now + 200_000 {
+            std::thread::sleep(Duration::from_nanos(at - now - 200_000));
+        }
+        while monotonic_ns() < at {
+            std::hint::spin_loop();
+        }
+        let late = monotonic_ns().saturating_sub(at);
+        self.jitter.record(late);
+        if late > self.period_ns / 2 {
+            self.overruns += 1;
+        }
+    }
+
+    /// The deadline of tick k, ns.
+    pub fn deadline_ns(&self, k: usize) -> u64 {
+        self.scheduled_ns(k + 1)
+    }
+}
+
+/// An `Instant` at the CLOCK_MONOTONIC time `ns` (the same clock on Linux).
+fn instant_at(ns: u64) -> Instant {
+    let now_i = Instant::now();
+    let now = monotonic_ns();
+    if ns >= now {
+        now_i + Duration::from_nanos(ns - now)
+    } else {
+        now_i.checked_sub(Duration::from_nanos(now - ns)).unwrap_or(now_i)
+    }
 }
 
 /// `ipc` of summary.json.
@@ -173,8 +399,14 @@ pub struct Fault {
 pub struct IpcSummary {
     pub mode: String,
     pub wait: String,
+    /// The link: "iceoryx2 service NAME".
+    pub link: String,
     pub service: String,
+    /// The run's id (hex), carried by its configuration, states and commands.
+    pub run_id: String,
     pub ticks: usize,
+    /// Ticks whose command was not sent by the tick's deadline (paced: the end of the tick,
+    /// judged from the node's send time; lockstep: `--deadline-ms`, which is a fault).
     pub deadline_misses: usize,
     /// Paced: ticks the plant itself started more than half a period late.
     pub plant_overruns: usize,
@@ -184,6 +416,10 @@ pub struct IpcSummary {
     pub duplicate_commands: usize,
     /// Commands for states not sent yet, dropped.
     pub future_commands: usize,
+    /// Messages of another run (another plant's node, a stale sample), dropped.
+    pub foreign_commands: usize,
+    /// Commands outside the limits or not finite: not applied (a `bad_command` fault).
+    pub bad_commands: usize,
     pub round_trip_ns: Percentiles,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tick_jitter_ns: Option<Percentiles>,
@@ -213,6 +449,10 @@ impl ChildGuard {
             None => false,
         }
     }
+
+    fn pid(&self) -> Option<u32> {
+        self.0.as_ref().map(Child::id)
+    }
 }
 
 impl Drop for ChildGuard {
@@ -231,327 +471,500 @@ impl Drop for ChildGuard {
     }
 }
 
+/// The controller-node binary next to this one; the error names the build command of this
+/// binary's own profile.
 fn controller_node_exe() -> Result<PathBuf, PlantError> {
     let exe = std::env::current_exe().map_err(|e| PlantError::run(format!("current_exe: {e}")))?;
     let p = exe.with_file_name("controller-node");
     if p.exists() {
-        Ok(p)
-    } else {
-        Err(PlantError::usage(format!(
-            "--spawn-controller: {} not found (build it: cargo build -p shm-bridge)",
-            p.display()
-        )))
+        return Ok(p);
     }
+    let release = exe
+        .parent()
+        .and_then(Path::file_name)
+        .is_some_and(|d| d == "release");
+    Err(PlantError::usage(format!(
+        "--spawn-controller: {} not found (build it: cargo build{} -p shm-bridge)",
+        p.display(),
+        if release { " --release" } else { "" }
+    )))
 }
 
-fn bridge(e: shm_bridge::BridgeError) -> PlantError {
-    PlantError::run(format!("iceoryx2: {e}"))
+fn link_error(e: LinkError) -> PlantError {
+    match e {
+        LinkError::InUse(m) | LinkError::Invalid(m) => PlantError::usage(m),
+        LinkError::Failed(m) => PlantError::run(m),
+    }
 }
 
 /// A run-specific service name: parallel runs and tests never collide.
 pub fn fresh_service_name() -> String {
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.subsec_nanos());
-    format!("run-{}-{nanos:09}", std::process::id())
+    format!("run-{}-{:08x}", std::process::id(), rand::random::<u32>())
 }
 
-/// Runs a scenario with the controller in another process.
-pub fn run_hil(scenario: &Scenario, opts: &HilOptions) -> Result<HilResult, PlantError> {
+/// The limits a command must keep, and their slack in the node's float type.
+#[derive(Clone, Copy, Debug)]
+struct Limits {
+    tau_x: f64,
+    tau_z: f64,
+    dtau_x: f64,
+    dtau_z: f64,
+}
+
+impl Limits {
+    fn of(sc: &Scenario) -> Self {
+        Limits {
+            tau_x: sc.surge.tau_max,
+            tau_z: sc.heading.tau_max,
+            dtau_x: sc.surge.dtau_max,
+            dtau_z: sc.heading.dtau_max,
+        }
+    }
+
+    /// What is wrong with command (tau_x, tau_z) after `prev` (the node's previous command,
+    /// if it was for the previous tick), if anything.
+    fn check(&self, c: (f64, f64), prev: Option<(f64, f64)>, precision: &str) -> Option<String> {
+        let (tx, tz) = c;
+        if !(tx.is_finite() && tz.is_finite()) {
+            return Some(format!("non-finite command ({tx}, {tz})"));
+        }
+        let over = |v: f64, limit: f64| v > limit + violation_slack(precision, limit);
+        if over(tx.abs(), self.tau_x) {
+            return Some(format!("|tau_x| = {} beyond {}", tx.abs(), self.tau_x));
+        }
+        if over(tz.abs(), self.tau_z) {
+            return Some(format!("|tau_z| = {} beyond {}", tz.abs(), self.tau_z));
+        }
+        if let Some((px, pz)) = prev {
+            if over((tx - px).abs(), self.dtau_x) {
+                return Some(format!("|dtau_x| = {} beyond {}", (tx - px).abs(), self.dtau_x));
+            }
+            if over((tz - pz).abs(), self.dtau_z) {
+                return Some(format!("|dtau_z| = {} beyond {}", (tz - pz).abs(), self.dtau_z));
+            }
+        }
+        None
+    }
+}
+
+/// The hil [`ControlPort`]: the state over the link, the answer by the deadline, the fault
+/// state machine, the figures of the link.
+pub struct HilPort<'a, L: PlantLink> {
+    link: L,
+    opts: &'a HilOptions,
+    ts: f64,
+    run_id: u64,
+    limits: Limits,
+    child: ChildGuard,
+    pacer: Pacer,
+    pub monitor: FaultMonitor,
+    round_trips: Histogram,
+    memory: MemorySample,
+    last: Option<CommandMsg>,
+    applied: (f64, f64),
+    deadline_misses: usize,
+    stale: usize,
+    duplicates: usize,
+    future: usize,
+    foreign: usize,
+    step_ns_sum: f64,
+    answered: usize,
+    precision_bits: u32,
+    fallbacks: usize,
+    not_optimal: usize,
+    waypoints_reached: usize,
+    /// When the link was last asked about the node, and what it said.
+    peer_checked: Option<(Instant, Peer)>,
+}
+
+impl<L: PlantLink> HilPort<'_, L> {
+    fn precision(&self) -> &'static str {
+        if self.precision_bits == 32 {
+            "f32"
+        } else {
+            "f64"
+        }
+    }
+
+    /// Waits for the node's handshake (its READY for this run), offering the configuration
+    /// meanwhile.
+    fn connect(&mut self, stop: &StopFlag) -> Result<(), PlantError> {
+        let until = Instant::now() + self.opts.connect_timeout;
+        loop {
+            self.link.offer_config().map_err(link_error)?;
+            let slice = (Instant::now() + Duration::from_millis(1)).min(until);
+            if let Some(c) = self
+                .link
+                .recv_command(slice, &|| stop.requested().is_some())
+                .map_err(link_error)?
+            {
+                if c.run_id == self.run_id && c.kind == COMMAND_READY {
+                    self.precision_bits = c.precision_bits;
+                    return Ok(());
+                }
+                self.foreign += usize::from(c.run_id != self.run_id);
+            }
+            if stop.requested().is_some() {
+                return Ok(());
+            }
+            if Instant::now() >= until || self.child.exited() {
+                return Err(PlantError::run(format!(
+                    "no controller node connected to {} within {:.1} s",
+                    self.link.name(),
+                    self.opts.connect_timeout.as_secs_f64()
+                )));
+            }
+        }
+    }
+
+    /// What is known of the node: a spawned child that exited is gone at once; the link's
+    /// answer (a listing of iceoryx2's nodes, costly next to a 1 ms tick) is asked at most
+    /// every [`LIVENESS_SLICE`] and remembered in between.
+    fn peer(&mut self) -> Peer {
+        if self.child.exited() {
+            return Peer::Gone;
+        }
+        let fresh = self
+            .peer_checked
+            .is_some_and(|(at, _)| at.elapsed() < LIVENESS_SLICE);
+        if !fresh {
+            self.peer_checked = Some((Instant::now(), self.link.node()));
+        }
+        self.peer_checked.map_or(Peer::Unknown, |(_, p)| p)
+    }
+}
+
+impl<L: PlantLink> ControlPort for HilPort<'_, L> {
+    fn exchange(
+        &mut self,
+        k: usize,
+        t: f64,
+        s: &VesselState<f64>,
+        stop: &StopFlag,
+    ) -> Result<Exchange, PlantError> {
+        let paced = self.opts.mode == HilMode::Paced;
+        if paced {
+            self.pacer.start_tick(k);
+        }
+        if k == MEMORY_WARMUP_TICKS {
+            self.memory.plant_rss_kib_start = rss_kib(std::process::id());
+            self.memory.node_rss_kib_start = self.child.pid().and_then(rss_kib);
+        }
+        if self.monitor.in_fault() {
+            // A restarted node needs the configuration: keep offering it.
+            self.link.offer_config().map_err(link_error)?;
+        }
+        let sent_ns = monotonic_ns();
+        let sent = Instant::now();
+        self.link
+            .send_state(&StateMsg {
+                run_id: self.run_id,
+                seq: k as u64,
+                t,
+                state: s.to_array(),
+                sent_ns,
+                status: STATE_RUN,
+                _reserved: 0,
+            })
+            .map_err(link_error)?;
+        // Paced: the end of the tick. Lockstep: the fault timeout (shorter while in a fault,
+        // where the tick only gives a restarted node the chance to answer).
+        let (deadline_ns, deadline) = if paced {
+            let d = self.pacer.deadline_ns(k);
+            (d, instant_at(d))
+        } else {
+            let wait = if self.monitor.in_fault() {
+                self.opts.deadline.min(FAULT_WAIT)
+            } else {
+                self.opts.deadline
+            };
+            (u64::MAX, sent + wait)
+        };
+        let stopped = || stop.requested().is_some();
+        let mut reply: Option<CommandMsg> = None;
+        let mut late = false;
+        let mut peer = Peer::Unknown;
+        loop {
+            let until = if paced {
+                deadline
+            } else {
+                deadline.min(Instant::now() + LIVENESS_SLICE)
+            };
+            match self.link.recv_command(until, &stopped).map_err(link_error)? {
+                Some(c) if c.run_id != self.run_id => self.foreign += 1,
+                Some(c) if c.kind == COMMAND_READY => {
+                    self.monitor.heard();
+                    self.precision_bits = c.precision_bits;
+                    log::warn!(
+                        "plant: a controller node (pid {}) joined the run at tick {k}",
+                        c.node_pid
+                    );
+                }
+                Some(c) if c.seq == k as u64 => {
+                    self.round_trips.record(sent.elapsed().as_nanos() as u64);
+                    reply = Some(c);
+                    // Copies of it already queued are duplicates (later ones count as stale
+                    // at the next tick).
+                    let now = Instant::now();
+                    while let Some(d) = self.link.recv_command(now, &stopped).map_err(link_error)? {
+                        if d.run_id != self.run_id {
+                            self.foreign += 1;
+                        } else if d.seq == k as u64 && d.kind != COMMAND_READY {
+                            self.duplicates += 1;
+                        } else {
+                            self.stale += usize::from(d.seq < k as u64);
+                            self.future += usize::from(d.seq > k as u64);
+                        }
+                    }
+                    break;
+                }
+                Some(c) if c.seq < k as u64 => {
+                    // A late answer (or a late copy of one): the node is alive, only slow.
+                    self.stale += 1;
+                    late = true;
+                    self.monitor.heard();
+                }
+                Some(_) => self.future += 1,
+                None => {
+                    if stopped() {
+                        return Ok(Exchange::default());
+                    }
+                    if Instant::now() >= deadline {
+                        break;
+                    }
+                    if !paced {
+                        peer = self.peer();
+                        if peer == Peer::Gone {
+                            break;
+                        }
+                    }
+                }
+            }
+        }
+        // The command counts from the time the node sent it, not from when this process
+        // looked: a reply found on a late wake-up was on time if it was sent in time.
+        if let Some(c) = reply.filter(|c| paced && c.sent_ns > deadline_ns) {
+            log::debug!(
+                "plant: command {} sent {} ns after its deadline",
+                c.seq,
+                c.sent_ns - deadline_ns
+            );
+            self.stale += 1;
+            late = true;
+            reply = None;
+        }
+        let mut end_after = None;
+        match reply {
+            Some(c) => {
+                let prev = self
+                    .last
+                    .filter(|l| l.seq + 1 == c.seq && !self.monitor.in_fault())
+                    .map(|l| (l.tau_x, l.tau_z));
+                let precision = if c.precision_bits == 32 { "f32" } else { "f64" };
+                match self.limits.check((c.tau_x, c.tau_z), prev, precision) {
+                    Some(why) => {
+                        self.monitor.bad_command(k, t, why);
+                        self.applied = self.opts.safe_command;
+                    }
+                    None => {
+                        if self.monitor.answered(k) {
+                            log::warn!("plant: the controller answers again at tick {k}; resuming");
+                        }
+                        self.applied = (c.tau_x, c.tau_z);
+                    }
+                }
+                self.step_ns_sum += c.step_ns as f64;
+                self.answered += 1;
+                self.precision_bits = c.precision_bits;
+                self.fallbacks += usize::from(c.status == 1);
+                self.not_optimal += usize::from(c.status != 0);
+                self.waypoints_reached = c.waypoints_reached as usize;
+                self.last = Some(c);
+            }
+            None => {
+                self.deadline_misses += 1;
+                if peer == Peer::Unknown {
+                    peer = self.peer();
+                }
+                let timed_out = !paced;
+                self.monitor
+                    .missed(k, t, late, peer, timed_out, self.opts.stall_ticks);
+                // Otherwise: zero-order hold of the last command.
+            }
+        }
+        if self.monitor.in_fault() {
+            self.applied = self.opts.safe_command;
+            match self.opts.on_fault {
+                OnFault::Stop => {
+                    let f = self.monitor.faults.last();
+                    end_after = Some(format!(
+                        "controller fault `{}` at tick {k} (t = {t:.1} s)",
+                        f.map_or("?", |f| f.kind.as_str())
+                    ));
+                }
+                OnFault::Wait => {
+                    if self
+                        .monitor
+                        .fault_age()
+                        .is_some_and(|a| a > self.opts.reconnect_timeout)
+                    {
+                        end_after = Some(format!(
+                            "no controller node answered within {:.1} s after the fault at tick {}",
+                            self.opts.reconnect_timeout.as_secs_f64(),
+                            self.monitor.faults.last().map_or(k, |f| f.tick)
+                        ));
+                    }
+                }
+            }
+        }
+        let tele = self.last.unwrap_or_default();
+        let this_tick = self.monitor.last_answered() == Some(k);
+        Ok(Exchange {
+            command: Some(self.applied),
+            telemetry: TickTelemetry {
+                psi_d: tele.psi_d,
+                u_d: tele.u_d,
+                y_e: tele.y_e,
+                leg: tele.leg as usize,
+                pc: tele.pc,
+                qp_iter_heading: if this_tick { tele.qp_iter_heading } else { 0 },
+                qp_iter_surge: if this_tick { tele.qp_iter_surge } else { 0 },
+            },
+            end_after,
+        })
+    }
+}
+
+/// Runs a scenario with the controller in another process, streaming the rows to
+/// `trajectory` (if given) as the run goes.
+pub fn run_hil(
+    scenario: &Scenario,
+    opts: &HilOptions,
+    trajectory: Option<&Path>,
+    stop: &StopFlag,
+    progress: &indicatif::ProgressBar,
+) -> Result<HilResult, PlantError> {
     let service = opts.service.clone().unwrap_or_else(fresh_service_name);
     let config = scenario
         .controller_config::<f64>(opts.method)
         .map_err(PlantError::usage)?;
-    let ep = PlantEndpoint::new(&service).map_err(bridge)?;
-    let run_id = std::process::id() as u64;
+    let run_id: u64 = rand::random();
     let cfg_msg = ConfigMsg::encode(run_id, scenario.param_set(), &config);
-    ep.publish_config(&cfg_msg).map_err(bridge)?;
+    let link = IceoryxPlant::open(&service, opts.wait, &cfg_msg).map_err(link_error)?;
 
     let mut child = ChildGuard(None);
     if opts.spawn {
         let exe = controller_node_exe()?;
-        let wait = if opts.wait == WaitMode::Poll {
-            "poll"
-        } else {
-            "event"
-        };
-        let c = Command::new(&exe)
-            .args([
-                "--service",
-                &service,
-                "--precision",
-                opts.precision,
-                "--wait",
-                wait,
-            ])
+        let mut cmd = Command::new(&exe);
+        cmd.args([
+            "--service",
+            &service,
+            "--precision",
+            opts.precision.name(),
+            "--wait",
+            opts.wait.name(),
+        ]);
+        // Its own process group: a Ctrl-C at the terminal reaches the plant only, which
+        // stops the run at a tick boundary and ends the node's run itself.
+        #[cfg(unix)]
+        std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
+        let c = cmd
             .spawn()
             .map_err(|e| PlantError::run(format!("cannot start {}: {e}", exe.display())))?;
         child.0 = Some(c);
     } else {
         eprintln!("plant: waiting for `controller-node --service {service}`");
     }
-    // Connect: wait until a controller subscribes to states and publishes commands.
-    let until = Instant::now() + opts.connect_timeout;
-    while !ep.controller_connected() {
-        ep.offer_config().map_err(bridge)?;
-        if Instant::now() > until || child.exited() {
-            return Err(PlantError::run(format!(
-                "no controller node connected to '{service}' within {:.1} s",
-                opts.connect_timeout.as_secs_f64()
-            )));
-        }
-        std::thread::sleep(Duration::from_millis(1));
-    }
-
-    let (mut plant, mut dist) = Plant::for_scenario(scenario, opts.seed)?;
-    let ticks = scenario.ticks();
-    let period = Duration::from_secs_f64(scenario.ts / opts.rate_scale.max(1e-9));
-    let mut rows: Vec<Row> = Vec::with_capacity(ticks);
-    let mut round_trips = Histogram::default();
-    let mut jitters = Histogram::default();
-    let mut memory = MemorySample::default();
-    let node_pid = child.0.as_ref().map(|c| c.id());
-    let mut done = 0usize;
-    let mut faults: Vec<Fault> = Vec::new();
-    let (mut misses, mut consecutive, mut silent, mut overruns) = (0usize, 0u32, 0u32, 0usize);
-    let mut last_heard = Instant::now();
-    let (mut stale_commands, mut duplicate_commands, mut future_commands) = (0usize, 0usize, 0usize);
-    let (mut step_ns_sum, mut answered) = (0.0f64, 0usize);
-    let mut last: Option<CommandMsg> = None;
-    let mut applied = (0.0, 0.0);
-    let mut in_fault: Option<Instant> = None;
-    let mut last_answered: Option<usize> = None;
-    let mut precision_bits = 0u32;
-    let (mut fallbacks, mut not_optimal) = (0usize, 0usize);
-    let mut failed = None;
+    let mut port = HilPort {
+        link,
+        opts,
+        ts: scenario.ts,
+        run_id,
+        limits: Limits::of(scenario),
+        child,
+        pacer: Pacer::new(Duration::from_secs_f64(scenario.ts / opts.rate_scale)),
+        monitor: FaultMonitor::default(),
+        round_trips: Histogram::default(),
+        memory: MemorySample::default(),
+        last: None,
+        applied: (0.0, 0.0),
+        deadline_misses: 0,
+        stale: 0,
+        duplicates: 0,
+        future: 0,
+        foreign: 0,
+        step_ns_sum: 0.0,
+        answered: 0,
+        precision_bits: 64,
+        fallbacks: 0,
+        not_optimal: 0,
+        waypoints_reached: 0,
+        peer_checked: None,
+    };
+    port.connect(stop)?;
+    let mut sink = RowSink::new(trajectory, opts.keep_trajectory)?.with_progress(progress);
     let start = Instant::now();
-    for k in 0..ticks {
-        let t = k as f64 * scenario.ts;
-        if opts.mode == HilMode::Paced {
-            let scheduled = start + period * k as u32;
-            let now = Instant::now();
-            if scheduled > now + Duration::from_micros(200) {
-                std::thread::sleep(scheduled - now - Duration::from_micros(200));
-            }
-            while Instant::now() < scheduled {
-                std::hint::spin_loop();
-            }
-            jitters.record(Instant::now().saturating_duration_since(scheduled).as_nanos() as u64);
-        }
-        let s = plant.state;
-        if in_fault.is_some() {
-            // A restarted node needs the configuration: keep offering it.
-            ep.offer_config().map_err(bridge)?;
-        }
-        let msg = StateMsg {
-            seq: k as u64,
-            t,
-            state: s.to_array(),
-            status: STATE_RUN,
-            _reserved: 0,
-        };
-        let sent = Instant::now();
-        ep.publish_state(&msg).map_err(bridge)?;
-        let deadline = match opts.mode {
-            HilMode::Lockstep => sent + opts.deadline,
-            // The end of the tick; a plant that itself started the tick late still gives
-            // the controller half a period (the overrun is the plant's, and counted).
-            HilMode::Paced => {
-                let end = start + period * (k as u32 + 1);
-                if end < sent + period / 2 {
-                    overruns += 1;
-                    sent + period / 2
-                } else {
-                    end
-                }
-            }
-        };
-        let w = ep.wait_command(k as u64, deadline, opts.wait).map_err(bridge)?;
-        let stale = w.stale;
-        stale_commands += w.stale;
-        duplicate_commands += w.duplicates;
-        future_commands += w.future;
-        if w.stale > 0 || w.reply.is_some() {
-            last_heard = Instant::now();
-        }
-        match w.reply {
-            Some(c) => {
-                round_trips.record(sent.elapsed().as_nanos() as u64);
-                consecutive = 0;
-                silent = 0;
-                if in_fault.take().is_some() {
-                    if let Some(f) = faults.last_mut() {
-                        f.resumed_tick = Some(k);
-                    }
-                    log::warn!("plant: a controller node answers again at tick {k}; resuming");
-                }
-                applied = (c.tau_x, c.tau_z);
-                step_ns_sum += c.step_ns as f64;
-                answered += 1;
-                precision_bits = c.precision_bits;
-                fallbacks += (c.status == 1) as usize;
-                last_answered = Some(k);
-                last = Some(c);
-            }
-            None => {
-                misses += 1;
-                consecutive += 1;
-                if stale > 0 {
-                    // A late answer: slow, not stalled.
-                    silent = 0;
-                } else {
-                    silent += 1;
-                }
-                if in_fault.is_none() {
-                    // Dead or stalled? A dead node's process is gone, or iceoryx2's dead-node
-                    // cleanup finds it; a stalled one is alive and silent.
-                    let died = child.exited() || {
-                        ep.cleanup_dead_nodes();
-                        ep.controller_alive() != Some(true)
-                    };
-                    let stalled = silent >= opts.stall_ticks && last_heard.elapsed() >= STALL_MIN_SILENCE;
-                    if died || stalled {
-                        let kind = if died { "died" } else { "stalled" };
-                        log::warn!(
-                            "plant: controller {kind} (detected at tick {k}, {consecutive} missed deadline(s)); applying the safe command"
-                        );
-                        faults.push(Fault {
-                            kind: kind.into(),
-                            tick: k,
-                            t,
-                            last_answered_tick: last_answered,
-                            detected_after_ticks: consecutive,
-                            resumed_tick: None,
-                        });
-                        in_fault = Some(Instant::now());
-                    }
-                }
-                if in_fault.is_some() {
-                    applied = opts.safe_command;
-                }
-                // Otherwise: zero-order hold of the last command.
-            }
-        }
-        let tele = last.unwrap_or_default();
-        done += 1;
-        if k == ticks.min(MEMORY_WARMUP_TICKS) {
-            memory.plant_rss_kib_start = rss_kib(std::process::id());
-            memory.node_rss_kib_start = node_pid.and_then(rss_kib);
-        }
-        let row = Row {
-            t,
-            x: s.x,
-            y: s.y,
-            psi: s.psi,
-            u: s.u,
-            v: s.v,
-            r: s.r,
-            tau_x: applied.0,
-            tau_z: applied.1,
-            psi_d: tele.psi_d,
-            u_d: tele.u_d,
-            y_e: tele.y_e,
-            leg: tele.leg as usize,
-            pc: tele.pc,
-            qp_iter_heading: if last_answered == Some(k) {
-                tele.qp_iter_heading
-            } else {
-                0
-            },
-            qp_iter_surge: if last_answered == Some(k) {
-                tele.qp_iter_surge
-            } else {
-                0
-            },
-        };
-        if opts.keep_trajectory {
-            rows.push(row);
-        }
-        if let Some(since) = in_fault {
-            if opts.on_fault == OnFault::Stop {
-                failed = Some(format!("controller fault at tick {k} (t = {t:.1} s)"));
-                break;
-            }
-            if since.elapsed() > opts.reconnect_timeout {
-                failed = Some(format!(
-                    "no controller node reconnected within {:.1} s after the fault at tick {}",
-                    opts.reconnect_timeout.as_secs_f64(),
-                    faults.last().map_or(k, |f| f.tick)
-                ));
-                break;
-            }
-        }
-        let f = dist.sample();
-        plant.advance(applied.0, applied.1, f, scenario.ts);
-        if let Some(why) = crate::sim::non_finite(&plant.state, t + scenario.ts) {
-            failed = Some(why);
-            break;
-        }
-        if last_answered == Some(k) && tele.status != 0 {
-            not_optimal += 1;
-        }
-    }
+    let end = run_loop(scenario, opts.seed, &mut port, &mut sink, stop)?;
+    let rows = sink.finish()?;
     let wall = start.elapsed().as_secs_f64();
     // End of run: the node exits on this (a dead plant is noticed by the node itself).
-    let _ = ep.publish_state(&StateMsg {
-        seq: done as u64,
-        t: done as f64 * scenario.ts,
-        state: plant.state.to_array(),
+    let _ = port.link.send_state(&StateMsg {
+        run_id,
+        seq: end.ticks as u64,
+        t: end.ticks as f64 * port.ts,
+        state: end.final_state.to_array(),
+        sent_ns: monotonic_ns(),
         status: STATE_END,
         _reserved: 0,
     });
-    memory.plant_rss_kib_end = rss_kib(std::process::id());
-    memory.node_rss_kib_end = node_pid.and_then(rss_kib);
-    drop(child);
+    port.memory.plant_rss_kib_end = rss_kib(std::process::id());
+    port.memory.node_rss_kib_end = port.child.pid().and_then(rss_kib);
+    let paced = opts.mode == HilMode::Paced;
     let ipc = IpcSummary {
-        mode: match opts.mode {
-            HilMode::Lockstep => "lockstep".into(),
-            HilMode::Paced => "paced".into(),
-        },
-        wait: if opts.wait == WaitMode::Poll {
-            "poll".into()
-        } else {
-            "event".into()
-        },
+        mode: opts.mode.name().into(),
+        wait: opts.wait.name().into(),
+        link: port.link.name(),
         service,
-        ticks: done,
-        deadline_misses: misses,
-        plant_overruns: overruns,
-        stale_commands,
-        duplicate_commands,
-        future_commands,
-        round_trip_ns: round_trips.percentiles(),
-        tick_jitter_ns: (opts.mode == HilMode::Paced).then(|| jitters.percentiles()),
-        controller_step_ns_mean: if answered > 0 {
-            step_ns_sum / answered as f64
+        run_id: format!("{run_id:016x}"),
+        ticks: end.ticks,
+        deadline_misses: port.deadline_misses,
+        plant_overruns: port.pacer.overruns,
+        stale_commands: port.stale,
+        duplicate_commands: port.duplicates,
+        future_commands: port.future,
+        foreign_commands: port.foreign,
+        bad_commands: port.monitor.bad_commands,
+        round_trip_ns: port.round_trips.percentiles(),
+        tick_jitter_ns: paced.then(|| port.pacer.jitter.percentiles()),
+        controller_step_ns_mean: if port.answered > 0 {
+            port.step_ns_sum / port.answered as f64
         } else {
             0.0
         },
-        ticks_per_second: done as f64 / wall.max(1e-9),
-        memory,
-        faults,
+        ticks_per_second: end.ticks as f64 / wall.max(1e-9),
+        memory: port.memory,
+        faults: std::mem::take(&mut port.monitor.faults),
     };
+    let precision = port.precision().to_string();
     let sim = SimResult {
-        waypoints_reached: last.map_or(0, |c| c.waypoints_reached as usize),
-        final_state: plant.state,
+        waypoints_reached: port.waypoints_reached,
+        final_state: end.final_state,
         rows,
-        qp_fallbacks: fallbacks,
-        qp_not_optimal: not_optimal,
+        qp_fallbacks: port.fallbacks,
+        qp_not_optimal: port.not_optimal,
         invalid_measurements: 0,
-        failure: failed.clone(),
+        failure: end.failure.clone(),
+        stopped: end.stopped,
         timing: Timing {
             run_wall_s: wall,
             ..Timing::default()
         },
     };
-    let precision = match precision_bits {
-        32 => "f32",
-        _ => "f64",
-    };
+    drop(port);
     Ok(HilResult {
         sim,
-        precision: precision.into(),
+        precision,
         ipc,
-        failed,
+        failed: end.failure,
     })
 }

@@ -11,6 +11,7 @@ pub mod replay;
 pub mod report;
 pub mod scenario;
 pub mod sim;
+pub mod stepping;
 
 pub use error::PlantError;
 pub use scenario::Scenario;

@@ -3,14 +3,15 @@
 use clap::{Parser, Subcommand, ValueEnum};
 use controller::{ParamSet, SurgeMethod, VesselParams, VesselState};
 use plant::figures::{write_figures, Track, FIGURES};
-use plant::hil::{run_hil, HilMode, HilOptions, OnFault};
+use plant::hil::{run_hil, HilMode, HilOptions, OnFault, LOCKSTEP_DEADLINE};
 use plant::metrics::{summarize, Summary};
 use plant::names::value_parser as named;
-use plant::output::{ensure_dir, remove_owned, write_summary, write_trajectory};
+use plant::output::{ensure_dir, remove_owned, write_summary};
 use plant::replay::{read_inputs, replay, write_states};
 use plant::report::{comparison_csv, comparison_markdown, path_verdict};
 use plant::scenario::{Scenario, BUILTIN};
 use plant::{simulate, PlantError, Precision, SimOptions, SimResult};
+use shm_bridge::signals::{signal_name, StopFlag};
 use shm_bridge::WaitMode;
 use std::io::{BufWriter, IsTerminal};
 use std::path::{Path, PathBuf};
@@ -99,6 +100,10 @@ enum Command {
         out: Option<PathBuf>,
     },
     /// The plant process driving a controller-node process over iceoryx2 shared memory.
+    ///
+    /// One plant and one controller node own a service: a second of either is refused (exit
+    /// 2, naming the pid that owns it). SIGINT/SIGTERM stop the run at the next tick with
+    /// every row so far (exit 130 / 143).
     Hil {
         /// A built-in scenario name or a TOML scenario file.
         #[arg(long, value_name = "NAME|FILE.toml")]
@@ -106,16 +111,19 @@ enum Command {
         /// The surge controller: mbd (model-based decoupling) or smpc (standard MPC).
         #[arg(long, value_parser = named::<SurgeMethod>())]
         controller: SurgeMethod,
-        /// lockstep: as fast as the two processes go; paced: a fixed wall-clock tick of Ts / rate-scale.
+        /// lockstep: each tick waits for its command (the trajectory equals `simulate`'s);
+        /// paced: a fixed wall-clock tick of Ts / rate-scale.
         #[arg(long, value_enum)]
         mode: ModeArg,
-        /// Paced: run the 10 Hz loop at this multiple of real time.
+        /// Paced: run the 10 Hz loop at this multiple of real time (0.001 to 10000, and a
+        /// period of at least 10 us).
         #[arg(long, default_value_t = 1.0)]
         rate_scale: f64,
         /// Start controller-node as a child process (always reaped).
         #[arg(long, conflicts_with = "service", required_unless_present = "service")]
         spawn_controller: bool,
-        /// Connect to a controller node started by hand: `controller-node --service NAME`.
+        /// Connect to a controller node started by hand: `controller-node --service NAME`
+        /// (printable ASCII, at most 112 bytes).
         #[arg(long, value_name = "NAME")]
         service: Option<String>,
         /// Block on iceoryx2 events, or busy-poll for the lowest latency.
@@ -128,22 +136,25 @@ enum Command {
         /// Overrides the scenario's disturbance seed.
         #[arg(long)]
         seed: Option<u64>,
-        /// Lockstep: a command later than this is a deadline miss [default: Ts].
+        /// Lockstep: a command not there after this long is a controller fault (0 to 3.6e6 ms)
+        /// [default: 1000].
         #[arg(long, value_name = "MS")]
         deadline_ms: Option<f64>,
-        /// Seconds to wait for the controller node to connect.
+        /// Seconds to wait for the controller node to connect (0 to 3600).
         #[arg(long, default_value_t = 10.0)]
         connect_timeout: f64,
         /// On a controller fault: stop (write the files, exit 1) or wait for a restarted node.
         #[arg(long, value_enum, default_value = "stop")]
         on_fault: OnFaultArg,
-        /// With --on-fault wait: seconds to wait for a restarted controller node.
+        /// With --on-fault wait: seconds to wait for a restarted controller node (0 to 3600).
         #[arg(long, default_value_t = 30.0)]
         reconnect_timeout: f64,
-        /// The command applied after a fault.
+        /// The command applied after a fault, within the scenario's limits (|tau_x| <=
+        /// surge.tau_max, |tau_z| <= heading.tau_max).
         #[arg(long, value_name = "TAU_X,TAU_Z", default_value = "0,0")]
         safe_command: String,
-        /// Ticks without any message from a live controller that make it stalled (at least 20 ms).
+        /// Paced: ticks without any message from a live controller that make it stalled
+        /// (and at least 200 ms; 1 to 1000000).
         #[arg(long, default_value_t = 3)]
         stall_ticks: u32,
         /// Keep no rows (soak runs: constant memory); writes summary.json only.
@@ -196,7 +207,9 @@ fn run(cli: Cli) -> Result<(), PlantError> {
         } => {
             let sc = Scenario::load(&scenario)?;
             let out = out.unwrap_or_else(|| PathBuf::from(format!("out/{}-{}", sc.name, controller.name())));
-            let (summary, result) = simulate_to(&sc, controller, precision, seed, &out, dump_qp.as_deref())?;
+            let stop = stop_flag()?;
+            let (summary, result) =
+                simulate_to(&sc, controller, precision, seed, &out, dump_qp.as_deref(), &stop)?;
             let figures = if plot {
                 let track = Track {
                     label: controller.label(),
@@ -223,14 +236,7 @@ fn run(cli: Cli) -> Result<(), PlantError> {
                 summary.constraint_violations,
                 out.display()
             );
-            match summary.failure {
-                Some(why) => Err(PlantError::run(format!(
-                    "{why}; the {} rows before it are in {}",
-                    summary.ticks,
-                    out.display()
-                ))),
-                None => Ok(()),
-            }
+            ended(&summary, &out)
         }
         Command::Compare {
             scenario,
@@ -245,12 +251,13 @@ fn run(cli: Cli) -> Result<(), PlantError> {
                 let mut report = String::from("# SMPC against MBD on every built-in scenario\n\n");
                 report += "Each scenario's directory holds `table.md`, `table.csv`, the figures, and \
                            `smpc/` and `mbd/` with `trajectory.csv` and `summary.json`.\n\n";
-                let progress = progress_bar(BUILTIN.len() as u64);
+                let progress = progress_bar(BUILTIN.len() as u64, "scenarios");
+                let stop = stop_flag()?;
                 let mut failures = Vec::new();
                 for name in BUILTIN {
                     progress.set_message(name);
                     let sc = Scenario::builtin(name).expect("built-in");
-                    let cmp = compare_to(&sc, seed, &out.join(name))?;
+                    let cmp = compare_to(&sc, seed, &out.join(name), &stop)?;
                     report += &cmp.markdown;
                     report += &figure_links(name);
                     report += "\n";
@@ -261,6 +268,17 @@ fn run(cli: Cli) -> Result<(), PlantError> {
                     });
                     failures.extend(cmp.failures);
                     progress.inc(1);
+                    if let Some(sig) = stop.requested() {
+                        progress.finish_and_clear();
+                        return Err(PlantError::signal(
+                            sig,
+                            format!(
+                                "{} during {name}: stopped; what ran is in {}",
+                                signal_name(sig),
+                                out.display()
+                            ),
+                        ));
+                    }
                 }
                 progress.finish_and_clear();
                 let path = out.join("report.md");
@@ -271,13 +289,20 @@ fn run(cli: Cli) -> Result<(), PlantError> {
             }
             let sc = Scenario::load(scenario.as_deref().unwrap_or_default())?;
             let out = out.unwrap_or_else(|| PathBuf::from(format!("out/compare-{}", sc.name)));
-            let cmp = compare_to(&sc, seed, &out)?;
+            let stop = stop_flag()?;
+            let cmp = compare_to(&sc, seed, &out, &stop)?;
             print!("{}", cmp.markdown);
             println!(
                 "-> {} (table.md, table.csv, {}, smpc/, mbd/)",
                 out.display(),
                 FIGURES.map(|f| f.file).join(", ")
             );
+            if let Some(sig) = stop.requested() {
+                return Err(PlantError::signal(
+                    sig,
+                    format!("{}: stopped; what ran is in {}", signal_name(sig), out.display()),
+                ));
+            }
             failed_runs(cmp.failures)
         }
         Command::Hil {
@@ -300,25 +325,56 @@ fn run(cli: Cli) -> Result<(), PlantError> {
             out,
         } => {
             let sc = Scenario::load(&scenario)?;
-            if !(rate_scale.is_finite() && rate_scale > 0.0) {
+            let precision = precision.unwrap_or(Precision::F64);
+            // The spawned node builds its controller in its own float type: check the
+            // scenario in it before anything starts.
+            sc.check(precision)
+                .map_err(|e| PlantError::usage(format!("scenario {}: {e}", sc.name)))?;
+            let (tx, tz) = parse_pair(&safe_command, "--safe-command")?;
+            if tx.abs() > sc.surge.tau_max || tz.abs() > sc.heading.tau_max {
                 return Err(PlantError::usage(format!(
-                    "--rate-scale must be positive, got {rate_scale}"
+                    "--safe-command {tx},{tz} is outside the scenario's limits |tau_x| <= {}, |tau_z| <= {}",
+                    sc.surge.tau_max, sc.heading.tau_max
                 )));
             }
-            let safe = parse_pair(&safe_command, "--safe-command")?;
-            let deadline = deadline_ms.unwrap_or(sc.ts * 1000.0);
-            if !(deadline.is_finite() && deadline > 0.0) {
-                return Err(PlantError::usage(format!(
-                    "--deadline-ms must be positive, got {deadline}"
-                )));
-            }
-            for (name, v) in [
-                ("--connect-timeout", connect_timeout),
-                ("--reconnect-timeout", reconnect_timeout),
-            ] {
-                if !(v.is_finite() && v >= 0.0) {
-                    return Err(PlantError::usage(format!("{name} must be >= 0, got {v}")));
+            let secs = |name: &str, v: f64, lo: f64, hi: f64| -> Result<Duration, PlantError> {
+                if v.is_finite() && (lo..=hi).contains(&v) {
+                    Ok(Duration::from_secs_f64(v))
+                } else {
+                    Err(PlantError::usage(format!(
+                        "{name} must be in [{lo}, {hi}], got {v}"
+                    )))
                 }
+            };
+            if !(1e-3..=1e4).contains(&rate_scale) {
+                return Err(PlantError::usage(format!(
+                    "--rate-scale must be in [0.001, 10000], got {rate_scale}"
+                )));
+            }
+            if sc.ts / rate_scale < 1e-5 {
+                return Err(PlantError::usage(format!(
+                    "--rate-scale {rate_scale} makes a period of {:.3e} s: at least 10 us",
+                    sc.ts / rate_scale
+                )));
+            }
+            let deadline = match deadline_ms {
+                None => LOCKSTEP_DEADLINE,
+                Some(ms) => {
+                    if !(ms.is_finite() && ms > 0.0 && ms <= 3.6e6) {
+                        return Err(PlantError::usage(format!(
+                            "--deadline-ms must be in (0, 3600000], got {ms}"
+                        )));
+                    }
+                    Duration::from_secs_f64(ms / 1000.0)
+                }
+            };
+            if !(1..=1_000_000).contains(&stall_ticks) {
+                return Err(PlantError::usage(format!(
+                    "--stall-ticks must be in [1, 1000000], got {stall_ticks}"
+                )));
+            }
+            if let Some(s) = &service {
+                shm_bridge::iceoryx::validate_service(s).map_err(|e| PlantError::usage(e.to_string()))?;
             }
             let opts = HilOptions {
                 method: controller,
@@ -333,33 +389,41 @@ fn run(cli: Cli) -> Result<(), PlantError> {
                 },
                 spawn: spawn_controller,
                 service,
-                precision: precision.unwrap_or(Precision::F64).name(),
+                precision,
                 seed,
-                deadline: Duration::from_secs_f64(deadline / 1000.0),
-                connect_timeout: Duration::from_secs_f64(connect_timeout),
+                deadline,
+                connect_timeout: secs("--connect-timeout", connect_timeout, 0.0, 3600.0)?,
                 on_fault: match on_fault {
                     OnFaultArg::Stop => OnFault::Stop,
                     OnFaultArg::Wait => OnFault::Wait,
                 },
-                reconnect_timeout: Duration::from_secs_f64(reconnect_timeout),
-                safe_command: safe,
-                stall_ticks: stall_ticks.max(1),
+                reconnect_timeout: secs("--reconnect-timeout", reconnect_timeout, 0.0, 3600.0)?,
+                safe_command: (tx, tz),
+                stall_ticks,
                 keep_trajectory: !no_trajectory,
             };
             let out =
                 out.unwrap_or_else(|| PathBuf::from(format!("out/{}-{}-hil", sc.name, controller.name())));
             ensure_dir(&out)?;
-            let res = run_hil(&sc, &opts)?;
-            if !no_trajectory {
-                write_trajectory(&out.join("trajectory.csv"), &res.sim.rows)?;
-            }
+            remove_owned(&out, &["trajectory.csv", "summary.json"])?;
+            let stop = stop_flag()?;
+            let trajectory = out.join("trajectory.csv");
+            let progress = progress_bar(sc.ticks() as u64, "ticks");
+            let res = run_hil(
+                &sc,
+                &opts,
+                (!no_trajectory).then_some(trajectory.as_path()),
+                &stop,
+                &progress,
+            )?;
+            progress.finish_and_clear();
             let mut summary = summarize(&sc, controller.name(), &res.precision, &res.sim, false);
             summary.ticks = res.ipc.ticks;
             summary.ipc = Some(res.ipc.clone());
             write_summary(&out.join("summary.json"), &summary)?;
             let ipc = &res.ipc;
             println!(
-                "{} {} hil {}: {} ticks ({:.0}/s), round trip p50 {:.1} us p99 {:.1} us, {} deadline misses, {} fault(s), {} of {} way-points -> {}",
+                "{} {} hil {}: {} ticks ({:.0}/s), round trip p50 {:.1} us p99 {:.1} us, {} deadline misses, {} fault(s), {} -> {}",
                 summary.scenario,
                 summary.controller,
                 ipc.mode,
@@ -369,14 +433,10 @@ fn run(cli: Cli) -> Result<(), PlantError> {
                 ipc.round_trip_ns.p99 as f64 / 1e3,
                 ipc.deadline_misses,
                 ipc.faults.len(),
-                summary.waypoints_reached,
-                sc.waypoints.len() - 1,
+                path_verdict(&summary),
                 out.display()
             );
-            match res.failed {
-                Some(why) => Err(PlantError::run(why)),
-                None => Ok(()),
-            }
+            ended(&summary, &out)
         }
         Command::Replay {
             inputs,
@@ -457,6 +517,7 @@ fn simulate_to(
     seed: Option<u64>,
     out: &Path,
     dump_qp: Option<&Path>,
+    stop: &StopFlag,
 ) -> Result<(Summary, SimResult), PlantError> {
     ensure_dir(out)?;
     // What an earlier run left here is not this run's: its figures beside new data would
@@ -470,6 +531,7 @@ fn simulate_to(
         })?)),
         None => None,
     };
+    let trajectory = out.join("trajectory.csv");
     let result = simulate(
         sc,
         SimOptions {
@@ -477,12 +539,14 @@ fn simulate_to(
             precision,
             seed,
             dump_qp: dump.as_mut().map(|w| w as &mut dyn std::io::Write),
+            trajectory: Some(&trajectory),
+            keep_rows: true,
+            stop: stop.clone(),
         },
     )?;
     if let Some(mut w) = dump {
         std::io::Write::flush(&mut w).map_err(|e| PlantError::run(format!("--dump-qp: {e}")))?;
     }
-    write_trajectory(&out.join("trajectory.csv"), &result.rows)?;
     let summary = summarize(sc, controller.name(), precision.name(), &result, true);
     write_summary(&out.join("summary.json"), &summary)?;
     Ok((summary, result))
@@ -499,41 +563,51 @@ struct Comparison {
 
 /// Runs SMPC and MBD into DIR/smpc and DIR/mbd and writes DIR/table.md, DIR/table.csv and
 /// the figures. A run that ends early is reported, not fatal: what it computed is written.
-fn compare_to(sc: &Scenario, seed: Option<u64>, out: &Path) -> Result<Comparison, PlantError> {
+fn compare_to(
+    sc: &Scenario,
+    seed: Option<u64>,
+    out: &Path,
+    stop: &StopFlag,
+) -> Result<Comparison, PlantError> {
     ensure_dir(out)?;
     remove_owned(out, &["table.md", "table.csv"])?;
-    let (smpc, smpc_run) = simulate_to(
-        sc,
-        SurgeMethod::Smpc,
-        Precision::F64,
-        seed,
-        &out.join("smpc"),
-        None,
-    )?;
-    let (mbd, mbd_run) = simulate_to(sc, SurgeMethod::Mbd, Precision::F64, seed, &out.join("mbd"), None)?;
-    let runs = [("SMPC", &smpc), ("MBD", &mbd)];
+    let mut done: Vec<(SurgeMethod, Summary, SimResult)> = Vec::new();
+    for method in [SurgeMethod::Smpc, SurgeMethod::Mbd] {
+        let (summary, run) = simulate_to(
+            sc,
+            method,
+            Precision::F64,
+            seed,
+            &out.join(method.name()),
+            None,
+            stop,
+        )?;
+        done.push((method, summary, run));
+        if stop.requested().is_some() {
+            // The tables of what ran; no figures of a half-done comparison.
+            break;
+        }
+    }
+    let runs: Vec<(&str, &Summary)> = done.iter().map(|(m, s, _)| (m.label(), s)).collect();
     let (md, csv) = (comparison_markdown(&sc.name, &runs), comparison_csv(&runs));
     for (file, text) in [("table.md", &md), ("table.csv", &csv)] {
         let path = out.join(file);
         std::fs::write(&path, text)
             .map_err(|e| PlantError::run(format!("cannot write {}: {e}", path.display())))?;
     }
-    let tracks = [
-        Track {
-            label: "SMPC",
-            rows: &smpc_run.rows,
-            method: SurgeMethod::Smpc,
-            precision: Precision::F64,
-        },
-        Track {
-            label: "MBD",
-            rows: &mbd_run.rows,
-            method: SurgeMethod::Mbd,
-            precision: Precision::F64,
-        },
-    ];
-    let files = write_figures(sc, &tracks, out)?;
-    log::info!("{}: {} figures in {}", sc.name, files.len(), out.display());
+    if stop.requested().is_none() {
+        let tracks: Vec<Track> = done
+            .iter()
+            .map(|(m, _, run)| Track {
+                label: m.label(),
+                rows: &run.rows,
+                method: *m,
+                precision: Precision::F64,
+            })
+            .collect();
+        let files = write_figures(sc, &tracks, out)?;
+        log::info!("{}: {} figures in {}", sc.name, files.len(), out.display());
+    }
     let lines = runs
         .iter()
         .map(|(label, s)| {
@@ -583,15 +657,45 @@ fn figure_links(dir: &str) -> String {
 }
 
 /// A progress bar on stderr when it is a terminal; hidden otherwise.
-fn progress_bar(len: u64) -> indicatif::ProgressBar {
+fn progress_bar(len: u64, unit: &str) -> indicatif::ProgressBar {
     if !std::io::stderr().is_terminal() {
         return indicatif::ProgressBar::hidden();
     }
     let bar = indicatif::ProgressBar::new(len);
-    if let Ok(style) =
-        indicatif::ProgressStyle::with_template("{elapsed:>4} [{bar:30}] {pos}/{len} scenarios  {msg}")
-    {
+    if let Ok(style) = indicatif::ProgressStyle::with_template(&format!(
+        "{{elapsed:>4}} [{{bar:30}}] {{pos}}/{{len}} {unit}  {{msg}}"
+    )) {
         bar.set_style(style.progress_chars("=> "));
     }
     bar
+}
+
+/// SIGINT and SIGTERM stop a run at the next tick boundary from now on.
+fn stop_flag() -> Result<StopFlag, PlantError> {
+    StopFlag::install().map_err(|e| PlantError::run(format!("cannot catch signals: {e}")))
+}
+
+/// The exit of a run whose files are written: 128 + signal if a signal stopped it, 1 if it
+/// ended early, else success.
+fn ended(summary: &Summary, out: &Path) -> Result<(), PlantError> {
+    if let Some(s) = &summary.stopped {
+        return Err(PlantError::signal(
+            s.signo,
+            format!(
+                "{} at tick {}: the run stopped there; its {} rows and summary are in {}",
+                s.signal,
+                s.tick,
+                summary.ticks,
+                out.display()
+            ),
+        ));
+    }
+    match &summary.failure {
+        Some(why) => Err(PlantError::run(format!(
+            "{why}; the {} rows before it are in {}",
+            summary.ticks,
+            out.display()
+        ))),
+        None => Ok(()),
+    }
 }

@@ -73,6 +73,9 @@ pub struct Summary {
     /// Why the run ended before its duration (its rows up to then were kept), if it did.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub failure: Option<String>,
+    /// The SIGINT/SIGTERM that stopped the run at a tick boundary, if one did.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stopped: Option<crate::stepping::Stopped>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub timing: Option<Timing>,
     /// The shared-memory link of a `plant hil` run.
@@ -249,6 +252,7 @@ pub fn summarize(
         qp_iterations_max: qp_max,
         qp_fallbacks: result.qp_fallbacks,
         failure: result.failure.clone(),
+        stopped: result.stopped.clone(),
         timing: with_timing.then_some(result.timing),
         ipc: None,
     }

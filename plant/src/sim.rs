@@ -3,6 +3,7 @@
 
 use crate::error::PlantError;
 use crate::scenario::{Disturbance, Scenario};
+use crate::stepping::{run_loop, ControlPort, Exchange, RowSink, Stopped, TickTelemetry};
 use controller::qp::QpStatus;
 use controller::{
     Clock, Measurement, PaperController, Real, StepOutput, StepStatus, SurgeMethod, Vessel, VesselParams,
@@ -13,7 +14,9 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use serde::Serialize;
+use shm_bridge::signals::StopFlag;
 use std::io::Write;
+use std::path::Path;
 use std::time::Instant;
 
 /// The plant's integration step, s.
@@ -89,6 +92,8 @@ pub struct SimResult {
     pub timing: Timing,
     /// Why the run ended early (the rows up to then are kept), if it did.
     pub failure: Option<String>,
+    /// The stop request that ended it, if one did.
+    pub stopped: Option<Stopped>,
 }
 
 /// Options of one run.
@@ -99,6 +104,27 @@ pub struct SimOptions<'a> {
     pub seed: Option<u64>,
     /// Where `--dump-qp` writes its JSON lines.
     pub dump_qp: Option<&'a mut dyn Write>,
+    /// Stream the rows to this trajectory.csv as the run goes.
+    pub trajectory: Option<&'a Path>,
+    /// Keep the rows in [`SimResult::rows`] (for metrics and figures).
+    pub keep_rows: bool,
+    /// SIGINT/SIGTERM: the run stops at the next tick boundary.
+    pub stop: StopFlag,
+}
+
+impl Default for SimOptions<'_> {
+    /// MBD in f64, the scenario's seed, rows kept, nothing written, no signal watched.
+    fn default() -> Self {
+        SimOptions {
+            method: SurgeMethod::Mbd,
+            precision: Precision::F64,
+            seed: None,
+            dump_qp: None,
+            trajectory: None,
+            keep_rows: true,
+            stop: StopFlag::never(),
+        }
+    }
 }
 
 /// The seeded disturbance of section 4: band-limited white noise of power P (samples
@@ -190,86 +216,102 @@ pub fn simulate(scenario: &Scenario, opts: SimOptions<'_>) -> Result<SimResult, 
     }
 }
 
-fn run<T: Real>(scenario: &Scenario, mut opts: SimOptions<'_>) -> Result<SimResult, PlantError> {
-    // Built (and so checked) in the run's own float type: a value that f32 cannot hold is
-    // refused here, naming the field, rather than falling back on every tick.
-    let mut ctl = scenario
-        .build_controller::<T>(opts.method)
-        .map_err(|e| PlantError::usage(format!("scenario {}: {e}", scenario.name)))?;
-    let (mut plant, mut dist) = Plant::for_scenario(scenario, opts.seed)?;
-    let ticks = scenario.ticks();
-    let mut rows = Vec::with_capacity(ticks);
-    let mut timing = Timing::default();
-    let mut clock = WallClock(Instant::now());
-    let (mut fallbacks, mut not_optimal, mut invalid) = (0, 0, 0);
-    let mut tick_ns_sum = 0.0;
-    let mut failure = None;
-    let run_start = Instant::now();
-    for k in 0..ticks {
-        let t = k as f64 * scenario.ts;
-        let s = plant.state;
+/// The controller in this process, called directly: the in-process [`ControlPort`], with
+/// the wall-clock timing of its stages and the QP export.
+struct InProcess<'a, T: Real> {
+    ctl: Box<PaperController<T>>,
+    clock: WallClock,
+    timing: Timing,
+    tick_ns_sum: f64,
+    fallbacks: usize,
+    not_optimal: usize,
+    invalid: usize,
+    dump_qp: Option<&'a mut dyn Write>,
+}
+
+impl<T: Real> ControlPort for InProcess<'_, T> {
+    fn exchange(
+        &mut self,
+        k: usize,
+        t: f64,
+        s: &VesselState<f64>,
+        _stop: &StopFlag,
+    ) -> Result<Exchange, PlantError> {
         let m = Measurement::of_state(T::of(t), s.to_array().map(T::of));
-        let t0 = clock.now_ns();
-        let out: StepOutput<T> = ctl.step(&m, &mut clock);
-        let tick_ns = clock.now_ns().saturating_sub(t0);
+        let t0 = self.clock.now_ns();
+        let out: StepOutput<T> = self.ctl.step(&m, &mut self.clock);
+        let tick_ns = self.clock.now_ns().saturating_sub(t0);
         let tm = &out.telemetry;
+        let timing = &mut self.timing;
         timing.tick_ns_max = timing.tick_ns_max.max(tick_ns);
         timing.heading_solve_ns_max = timing.heading_solve_ns_max.max(tm.heading_solve_ns);
         timing.surge_solve_ns_max = timing.surge_solve_ns_max.max(tm.surge_solve_ns);
         timing.predictor_ns_max = timing.predictor_ns_max.max(tm.predictor_ns);
-        tick_ns_sum += tick_ns as f64;
+        self.tick_ns_sum += tick_ns as f64;
         match out.status {
-            StepStatus::QpFallback => fallbacks += 1,
-            StepStatus::InvalidMeasurement => invalid += 1,
+            StepStatus::QpFallback => self.fallbacks += 1,
+            StepStatus::InvalidMeasurement => self.invalid += 1,
             _ => {}
         }
         if tm.heading_qp.status != QpStatus::Optimal || tm.surge_qp.status != QpStatus::Optimal {
-            not_optimal += 1;
+            self.not_optimal += 1;
         }
-        if let Some(w) = opts.dump_qp.as_deref_mut() {
-            dump_qps(w, &ctl, k, &out).map_err(|e| PlantError::run(format!("--dump-qp: {e}")))?;
+        if let Some(w) = self.dump_qp.as_deref_mut() {
+            dump_qps(w, &self.ctl, k, &out).map_err(|e| PlantError::run(format!("--dump-qp: {e}")))?;
         }
-        let (tau_x, tau_z) = (out.command.tau_x.as_f64(), out.command.tau_z.as_f64());
-        rows.push(Row {
-            t,
-            x: s.x,
-            y: s.y,
-            psi: s.psi,
-            u: s.u,
-            v: s.v,
-            r: s.r,
-            tau_x,
-            tau_z,
-            psi_d: tm.guidance.psi_d.as_f64(),
-            u_d: tm.u_d.as_f64(),
-            y_e: tm.guidance.y_e.as_f64(),
-            leg: tm.guidance.leg,
-            pc: tm.pc.as_f64(),
-            qp_iter_heading: tm.heading_qp.iterations,
-            qp_iter_surge: tm.surge_qp.iterations,
-        });
-        let f = dist.sample();
-        plant.advance(tau_x, tau_z, f, scenario.ts);
-        if let Some(why) = non_finite(&plant.state, t + scenario.ts) {
-            failure = Some(why);
-            break;
-        }
+        Ok(Exchange {
+            command: Some((out.command.tau_x.as_f64(), out.command.tau_z.as_f64())),
+            telemetry: TickTelemetry {
+                psi_d: tm.guidance.psi_d.as_f64(),
+                u_d: tm.u_d.as_f64(),
+                y_e: tm.guidance.y_e.as_f64(),
+                leg: tm.guidance.leg,
+                pc: tm.pc.as_f64(),
+                qp_iter_heading: tm.heading_qp.iterations,
+                qp_iter_surge: tm.surge_qp.iterations,
+            },
+            end_after: None,
+        })
     }
+}
+
+fn run<T: Real>(scenario: &Scenario, opts: SimOptions<'_>) -> Result<SimResult, PlantError> {
+    // Built (and so checked) in the run's own float type: a value that f32 cannot hold is
+    // refused here, naming the field, rather than falling back on every tick.
+    let ctl = scenario
+        .build_controller::<T>(opts.method)
+        .map_err(|e| PlantError::usage(format!("scenario {}: {e}", scenario.name)))?;
+    let mut port = InProcess {
+        ctl,
+        clock: WallClock(Instant::now()),
+        timing: Timing::default(),
+        tick_ns_sum: 0.0,
+        fallbacks: 0,
+        not_optimal: 0,
+        invalid: 0,
+        dump_qp: opts.dump_qp,
+    };
+    let mut sink = RowSink::new(opts.trajectory, opts.keep_rows)?;
+    let run_start = Instant::now();
+    let end = run_loop(scenario, opts.seed, &mut port, &mut sink, &opts.stop)?;
+    let rows = sink.finish()?;
+    let mut timing = port.timing;
     timing.run_wall_s = run_start.elapsed().as_secs_f64();
-    timing.tick_ns_mean = if ticks > 0 {
-        tick_ns_sum / ticks as f64
+    timing.tick_ns_mean = if end.ticks > 0 {
+        port.tick_ns_sum / end.ticks as f64
     } else {
         0.0
     };
     Ok(SimResult {
         rows,
-        final_state: plant.state,
-        waypoints_reached: ctl.guidance().waypoints_reached(),
-        qp_fallbacks: fallbacks,
-        qp_not_optimal: not_optimal,
-        invalid_measurements: invalid,
+        final_state: end.final_state,
+        waypoints_reached: port.ctl.guidance().waypoints_reached(),
+        qp_fallbacks: port.fallbacks,
+        qp_not_optimal: port.not_optimal,
+        invalid_measurements: port.invalid,
         timing,
-        failure,
+        failure: end.failure,
+        stopped: end.stopped,
     })
 }
 

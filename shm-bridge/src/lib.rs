@@ -1,12 +1,17 @@
-//! Plant and controller as two processes over iceoryx2 shared memory.
+//! Plant and controller as two processes, over iceoryx2 shared memory.
 //!
-//! [`messages`] holds the `#[repr(C)]`, fixed-size, plain-data messages; [`endpoint`] the
-//! plant and controller sides. The binary `controller-node` hosts the no_std
-//! `controller::Controller` unchanged (the controller crate never links iceoryx2) and
-//! answers each state with a command.
+//! [`messages`] holds the `#[repr(C)]`, fixed-size, plain-data messages and [`link`] the seam
+//! the two sides are written against ([`PlantLink`], [`NodeLink`]); [`iceoryx`] is the
+//! shared-memory link. The binary `controller-node` hosts the no_std `controller::Controller`
+//! unchanged (the controller crate never links iceoryx2) and answers each state with a
+//! command.
 
-pub mod endpoint;
+pub mod clock;
+pub mod iceoryx;
+pub mod link;
 pub mod messages;
+pub mod signals;
 
-pub use endpoint::{BridgeError, CommandWait, ControllerEndpoint, PlantEndpoint, WaitMode};
-pub use messages::{CommandMsg, ConfigMsg, StateMsg, STATE_END, STATE_RUN};
+pub use iceoryx::{IceoryxNode, IceoryxPlant};
+pub use link::{LinkError, NodeLink, Peer, PlantLink, WaitMode};
+pub use messages::{CommandMsg, ConfigMsg, StateMsg, COMMAND_READY, COMMAND_STEP, STATE_END, STATE_RUN};

@@ -1,4 +1,10 @@
-//! The messages that cross shared memory: `#[repr(C)]`, fixed size, plain data.
+//! The messages between the plant and the controller: `#[repr(C)]`, fixed size, plain data
+//! (docs/formats.md gives every field's offset, for monitors in other languages). They do
+//! not depend on how they travel: iceoryx2 shares them as they are; a byte link frames them.
+//!
+//! Every message carries the run id of the plant that started the run, so a message of
+//! another run (a second plant or node on the same service, a stale one) is told apart and
+//! dropped.
 
 use controller::controller::MAX_SPEED_STEPS;
 use controller::guidance::MAX_WAYPOINTS;
@@ -18,12 +24,19 @@ pub const STATE_END: u32 = 1;
 #[derive(ZeroCopySend, Clone, Copy, Debug, Default, PartialEq)]
 #[type_name("mbd_ship::StateMsg")]
 pub struct StateMsg {
+    /// The run (see [`ConfigMsg::run_id`]).
+    pub run_id: u64,
+    /// The tick, from 0.
     pub seq: u64,
     /// Simulated time, s.
     pub t: f64,
-    /// x, y, psi, u, v, r.
+    /// x, y (m, NED), psi (rad), u, v (m/s), r (rad/s).
     pub state: [f64; 6],
+    /// CLOCK_MONOTONIC when the plant sent it, ns ([`crate::clock::monotonic_ns`]).
+    pub sent_ns: u64,
+    /// [`STATE_RUN`] or [`STATE_END`].
     pub status: u32,
+    /// Zero.
     pub _reserved: u32,
 }
 
@@ -38,12 +51,21 @@ pub fn step_status_code(s: StepStatus) -> u32 {
     }
 }
 
+/// `CommandMsg::kind`: the command answering state `seq`.
+pub const COMMAND_STEP: u32 = 0;
+/// `CommandMsg::kind`: the node has the run's configuration and listens for its states (the
+/// handshake; `seq` is 0 and the command fields are unused).
+pub const COMMAND_READY: u32 = 1;
+
 /// Controller -> plant: the command answering state `seq`, with the telemetry the plant
 /// logs in trajectory.csv.
 #[repr(C)]
 #[derive(ZeroCopySend, Clone, Copy, Debug, Default, PartialEq)]
 #[type_name("mbd_ship::CommandMsg")]
 pub struct CommandMsg {
+    /// The run it answers (the node copies it from the configuration).
+    pub run_id: u64,
+    /// The state it answers.
     pub seq: u64,
     pub t: f64,
     pub tau_x: f64,
@@ -60,16 +82,24 @@ pub struct CommandMsg {
     pub status: u32,
     /// 32 or 64: the controller's float type.
     pub precision_bits: u32,
-    pub _reserved: u32,
+    /// [`COMMAND_STEP`] or [`COMMAND_READY`].
+    pub kind: u32,
     /// Wall time of `Controller::step` in the node, ns.
     pub step_ns: u64,
+    /// CLOCK_MONOTONIC when the node sent it, ns: the plant counts a deadline miss from it.
+    pub sent_ns: u64,
+    /// The node's process id.
+    pub node_pid: u32,
+    /// Zero.
+    pub _reserved: u32,
 }
 
 impl CommandMsg {
     /// The message for a controller step.
-    pub fn from_step<T: Real>(seq: u64, t: f64, out: &StepOutput<T>, step_ns: u64) -> Self {
+    pub fn from_step<T: Real>(run_id: u64, seq: u64, t: f64, out: &StepOutput<T>, step_ns: u64) -> Self {
         let tm = &out.telemetry;
         CommandMsg {
+            run_id,
             seq,
             t,
             tau_x: out.command.tau_x.as_f64(),
@@ -84,8 +114,22 @@ impl CommandMsg {
             qp_iter_surge: tm.surge_qp.iterations,
             status: step_status_code(out.status),
             precision_bits: (core::mem::size_of::<T>() * 8) as u32,
-            _reserved: 0,
+            kind: COMMAND_STEP,
             step_ns,
+            sent_ns: 0,
+            node_pid: std::process::id(),
+            _reserved: 0,
+        }
+    }
+
+    /// The handshake of a node that has run `run_id`'s configuration.
+    pub fn ready(run_id: u64, precision_bits: u32) -> Self {
+        CommandMsg {
+            run_id,
+            kind: COMMAND_READY,
+            precision_bits,
+            node_pid: std::process::id(),
+            ..CommandMsg::default()
         }
     }
 }
@@ -96,8 +140,13 @@ impl CommandMsg {
 #[derive(ZeroCopySend, Clone, Copy, Debug, PartialEq)]
 #[type_name("mbd_ship::ConfigMsg")]
 pub struct ConfigMsg {
-    /// Identifies the run (a restarted node checks it is joining the same one).
+    /// Identifies the run: random, drawn by the plant at its start (a restarted node joins
+    /// the same run; a message with another id is of another run).
     pub run_id: u64,
+    /// The plant's process id.
+    pub plant_pid: u32,
+    /// Zero.
+    pub _reserved0: u32,
     pub ts: f64,
     /// 0 = SMPC, 1 = MBD.
     pub method: u32,
@@ -153,6 +202,8 @@ impl ConfigMsg {
         }
         ConfigMsg {
             run_id,
+            plant_pid: std::process::id(),
+            _reserved0: 0,
             ts: c.ts,
             method: match c.method {
                 SurgeMethod::Smpc => 0,

@@ -12,8 +12,7 @@ fn run(name: &str, method: SurgeMethod) -> Summary {
         SimOptions {
             method,
             precision: Precision::F64,
-            seed: None,
-            dump_qp: None,
+            ..SimOptions::default()
         },
     )
     .expect("simulation runs");
@@ -96,8 +95,7 @@ fn mbd_predicts_added_resistance_in_turns() {
         SimOptions {
             method: SurgeMethod::Mbd,
             precision: Precision::F64,
-            seed: None,
-            dump_qp: None,
+            ..SimOptions::default()
         },
     )
     .unwrap();
@@ -114,8 +112,7 @@ fn mbd_predicts_added_resistance_in_turns() {
         SimOptions {
             method: SurgeMethod::Smpc,
             precision: Precision::F64,
-            seed: None,
-            dump_qp: None,
+            ..SimOptions::default()
         },
     )
     .unwrap();

@@ -96,10 +96,23 @@ fn list(v: &serde_json::Value, key: &str) -> String {
         .join(" / ")
 }
 
-/// The table rows that must hold these summaries' values, formatted as the table does.
+/// The table.md rows that must hold these summaries' values, formatted as the table does.
 fn expected_rows(s: &serde_json::Value) -> Vec<(&'static str, String)> {
+    let rms = |key: &str| {
+        s[key]
+            .as_f64()
+            .map_or_else(|| "n/a".to_string(), |v| format!("{v:.4}"))
+    };
     vec![
-        ("waypoints reached", s["waypoints_reached"].to_string()),
+        (
+            "way-points reached",
+            format!("{} of {}", s["waypoints_reached"], s["waypoints_total"]),
+        ),
+        ("loops (full turns beyond the path's)", s["loops"].to_string()),
+        (
+            "path kept",
+            if s["path_kept"] == true { "yes" } else { "no" }.to_string(),
+        ),
         ("speed dip per turn (m/s)", list(s, "speed_dip_per_turn")),
         ("speed dip max (m/s)", format!("{:.4}", f(s, "speed_dip_max"))),
         (
@@ -110,17 +123,17 @@ fn expected_rows(s: &serde_json::Value) -> Vec<(&'static str, String)> {
             "speed overshoot max (m/s)",
             format!("{:.4}", f(s, "speed_overshoot_max")),
         ),
-        ("speed RMS (m/s)", format!("{:.4}", f(s, "speed_rmse"))),
-        ("cross-track RMS (m)", format!("{:.4}", f(s, "cross_track_rmse"))),
+        ("speed RMS (m/s)", rms("speed_rmse")),
+        ("cross-track RMS (m)", rms("cross_track_rmse")),
         (
-            "cross-track max after turn (m)",
-            format!("{:.3}", f(s, "cross_track_max_after_turn")),
+            "cross-track overshoot per turn (m)",
+            list(s, "cross_track_overshoot_after_turn"),
         ),
         (
             "cross-track final (m)",
             format!("{:.4}", f(s, "cross_track_final")),
         ),
-        ("heading RMS (rad)", format!("{:.4}", f(s, "heading_rmse"))),
+        ("heading RMS (rad)", rms("heading_rmse")),
         ("constraint violations", s["constraint_violations"].to_string()),
         (
             "QP iterations max (heading/surge)",
@@ -130,7 +143,41 @@ fn expected_rows(s: &serde_json::Value) -> Vec<(&'static str, String)> {
             ),
         ),
         ("QP fallbacks", s["qp_fallbacks"].to_string()),
+        ("ended early", "no".to_string()),
     ]
+}
+
+/// The value table.csv must hold in column `col` for summary `s`: one number per cell,
+/// per-turn metrics a column per turn (`..._turnN`, empty past the run's turns).
+fn expected_cell(s: &serde_json::Value, col: &str) -> String {
+    let num = |v: &serde_json::Value| v.as_f64().map_or_else(String::new, |x| format!("{x}"));
+    let per_turn = [
+        ("speed_dip", "speed_dip_per_turn"),
+        ("speed_overshoot", "speed_overshoot_per_turn"),
+        ("cross_track_overshoot", "cross_track_overshoot_after_turn"),
+    ];
+    for (stem, key) in per_turn {
+        if let Some(i) = col.strip_prefix(&format!("{stem}_turn")) {
+            let i: usize = i.parse().unwrap();
+            return num(&s[key][i - 1]);
+        }
+        if col == format!("{stem}_max") {
+            let m = s[key]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_f64().unwrap())
+                .fold(0.0, f64::max);
+            return format!("{m}");
+        }
+    }
+    match col {
+        "path_kept" => (if s["path_kept"] == true { "1" } else { "0" }).into(),
+        "qp_iterations_max_heading" => s["qp_iterations_max"]["heading"].to_string(),
+        "qp_iterations_max_surge" => s["qp_iterations_max"]["surge"].to_string(),
+        c if s[c].is_f64() => num(&s[c]),
+        c => s[c].to_string(),
+    }
 }
 
 #[test]
@@ -158,23 +205,27 @@ fn compare_writes_figures_and_tables_holding_the_summaries() {
         "the short scenario has a turn, so the figures show one"
     );
 
-    // table.csv: metric,smpc,mbd, every value as the summaries give it.
+    // table.csv: a row per controller, one number per cell, every value as the summaries
+    // give it (read back as numbers, not quoted strings).
     let mut rd = csv::Reader::from_path(out.join("table.csv")).unwrap();
-    assert_eq!(
-        rd.headers().unwrap().iter().collect::<Vec<_>>(),
-        ["metric", "smpc", "mbd"]
-    );
+    let header: Vec<String> = rd.headers().unwrap().iter().map(String::from).collect();
+    assert_eq!(header[0], "controller");
+    let turns = smpc["turn_times"].as_array().unwrap().len();
+    assert!(header.contains(&format!("speed_dip_turn{turns}")));
     let rows: Vec<csv::StringRecord> = rd.records().map(Result::unwrap).collect();
+    assert_eq!(rows.len(), 2, "one row per controller");
+    for (row, (label, s)) in rows.iter().zip([("SMPC", &smpc), ("MBD", &mbd)]) {
+        assert_eq!(&row[0], label);
+        for (col, cell) in header.iter().zip(row.iter()).skip(1) {
+            assert!(
+                cell.is_empty() || cell.parse::<f64>().is_ok(),
+                "table.csv {label} {col}: `{cell}` is one number"
+            );
+            assert_eq!(cell, expected_cell(s, col), "table.csv {label} {col}");
+        }
+    }
     let md = std::fs::read_to_string(out.join("table.md")).unwrap();
-    let (es, em) = (expected_rows(&smpc), expected_rows(&mbd));
-    assert_eq!(rows.len(), es.len(), "one row per metric");
-    for ((name, vs), (_, vm)) in es.iter().zip(&em) {
-        let row = rows
-            .iter()
-            .find(|r| &r[0] == *name)
-            .unwrap_or_else(|| panic!("table.csv lacks the row {name}"));
-        assert_eq!(&row[1], vs, "table.csv {name}, SMPC");
-        assert_eq!(&row[2], vm, "table.csv {name}, MBD");
+    for ((name, vs), (_, vm)) in expected_rows(&smpc).iter().zip(&expected_rows(&mbd)) {
         let line = format!("| {name} | {vs} | {vm} |");
         assert!(md.contains(&line), "table.md lacks `{line}`:\n{md}");
     }
@@ -231,14 +282,7 @@ fn compare_all_report_links_every_figure_and_is_quiet_off_a_terminal() {
         String::from_utf8_lossy(&o.stderr)
     );
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
-    for name in [
-        "paper",
-        "paper-dist1",
-        "paper-dist2",
-        "sharp",
-        "sharp-dist1",
-        "sharp-dist2",
-    ] {
+    for name in plant::scenario::BUILTIN {
         assert!(report.contains(&format!("### {name}: SMPC against MBD")));
         for (file, _, _) in EXPECTED {
             let link = format!("({name}/{file})");
@@ -255,7 +299,7 @@ fn compare_all_report_links_every_figure_and_is_quiet_off_a_terminal() {
         assert!(out.join(target).is_file(), "report.md links a missing {target}");
         links += 1;
     }
-    assert_eq!(links, 6 * (EXPECTED.len() + 2));
+    assert_eq!(links, plant::scenario::BUILTIN.len() * (EXPECTED.len() + 2));
     check_figures(&out.join("sharp"));
 }
 
@@ -394,8 +438,7 @@ fn both_runs(sc: &Scenario) -> Vec<(&'static str, controller::SurgeMethod, Vec<R
         let opts = SimOptions {
             method,
             precision: Precision::F64,
-            seed: None,
-            dump_qp: None,
+            ..SimOptions::default()
         };
         let rows = plant::simulate(sc, opts)
             .unwrap_or_else(|e| panic!("{}: {e}", sc.name))

@@ -169,7 +169,9 @@ fn a_dead_controller_is_detected_and_the_trajectory_kept() {
     );
 }
 
-/// A node that stops answering but stays alive is a stall, told apart from a death.
+/// A node that stops answering but stays alive is a stall, told apart from a death: in
+/// lockstep, once `--deadline-ms` passes without its command (the plant never holds an old
+/// command there, which would change the trajectory).
 #[test]
 fn a_stalled_controller_is_detected_as_stalled() {
     let dir = scratch("hil-stall");
@@ -196,8 +198,9 @@ fn a_stalled_controller_is_detected_as_stalled() {
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     let f = &summary(&hil)["ipc"]["faults"][0];
     assert_eq!(f["kind"], "stalled");
-    assert_eq!(f["tick"], 52, "three silent ticks: 50, 51, 52");
-    assert_eq!(f["detected_after_ticks"], 3);
+    assert_eq!(f["tick"], 50, "the first tick without its command");
+    assert_eq!(f["detected_after_ticks"], 1);
+    assert_eq!(f["last_answered_tick"], 49);
 }
 
 /// kill -9 of the controller mid-run (paced): detected as dead within 3 ticks, the safe
@@ -367,7 +370,8 @@ fn a_paced_run_reports_its_deadline_misses_and_jitter() {
     assert!(tps > 900.0 && tps < 1010.0, "paced at 1 kHz: {tps}");
 }
 
-/// SIGSTOP freezes the node: alive but silent, so `stalled`, within 3 ticks.
+/// SIGSTOP freezes the node: alive but silent, so `stalled`, after 3 ticks and at least
+/// 200 ms of silence (about 20 ticks of this 10 ms period).
 #[test]
 fn a_sigstopped_controller_is_stalled() {
     let dir = scratch("hil-sigstop");
@@ -423,7 +427,8 @@ fn a_sigstopped_controller_is_stalled() {
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     let f = &summary(&out)["ipc"]["faults"][0];
     assert_eq!(f["kind"], "stalled", "{f}");
-    assert_eq!(f["detected_after_ticks"], 3);
+    let after = f["detected_after_ticks"].as_u64().unwrap();
+    assert!((18..=22).contains(&after), "{f}");
 }
 
 /// A node that answers every state 15 ms late on a 10 ms tick: deadline misses counted and

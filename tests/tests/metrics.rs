@@ -135,6 +135,7 @@ fn cross_track_overshoot_is_the_excursion_past_the_new_leg_not_the_jump_at_the_s
         invalid_measurements: 0,
         timing: Default::default(),
         failure: None,
+        stopped: None,
     };
     let mut sc = plant::Scenario::builtin("paper").unwrap();
     sc.waypoints = RIGHT_ANGLE.to_vec();

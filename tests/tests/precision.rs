@@ -1,5 +1,7 @@
 //! f32 end to end: the controller in f32 (the plant in f64) closes the loop on every
-//! built-in scenario, with its metrics within 5 % of the f64 run's.
+//! built-in scenario the f64 controller does, with its metrics within 5 % of the f64 run's.
+//! (With Table 1 as printed, SMPC loses the `sharp` path in f64 as in f32: that run is
+//! compared by its way-points only; its metrics after the loss are chaos, not precision.)
 
 use controller::SurgeMethod;
 use plant::metrics::summarize;
@@ -17,8 +19,7 @@ fn run(sc: &Scenario, method: SurgeMethod, precision: Precision) -> plant::metri
         SimOptions {
             method,
             precision,
-            seed: None,
-            dump_qp: None,
+            ..SimOptions::default()
         },
     )
     .expect("run");
@@ -34,6 +35,14 @@ fn f32_closes_the_loop_within_5_percent_of_f64() {
             let b = run(&sc, method, Precision::F32);
             let label = format!("{name} {method:?}");
             assert_eq!(b.waypoints_reached, a.waypoints_reached, "{label}: way-points");
+            if !a.path_kept {
+                assert_eq!(
+                    sc.params,
+                    controller::ParamSet::Cs2TableLiteral,
+                    "{label}: f64 keeps every path with CyberShip II's inertia"
+                );
+                continue;
+            }
             assert_eq!(
                 b.waypoints_reached,
                 sc.waypoints.len() - 1,

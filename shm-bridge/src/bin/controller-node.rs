@@ -1,9 +1,13 @@
 //! `controller-node`: hosts the no_std controller and serves commands until the plant
-//! ends the run or dies.
+//! ends the run or dies. Exit codes: 0 when the run ends (or its plant is gone), 1 when no
+//! plant configuration came or the link failed, 2 for a bad option or a service another
+//! node already serves, 130 / 143 on SIGINT / SIGTERM.
 
 use clap::{Parser, ValueEnum};
 use controller::{Measurement, PaperController, Real, StepOutput};
-use shm_bridge::{CommandMsg, ControllerEndpoint, WaitMode, STATE_END};
+use shm_bridge::clock::monotonic_ns;
+use shm_bridge::signals::{signal_name, StopFlag};
+use shm_bridge::{CommandMsg, IceoryxNode, LinkError, NodeLink, Peer, WaitMode, STATE_END};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
@@ -29,16 +33,19 @@ enum FaultArg {
     Duplicate,
     /// Publish a copy of the previous command before each new one (out of order).
     Stale,
+    /// Command ten times the steering limit from then on (a controller gone wrong).
+    BadCommand,
 }
 
 #[derive(Parser)]
 #[command(
     name = "controller-node",
     version,
-    about = "Hosts the MBD/SMPC controller behind iceoryx2 shared memory"
+    about = "Hosts the MBD/SMPC controller behind iceoryx2 shared memory: one run's controller, until the run ends"
 )]
 struct Args {
-    /// The run's service name (printed by `plant hil`, or given to it with --service).
+    /// The run's service name (printed by `plant hil`, or given to it with --service):
+    /// printable ASCII, at most 112 bytes.
     #[arg(long)]
     service: String,
     /// Float type of the controller.
@@ -47,74 +54,156 @@ struct Args {
     /// How to wait for states.
     #[arg(long, value_enum, default_value = "event")]
     wait: WaitArg,
-    /// Give up if no plant configuration arrives within this many seconds.
+    /// Give up if no plant configuration arrives within this many seconds (0 to 3600).
     #[arg(long, default_value_t = 30.0)]
     connect_timeout: f64,
-    /// After this many seconds without a state, check whether the plant is gone.
+    /// After this many seconds without a state, check whether the plant is gone (0 to 3600, not 0).
     #[arg(long, default_value_t = 1.0)]
     idle_check: f64,
     /// Fault injection for tests: after answering this many states, fail as --fault says.
     #[arg(long)]
     fault_after: Option<u64>,
+    /// The injected fault.
     #[arg(long, value_enum, default_value = "abort")]
     fault: FaultArg,
-    /// Fault injection for tests: wait this long before answering each state (a slow controller).
+    /// Fault injection for tests: wait this long before answering each state, ms (0 to 60000).
     #[arg(long, default_value_t = 0.0)]
     delay_ms: f64,
+}
+
+/// Why the node stopped serving, beyond a normal end.
+enum Stop {
+    /// A bad option or a busy service: exit 2.
+    Usage(String),
+    /// No configuration, or the link failed: exit 1.
+    Failed(String),
+    /// SIGINT / SIGTERM: exit 128 + signal.
+    Signal(i32),
+}
+
+impl From<LinkError> for Stop {
+    fn from(e: LinkError) -> Self {
+        match e {
+            LinkError::InUse(m) | LinkError::Invalid(m) => Stop::Usage(m),
+            LinkError::Failed(m) => Stop::Failed(m),
+        }
+    }
+}
+
+/// Checks a number option against its range; the error names the option.
+fn in_range(name: &str, v: f64, lo: f64, hi: f64, lo_open: bool) -> Result<(), Stop> {
+    let ok = v.is_finite() && v <= hi && if lo_open { v > lo } else { v >= lo };
+    if ok {
+        Ok(())
+    } else {
+        let open = if lo_open { "(" } else { "[" };
+        Err(Stop::Usage(format!(
+            "{name} must be in {open}{lo}, {hi}], got {v}"
+        )))
+    }
 }
 
 fn main() -> ExitCode {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
     let args = Args::parse();
-    let result = match args.precision {
-        PrecisionArg::F64 => serve::<f64>(&args),
-        PrecisionArg::F32 => serve::<f32>(&args),
-    };
+    let result = run(&args);
     match result {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("controller-node: error: {e}");
+        Err(Stop::Usage(m)) => {
+            eprintln!("controller-node: error: {m}");
+            ExitCode::from(2)
+        }
+        Err(Stop::Failed(m)) => {
+            eprintln!("controller-node: error: {m}");
             ExitCode::from(1)
         }
+        Err(Stop::Signal(s)) => ExitCode::from((128 + s) as u8),
     }
 }
 
-fn serve<T: Real>(args: &Args) -> Result<(), String> {
-    let (ep, cfg) = ControllerEndpoint::connect(&args.service, Duration::from_secs_f64(args.connect_timeout))
-        .map_err(|e| e.to_string())?
-        .ok_or_else(|| {
-            format!(
-                "no plant configuration on service '{}' within {} s",
-                args.service, args.connect_timeout
-            )
-        })?;
+fn run(args: &Args) -> Result<(), Stop> {
+    in_range("--connect-timeout", args.connect_timeout, 0.0, 3600.0, false)?;
+    in_range("--idle-check", args.idle_check, 0.0, 3600.0, true)?;
+    in_range("--delay-ms", args.delay_ms, 0.0, 60_000.0, false)?;
+    let stop = StopFlag::install().map_err(|e| Stop::Failed(format!("cannot catch signals: {e}")))?;
     let wait = match args.wait {
         WaitArg::Event => WaitMode::Event,
         WaitArg::Poll => WaitMode::Poll,
     };
+    let mut link = IceoryxNode::open(&args.service, wait)?;
+    match args.precision {
+        PrecisionArg::F64 => serve::<f64, _>(&mut link, args, &stop),
+        PrecisionArg::F32 => serve::<f32, _>(&mut link, args, &stop),
+    }
+}
+
+/// Serves one run over `link`: waits for its configuration, answers every state of it with
+/// a command, and returns when the plant ends the run or is gone.
+fn serve<T: Real, L: NodeLink>(link: &mut L, args: &Args, stop: &StopFlag) -> Result<(), Stop> {
+    let stopped = || stop.requested().is_some();
+    eprintln!(
+        "controller-node: waiting for a plant on service {} (up to {} s)",
+        args.service, args.connect_timeout
+    );
+    let deadline = Instant::now() + Duration::from_secs_f64(args.connect_timeout);
+    let Some(cfg) = link.recv_config(deadline, &stopped)? else {
+        if let Some(s) = stop.requested() {
+            eprintln!("controller-node: {}: exiting before any run", signal_name(s));
+            return Err(Stop::Signal(s));
+        }
+        return Err(Stop::Failed(format!(
+            "no plant configuration on service {} within {} s",
+            args.service, args.connect_timeout
+        )));
+    };
     let config = cfg
         .decode::<T>()
-        .map_err(|f| format!("bad configuration field `{f}`"))?;
-    let mut ctl =
-        Box::new(PaperController::<T>::new(config).map_err(|e| format!("controller configuration: {e:?}"))?);
-    log::info!(
-        "controller-node: serving run {} on '{}'",
+        .map_err(|f| Stop::Failed(format!("bad configuration field `{f}`")))?;
+    let mut ctl = Box::new(
+        PaperController::<T>::new(config)
+            .map_err(|e| Stop::Failed(format!("controller configuration: {e:?}")))?,
+    );
+    let bits = (core::mem::size_of::<T>() * 8) as u32;
+    link.send_command(&CommandMsg::ready(cfg.run_id, bits))?;
+    eprintln!(
+        "controller-node: serving run {:016x} of plant pid {} ({}, f{bits})",
         cfg.run_id,
-        args.service
+        cfg.plant_pid,
+        if cfg.method == 1 { "MBD" } else { "SMPC" }
     );
     let mut answered: u64 = 0;
     let mut last_seq: Option<u64> = None;
     let mut previous: Option<CommandMsg> = None;
-    let mut dropped: u64 = 0;
+    let (mut dropped, mut foreign) = (0u64, 0u64);
     let idle = Duration::from_secs_f64(args.idle_check);
+    let summary = |answered, dropped, foreign| {
+        format!("{answered} states answered, {dropped} repeated or out of order dropped, {foreign} of other runs dropped")
+    };
     loop {
-        let Some(s) = ep.wait_state(idle, wait).map_err(|e| e.to_string())? else {
-            if ep.plant_gone() {
-                log::info!("controller-node: the plant is gone; exiting ({dropped} states dropped)");
+        let got = link.recv_state(Instant::now() + idle, &stopped)?;
+        if let Some(s) = stop.requested() {
+            eprintln!(
+                "controller-node: {}: exiting ({})",
+                signal_name(s),
+                summary(answered, dropped, foreign)
+            );
+            return Err(Stop::Signal(s));
+        }
+        let Some(s) = got else {
+            if link.plant() == Peer::Gone {
+                eprintln!(
+                    "controller-node: the plant is gone; exiting ({})",
+                    summary(answered, dropped, foreign)
+                );
                 return Ok(());
             }
             continue;
         };
+        if s.run_id != cfg.run_id {
+            // A state of another run (a stale sample of an earlier plant): not ours.
+            foreign += 1;
+            continue;
+        }
         if last_seq.is_some_and(|l| s.seq <= l) {
             // A repeated or out-of-order state: answered already (or older than one that was).
             log::warn!(
@@ -126,7 +215,10 @@ fn serve<T: Real>(args: &Args) -> Result<(), String> {
             continue;
         }
         if s.status == STATE_END {
-            log::info!("controller-node: the plant ended the run");
+            eprintln!(
+                "controller-node: the plant ended the run; exiting ({})",
+                summary(answered, dropped, foreign)
+            );
             return Ok(());
         }
         let m = Measurement::of_state(T::of(s.t), s.state.map(T::of));
@@ -136,16 +228,23 @@ fn serve<T: Real>(args: &Args) -> Result<(), String> {
         if args.delay_ms > 0.0 {
             std::thread::sleep(Duration::from_secs_f64(args.delay_ms / 1000.0));
         }
-        let cmd = CommandMsg::from_step(s.seq, s.t, &out, step_ns);
+        let mut cmd = CommandMsg::from_step(cfg.run_id, s.seq, s.t, &out, step_ns);
         let injecting = args.fault_after.is_some_and(|n| answered >= n);
+        if injecting && args.fault == FaultArg::BadCommand {
+            cmd.tau_z = 10.0 * cfg.heading[2];
+        }
         if injecting && args.fault == FaultArg::Stale {
             if let Some(p) = previous {
-                ep.publish_command(&p).map_err(|e| e.to_string())?;
+                link.send_command(&CommandMsg {
+                    sent_ns: monotonic_ns(),
+                    ..p
+                })?;
             }
         }
-        ep.publish_command(&cmd).map_err(|e| e.to_string())?;
+        cmd.sent_ns = monotonic_ns();
+        link.send_command(&cmd)?;
         if injecting && args.fault == FaultArg::Duplicate {
-            ep.publish_command(&cmd).map_err(|e| e.to_string())?;
+            link.send_command(&cmd)?;
         }
         previous = Some(cmd);
         last_seq = Some(s.seq);
@@ -154,9 +253,12 @@ fn serve<T: Real>(args: &Args) -> Result<(), String> {
             match args.fault {
                 FaultArg::Abort => std::process::abort(),
                 FaultArg::Stall => loop {
-                    std::thread::sleep(Duration::from_secs(3600));
+                    std::thread::sleep(Duration::from_millis(100));
+                    if let Some(s) = stop.requested() {
+                        return Err(Stop::Signal(s));
+                    }
                 },
-                FaultArg::Duplicate | FaultArg::Stale => {}
+                FaultArg::Duplicate | FaultArg::Stale | FaultArg::BadCommand => {}
             }
         }
     }

@@ -1,0 +1,466 @@
+//! The iceoryx2 shared-memory link: the plant's end ([`IceoryxPlant`]) and the node's end
+//! ([`IceoryxNode`]).
+//!
+//! Per run `NAME`, five services: `mbd-ship/NAME/config` (publish-subscribe, history 1),
+//! `mbd-ship/NAME/state` and `mbd-ship/NAME/command` (publish-subscribe), and the events
+//! `mbd-ship/NAME/state-ready` and `mbd-ship/NAME/command-ready` that wake the other side.
+//!
+//! Ownership: each service has room for one publisher (one notifier), so one plant and one
+//! commanding node own a run; a second plant or node is refused at once, and the message
+//! names the pid that owns the service (iceoryx2 knows the node behind every port). Up to
+//! [`MAX_OBSERVERS`] subscribers and listeners leave room for passive observers (a monitor,
+//! a logger) beside the two owners. A killed owner's slot is freed by iceoryx2's dead-node
+//! cleanup, which every endpoint runs when it starts.
+
+use crate::link::{LinkError, NodeLink, Peer, PlantLink, WaitMode};
+use crate::messages::{CommandMsg, ConfigMsg, StateMsg};
+use core::time::Duration;
+use iceoryx2::node::NodeView;
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
+use iceoryx2::port::notifier::{Notifier, NotifierCreateError};
+use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+use std::time::Instant;
+
+type Ipc = ipc::Service;
+
+/// Subscribers (and listeners) a service has room for: the owner on the other side, a
+/// replacement node while the old one is cleaned up, and passive observers.
+pub const MAX_OBSERVERS: usize = 8;
+/// Nodes a service has room for: the two owners, the observers, a refused second instance.
+const MAX_NODES: usize = 2 * MAX_OBSERVERS;
+/// The longest single blocking wait: a stop request is seen within this even if no signal
+/// interrupts the wait.
+const WAIT_SLICE: Duration = Duration::from_millis(50);
+
+fn failed<E: std::fmt::Debug>(what: &str) -> impl FnOnce(E) -> LinkError + '_ {
+    move |e| LinkError::Failed(format!("iceoryx2: {what}: {e:?}"))
+}
+
+/// The parts of a run's services.
+const PARTS: [&str; 5] = ["config", "state", "command", "state-ready", "command-ready"];
+
+fn plant_node_name(service: &str) -> String {
+    format!("plant/{service}")
+}
+
+/// The node name of the controller side of run `service`.
+pub fn controller_node_name(service: &str) -> String {
+    format!("controller-node/{service}")
+}
+
+fn service_name(service: &str, part: &str) -> Result<ServiceName, LinkError> {
+    ServiceName::new(&format!("mbd-ship/{service}/{part}"))
+        .map_err(|e| LinkError::Invalid(format!("--service \"{}\": {e:?}", service.escape_default())))
+}
+
+/// Checks a run's service name against what iceoryx2 accepts for every service and node
+/// name formed from it (ASCII, and at most 112 bytes: `controller-node/NAME` must fit the
+/// 128 bytes of a node name), without touching shared memory.
+pub fn validate_service(service: &str) -> Result<(), LinkError> {
+    let bad = |why: &str| LinkError::Invalid(format!("--service \"{}\": {why}", service.escape_default()));
+    if service.is_empty() {
+        return Err(bad("empty"));
+    }
+    if !service.bytes().all(|b| b.is_ascii_graphic()) {
+        return Err(bad("only printable ASCII without spaces is accepted"));
+    }
+    for part in PARTS {
+        service_name(service, part)?;
+    }
+    for n in [plant_node_name(service), controller_node_name(service)] {
+        NodeName::new(&n).map_err(|_| bad("too long (at most 112 bytes)"))?;
+    }
+    Ok(())
+}
+
+fn create_node(name: &str) -> Result<Node<Ipc>, LinkError> {
+    let node_name =
+        NodeName::new(name).map_err(|e| LinkError::Invalid(format!("node name {name}: {e:?}")))?;
+    NodeBuilder::new()
+        .name(&node_name)
+        // The tools handle their own signals (and a killed peer must not stop this side).
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<Ipc>()
+        .map_err(failed("create node"))
+}
+
+fn pubsub<T: ZeroCopySend + std::fmt::Debug + Copy + 'static>(
+    node: &Node<Ipc>,
+    service: &str,
+    part: &str,
+    history: usize,
+) -> Result<PubSubFactory<Ipc, T, ()>, LinkError> {
+    let f = node
+        .service_builder(&service_name(service, part)?)
+        .publish_subscribe::<T>()
+        .enable_safe_overflow(true)
+        .history_size(history)
+        .subscriber_max_buffer_size(history.max(4))
+        .max_publishers(1)
+        .max_subscribers(MAX_OBSERVERS)
+        .max_nodes(MAX_NODES)
+        .open_or_create()
+        .map_err(|e| {
+            LinkError::Invalid(format!(
+                "service mbd-ship/{service}/{part} exists with other settings ({e:?}): another program (or version) made it"
+            ))
+        })?;
+    // Opening takes the limits of whoever created the service (at least ours): one
+    // publisher must mean one.
+    if f.static_config().max_publishers() != 1 {
+        return Err(LinkError::Invalid(format!(
+            "service mbd-ship/{service}/{part} was made by another program with room for {} publishers",
+            f.static_config().max_publishers()
+        )));
+    }
+    Ok(f)
+}
+
+fn event(node: &Node<Ipc>, service: &str, part: &str) -> Result<EventFactory<Ipc>, LinkError> {
+    let f = node
+        .service_builder(&service_name(service, part)?)
+        .event()
+        .max_notifiers(1)
+        .max_listeners(MAX_OBSERVERS)
+        .max_nodes(MAX_NODES)
+        .open_or_create()
+        .map_err(|e| {
+            LinkError::Invalid(format!(
+                "service mbd-ship/{service}/{part} exists with other settings ({e:?}): another program (or version) made it"
+            ))
+        })?;
+    if f.static_config().max_notifiers() != 1 {
+        return Err(LinkError::Invalid(format!(
+            "service mbd-ship/{service}/{part} was made by another program with room for {} notifiers",
+            f.static_config().max_notifiers()
+        )));
+    }
+    Ok(f)
+}
+
+/// iceoryx2 logs at warning level by default (a missing config file, for one); the tools
+/// report their own errors, so only iceoryx2's errors are shown.
+fn quiet_iceoryx2() {
+    set_log_level(LogLevel::Error);
+}
+
+/// Removes what killed processes of earlier runs left in shared memory. Returns the number
+/// of dead nodes cleaned up.
+pub fn cleanup_stale_nodes() -> u64 {
+    let mut cleaned = 0;
+    let _ = Node::<Ipc>::list(Config::global_config(), |state| {
+        if let NodeState::Dead(view) = state {
+            if view.try_remove_stale_resources().is_ok() {
+                cleaned += 1;
+            }
+        }
+        CallbackProgression::Continue
+    });
+    cleaned
+}
+
+/// The pid of the live node with id `id`, if there is one.
+fn pid_of(id: &iceoryx2::identifiers::UniqueNodeId) -> Option<i32> {
+    let mut pid = None;
+    let _ = Node::<Ipc>::list(Config::global_config(), |state| {
+        if let NodeState::Alive(v) = &state {
+            if v.id() == id {
+                pid = v.details().as_ref().map(|d| d.process_id().value());
+                return CallbackProgression::Stop;
+            }
+        }
+        CallbackProgression::Continue
+    });
+    pid
+}
+
+/// "service S is in use by pid P (what)": who owns the publisher of `f`.
+fn in_use<T: ZeroCopySend + std::fmt::Debug + Copy + 'static>(
+    f: &PubSubFactory<Ipc, T, ()>,
+    service: &str,
+    what: &str,
+) -> LinkError {
+    let mut owner = None;
+    f.dynamic_config().list_publishers(|p| {
+        owner = Some(p.node_id);
+        CallbackProgression::Stop
+    });
+    let pid = owner.as_ref().and_then(pid_of);
+    LinkError::InUse(match pid {
+        Some(p) => format!("service {service} is in use by pid {p} ({what})"),
+        None => format!("service {service} is in use ({what})"),
+    })
+}
+
+/// Whether a node named `name` is registered: Some(true) alive, Some(false) dead, None absent.
+fn node_alive(name: &str) -> Option<bool> {
+    let mut found = None;
+    let _ = Node::<Ipc>::list(Config::global_config(), |state| {
+        let (alive, details) = match &state {
+            NodeState::Alive(v) => (true, v.details().clone()),
+            NodeState::Dead(v) => (false, v.details().clone()),
+            _ => return CallbackProgression::Continue,
+        };
+        if details.is_some_and(|d| d.name().as_str() == name) {
+            found = Some(alive || found == Some(true));
+        }
+        CallbackProgression::Continue
+    });
+    found
+}
+
+/// Receives until `got()` says so, `deadline` passes or `stop()` is true. Between checks it
+/// spins (poll) or blocks on the listener (event) in slices of at most [`WAIT_SLICE`]; a
+/// wake-up without data and an interrupted wait (`InterruptSignal`: a caught signal,
+/// SIGSTOP and SIGCONT) are not timeouts: it re-checks and waits on.
+fn wait_until(
+    listener: &Listener<Ipc>,
+    mode: WaitMode,
+    deadline: Instant,
+    stop: &dyn Fn() -> bool,
+    mut got: impl FnMut() -> Result<bool, LinkError>,
+) -> Result<bool, LinkError> {
+    loop {
+        if got()? {
+            return Ok(true);
+        }
+        let now = Instant::now();
+        if now >= deadline || stop() {
+            return Ok(false);
+        }
+        match mode {
+            WaitMode::Poll => std::hint::spin_loop(),
+            WaitMode::Event => match listener.timed_wait(|_| {}, (deadline - now).min(WAIT_SLICE)) {
+                Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
+                Err(e) => return Err(LinkError::Failed(format!("iceoryx2: wait on event: {e:?}"))),
+            },
+        }
+    }
+}
+
+/// The plant's end.
+pub struct IceoryxPlant {
+    node: Node<Ipc>,
+    service: String,
+    mode: WaitMode,
+    config_pub: Publisher<Ipc, ConfigMsg, ()>,
+    state_pub: Publisher<Ipc, StateMsg, ()>,
+    command_sub: Subscriber<Ipc, CommandMsg, ()>,
+    state_ready: Notifier<Ipc>,
+    command_ready: Listener<Ipc>,
+}
+
+impl IceoryxPlant {
+    /// Opens (or creates) the services of run `service`, takes the plant's side of them (a
+    /// second plant is refused: [`LinkError::InUse`]) and publishes the configuration.
+    pub fn open(service: &str, mode: WaitMode, config: &ConfigMsg) -> Result<Self, LinkError> {
+        validate_service(service)?;
+        quiet_iceoryx2();
+        cleanup_stale_nodes();
+        let node = create_node(&plant_node_name(service))?;
+        let config_service = pubsub::<ConfigMsg>(&node, service, "config", 1)?;
+        let state_service = pubsub::<StateMsg>(&node, service, "state", 0)?;
+        let command_service = pubsub::<CommandMsg>(&node, service, "command", 0)?;
+        let state_ready = event(&node, service, "state-ready")?;
+        let command_ready = event(&node, service, "command-ready")?;
+        let config_pub = config_service.publisher_builder().create().map_err(|e| match e {
+            PublisherCreateError::ExceedsMaxSupportedPublishers => {
+                in_use(&config_service, service, "another plant")
+            }
+            e => failed("config publisher")(e),
+        })?;
+        let state_pub = state_service.publisher_builder().create().map_err(|e| match e {
+            PublisherCreateError::ExceedsMaxSupportedPublishers => {
+                in_use(&state_service, service, "another plant")
+            }
+            e => failed("state publisher")(e),
+        })?;
+        let ep = IceoryxPlant {
+            command_sub: command_service
+                .subscriber_builder()
+                .create()
+                .map_err(failed("command subscriber"))?,
+            state_ready: state_ready.notifier_builder().create().map_err(|e| match e {
+                NotifierCreateError::ExceedsMaxSupportedNotifiers => {
+                    LinkError::InUse(format!("service {service} is in use (another plant's notifier)"))
+                }
+                e => failed("state notifier")(e),
+            })?,
+            command_ready: command_ready
+                .listener_builder()
+                .create()
+                .map_err(failed("command listener"))?,
+            config_pub,
+            state_pub,
+            node,
+            service: service.to_string(),
+            mode,
+        };
+        ep.config_pub.send_copy(*config).map_err(failed("send config"))?;
+        Ok(ep)
+    }
+}
+
+impl PlantLink for IceoryxPlant {
+    fn offer_config(&mut self) -> Result<(), LinkError> {
+        // iceoryx2 delivers history when the publisher updates its connections.
+        self.config_pub
+            .update_connections()
+            .map_err(failed("update config connections"))
+    }
+
+    fn send_state(&mut self, s: &StateMsg) -> Result<(), LinkError> {
+        self.state_pub.send_copy(*s).map_err(failed("send state"))?;
+        self.state_ready.notify().map_err(failed("notify state"))?;
+        Ok(())
+    }
+
+    fn recv_command(
+        &mut self,
+        deadline: Instant,
+        stop: &dyn Fn() -> bool,
+    ) -> Result<Option<CommandMsg>, LinkError> {
+        let mut got = None;
+        let sub = &self.command_sub;
+        wait_until(&self.command_ready, self.mode, deadline, stop, || {
+            got = sub.receive().map_err(failed("receive command"))?.map(|s| *s);
+            Ok(got.is_some())
+        })?;
+        Ok(got)
+    }
+
+    fn node(&mut self) -> Peer {
+        self.node.try_cleanup_dead_nodes();
+        match node_alive(&controller_node_name(&self.service)) {
+            Some(true) => Peer::Alive,
+            _ => Peer::Gone,
+        }
+    }
+
+    fn name(&self) -> String {
+        format!("iceoryx2 service {}", self.service)
+    }
+}
+
+/// The controller node's end.
+pub struct IceoryxNode {
+    node: Node<Ipc>,
+    mode: WaitMode,
+    config_sub: Subscriber<Ipc, ConfigMsg, ()>,
+    state_service: PubSubFactory<Ipc, StateMsg, ()>,
+    state_sub: Subscriber<Ipc, StateMsg, ()>,
+    command_pub: Publisher<Ipc, CommandMsg, ()>,
+    state_ready: Listener<Ipc>,
+    command_ready: Notifier<Ipc>,
+}
+
+impl IceoryxNode {
+    /// Joins run `service` as its controller: takes the command side first, so that a
+    /// second node is refused at once ([`LinkError::InUse`], naming the pid of the node that
+    /// serves the run), then listens for the configuration and the states.
+    pub fn open(service: &str, mode: WaitMode) -> Result<Self, LinkError> {
+        validate_service(service)?;
+        quiet_iceoryx2();
+        let node = create_node(&controller_node_name(service))?;
+        let command_service = pubsub::<CommandMsg>(&node, service, "command", 0)?;
+        let command_pub = command_service
+            .publisher_builder()
+            .create()
+            .map_err(|e| match e {
+                PublisherCreateError::ExceedsMaxSupportedPublishers => {
+                    in_use(&command_service, service, "another controller node")
+                }
+                e => failed("command publisher")(e),
+            })?;
+        let command_ready = event(&node, service, "command-ready")?
+            .notifier_builder()
+            .create()
+            .map_err(|e| match e {
+                NotifierCreateError::ExceedsMaxSupportedNotifiers => LinkError::InUse(format!(
+                    "service {service} is in use (another controller node's notifier)"
+                )),
+                e => failed("command notifier")(e),
+            })?;
+        let config = pubsub::<ConfigMsg>(&node, service, "config", 1)?;
+        let state_service = pubsub::<StateMsg>(&node, service, "state", 0)?;
+        let state_ready = event(&node, service, "state-ready")?;
+        Ok(IceoryxNode {
+            config_sub: config
+                .subscriber_builder()
+                .create()
+                .map_err(failed("config subscriber"))?,
+            state_sub: state_service
+                .subscriber_builder()
+                .create()
+                .map_err(failed("state subscriber"))?,
+            state_ready: state_ready
+                .listener_builder()
+                .create()
+                .map_err(failed("state listener"))?,
+            command_pub,
+            command_ready,
+            state_service,
+            node,
+            mode,
+        })
+    }
+}
+
+impl NodeLink for IceoryxNode {
+    fn recv_config(
+        &mut self,
+        deadline: Instant,
+        stop: &dyn Fn() -> bool,
+    ) -> Result<Option<ConfigMsg>, LinkError> {
+        loop {
+            let mut got = None;
+            while let Some(s) = self.config_sub.receive().map_err(failed("receive config"))? {
+                got = Some(*s);
+            }
+            if got.is_some() {
+                return Ok(got);
+            }
+            if Instant::now() >= deadline || stop() {
+                return Ok(None);
+            }
+            // The configuration comes once and has no event of its own: poll gently.
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
+    fn send_command(&mut self, c: &CommandMsg) -> Result<(), LinkError> {
+        self.command_pub.send_copy(*c).map_err(failed("send command"))?;
+        self.command_ready.notify().map_err(failed("notify command"))?;
+        Ok(())
+    }
+
+    fn recv_state(
+        &mut self,
+        deadline: Instant,
+        stop: &dyn Fn() -> bool,
+    ) -> Result<Option<StateMsg>, LinkError> {
+        let mut got = None;
+        let sub = &self.state_sub;
+        wait_until(&self.state_ready, self.mode, deadline, stop, || {
+            while let Some(s) = sub.receive().map_err(failed("receive state"))? {
+                got = Some(*s);
+            }
+            Ok(got.is_some())
+        })?;
+        Ok(got)
+    }
+
+    fn plant(&mut self) -> Peer {
+        self.node.try_cleanup_dead_nodes();
+        if self.state_service.dynamic_config().number_of_publishers() == 0 {
+            Peer::Gone
+        } else {
+            Peer::Alive
+        }
+    }
+}

@@ -1,0 +1,106 @@
+//! The link seam: what the plant needs from the way to its controller, and what a
+//! controller node needs from the way to its plant. The plant's loop, its pacing and its
+//! fault detection are written against [`PlantLink`]; iceoryx2 shared memory
+//! ([`crate::iceoryx`]) is the first link, a byte link to a microcontroller can be another.
+//! A link moves whole messages ([`crate::messages`]); how it frames them is its own affair.
+
+use crate::messages::{CommandMsg, ConfigMsg, StateMsg};
+use std::fmt;
+use std::time::Instant;
+
+/// A failure of a link, with the operation that failed.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum LinkError {
+    /// The service (or device) is owned by another process: the message names it.
+    InUse(String),
+    /// A bad name or setting (the message names it).
+    Invalid(String),
+    /// The transport failed.
+    Failed(String),
+}
+
+impl fmt::Display for LinkError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            LinkError::InUse(m) | LinkError::Invalid(m) | LinkError::Failed(m) => f.write_str(m),
+        }
+    }
+}
+
+impl std::error::Error for LinkError {}
+
+/// What a link knows of the process at its other end.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Peer {
+    /// It is there (it may still be stopped or slow).
+    Alive,
+    /// It is gone (crashed, killed, exited).
+    Gone,
+    /// The link cannot tell.
+    Unknown,
+}
+
+/// How a side waits for the other.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WaitMode {
+    /// Block until woken (an iceoryx2 event), re-checking for data after every wake-up.
+    Event,
+    /// Spin: the lowest latency, one core busy.
+    Poll,
+}
+
+impl WaitMode {
+    /// Both modes.
+    pub const ALL: [WaitMode; 2] = [WaitMode::Event, WaitMode::Poll];
+
+    /// The command-line name.
+    pub const fn name(self) -> &'static str {
+        match self {
+            WaitMode::Event => "event",
+            WaitMode::Poll => "poll",
+        }
+    }
+}
+
+/// The plant's end of a link.
+pub trait PlantLink {
+    /// Hands the run's configuration to a node that joined since it was first sent (a
+    /// restarted node gets it this way).
+    fn offer_config(&mut self) -> Result<(), LinkError>;
+    /// Sends a state and wakes the node.
+    fn send_state(&mut self, s: &StateMsg) -> Result<(), LinkError>;
+    /// The next message from the node side, waiting until `deadline` at most; `None` at
+    /// the deadline, or as soon as `stop()` is true. Interrupted waits (a signal, SIGSTOP and
+    /// SIGCONT) are retried inside, never an error.
+    fn recv_command(
+        &mut self,
+        deadline: Instant,
+        stop: &dyn Fn() -> bool,
+    ) -> Result<Option<CommandMsg>, LinkError>;
+    /// Whether the node is still there.
+    fn node(&mut self) -> Peer;
+    /// Where the link goes, for messages and summary.json.
+    fn name(&self) -> String;
+}
+
+/// A controller node's end of a link.
+pub trait NodeLink {
+    /// The run's configuration, waiting until `deadline` at most (`None` then, or when
+    /// `stop()` is true).
+    fn recv_config(
+        &mut self,
+        deadline: Instant,
+        stop: &dyn Fn() -> bool,
+    ) -> Result<Option<ConfigMsg>, LinkError>;
+    /// Sends a command (or the handshake) and wakes the plant.
+    fn send_command(&mut self, c: &CommandMsg) -> Result<(), LinkError>;
+    /// The newest state, waiting until `deadline` at most (older queued states are skipped:
+    /// a node that fell behind answers the present); `None` at the deadline or on `stop()`.
+    fn recv_state(
+        &mut self,
+        deadline: Instant,
+        stop: &dyn Fn() -> bool,
+    ) -> Result<Option<StateMsg>, LinkError>;
+    /// Whether the plant is still there.
+    fn plant(&mut self) -> Peer;
+}
