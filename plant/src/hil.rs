@@ -420,6 +420,9 @@ pub struct IpcSummary {
     pub foreign_commands: usize,
     /// Commands outside the limits or not finite: not applied (a `bad_command` fault).
     pub bad_commands: usize,
+    /// The process ids of the nodes whose commands were applied, in the order they served
+    /// (one, unless a node was replaced after a fault).
+    pub node_pids: Vec<u32>,
     pub round_trip_ns: Percentiles,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tick_jitter_ns: Option<Percentiles>,
@@ -431,12 +434,12 @@ pub struct IpcSummary {
     pub faults: Vec<Fault>,
 }
 
-/// What a hil run produced; `failed` runs exit 1 after their files are written.
+/// What a hil run produced; a run whose `sim.failure` is set exits 1 after its files are
+/// written.
 pub struct HilResult {
     pub sim: SimResult,
     pub precision: String,
     pub ipc: IpcSummary,
-    pub failed: Option<String>,
 }
 
 /// The spawned controller node; always reaped.
@@ -521,6 +524,24 @@ impl Limits {
         }
     }
 
+    /// The command to apply after `prev` on the way to `target`: `target` itself when the
+    /// rate limits allow it (bit for bit: a controller's own commands pass unchanged), else
+    /// one rate limit's step toward it. So the safe command after a fault is approached, and
+    /// a resumed controller's command rejoined, without breaking a limit.
+    fn toward(&self, prev: (f64, f64), target: (f64, f64)) -> (f64, f64) {
+        let step = |p: f64, t: f64, rate: f64| {
+            if (t - p).abs() <= rate {
+                t
+            } else {
+                p + rate.copysign(t - p)
+            }
+        };
+        (
+            step(prev.0, target.0, self.dtau_x),
+            step(prev.1, target.1, self.dtau_z),
+        )
+    }
+
     /// What is wrong with command (tau_x, tau_z) after `prev` (the node's previous command,
     /// if it was for the previous tick), if anything.
     fn check(&self, c: (f64, f64), prev: Option<(f64, f64)>, precision: &str) -> Option<String> {
@@ -561,7 +582,10 @@ pub struct HilPort<'a, L: PlantLink> {
     round_trips: Histogram,
     memory: MemorySample,
     last: Option<CommandMsg>,
+    /// The command the plant wants to apply this tick (the controller's, held, or safe)...
     applied: (f64, f64),
+    /// ...and the one it applied last tick, which the rate limits count from.
+    previous: (f64, f64),
     deadline_misses: usize,
     stale: usize,
     duplicates: usize,
@@ -575,9 +599,42 @@ pub struct HilPort<'a, L: PlantLink> {
     waypoints_reached: usize,
     /// When the link was last asked about the node, and what it said.
     peer_checked: Option<(Instant, Peer)>,
+    node_pids: Vec<u32>,
 }
 
-impl<L: PlantLink> HilPort<'_, L> {
+impl<'a, L: PlantLink> HilPort<'a, L> {
+    /// The port of run `run_id` over `link` (`child`: the spawned node, if any).
+    fn new(link: L, opts: &'a HilOptions, scenario: &Scenario, run_id: u64, child: ChildGuard) -> Self {
+        HilPort {
+            link,
+            opts,
+            ts: scenario.ts,
+            run_id,
+            limits: Limits::of(scenario),
+            child,
+            pacer: Pacer::new(Duration::from_secs_f64(scenario.ts / opts.rate_scale)),
+            monitor: FaultMonitor::default(),
+            round_trips: Histogram::default(),
+            memory: MemorySample::default(),
+            last: None,
+            applied: (0.0, 0.0),
+            previous: (0.0, 0.0),
+            deadline_misses: 0,
+            stale: 0,
+            duplicates: 0,
+            future: 0,
+            foreign: 0,
+            step_ns_sum: 0.0,
+            answered: 0,
+            precision_bits: 64,
+            fallbacks: 0,
+            not_optimal: 0,
+            waypoints_reached: 0,
+            peer_checked: None,
+            node_pids: Vec::new(),
+        }
+    }
+
     fn precision(&self) -> &'static str {
         if self.precision_bits == 32 {
             "f32"
@@ -600,6 +657,7 @@ impl<L: PlantLink> HilPort<'_, L> {
             {
                 if c.run_id == self.run_id && c.kind == COMMAND_READY {
                     self.precision_bits = c.precision_bits;
+                    self.monitor.heard();
                     return Ok(());
                 }
                 self.foreign += usize::from(c.run_id != self.run_id);
@@ -771,6 +829,9 @@ impl<L: PlantLink> ControlPort for HilPort<'_, L> {
                             log::warn!("plant: the controller answers again at tick {k}; resuming");
                         }
                         self.applied = (c.tau_x, c.tau_z);
+                        if self.node_pids.last() != Some(&c.node_pid) {
+                            self.node_pids.push(c.node_pid);
+                        }
                     }
                 }
                 self.step_ns_sum += c.step_ns as f64;
@@ -817,10 +878,12 @@ impl<L: PlantLink> ControlPort for HilPort<'_, L> {
                 }
             }
         }
+        let command = self.limits.toward(self.previous, self.applied);
+        self.previous = command;
         let tele = self.last.unwrap_or_default();
         let this_tick = self.monitor.last_answered() == Some(k);
         Ok(Exchange {
-            command: Some(self.applied),
+            command: Some(command),
             telemetry: TickTelemetry {
                 psi_d: tele.psi_d,
                 u_d: tele.u_d,
@@ -875,38 +938,24 @@ pub fn run_hil(
     } else {
         eprintln!("plant: waiting for `controller-node --service {service}`");
     }
-    let mut port = HilPort {
-        link,
-        opts,
-        ts: scenario.ts,
-        run_id,
-        limits: Limits::of(scenario),
-        child,
-        pacer: Pacer::new(Duration::from_secs_f64(scenario.ts / opts.rate_scale)),
-        monitor: FaultMonitor::default(),
-        round_trips: Histogram::default(),
-        memory: MemorySample::default(),
-        last: None,
-        applied: (0.0, 0.0),
-        deadline_misses: 0,
-        stale: 0,
-        duplicates: 0,
-        future: 0,
-        foreign: 0,
-        step_ns_sum: 0.0,
-        answered: 0,
-        precision_bits: 64,
-        fallbacks: 0,
-        not_optimal: 0,
-        waypoints_reached: 0,
-        peer_checked: None,
-    };
+    let mut port = HilPort::new(link, opts, scenario, run_id, child);
     port.connect(stop)?;
     let mut sink = RowSink::new(trajectory, opts.keep_trajectory)?.with_progress(progress);
     let start = Instant::now();
     let end = run_loop(scenario, opts.seed, &mut port, &mut sink, stop)?;
     let rows = sink.finish()?;
     let wall = start.elapsed().as_secs_f64();
+    // A run that reached its end while a fault still held did not run its controller to the
+    // end: it is not a success (the files say what happened).
+    let failure = end.failure.clone().or_else(|| {
+        let f = port.monitor.faults.last().filter(|_| port.monitor.in_fault())?;
+        (end.stopped.is_none()).then(|| {
+            format!(
+                "the run ended in a controller fault (`{}` since tick {})",
+                f.kind, f.tick
+            )
+        })
+    });
     // End of run: the node exits on this (a dead plant is noticed by the node itself).
     let _ = port.link.send_state(&StateMsg {
         run_id,
@@ -934,6 +983,7 @@ pub fn run_hil(
         future_commands: port.future,
         foreign_commands: port.foreign,
         bad_commands: port.monitor.bad_commands,
+        node_pids: std::mem::take(&mut port.node_pids),
         round_trip_ns: port.round_trips.percentiles(),
         tick_jitter_ns: paced.then(|| port.pacer.jitter.percentiles()),
         controller_step_ns_mean: if port.answered > 0 {
@@ -953,7 +1003,7 @@ pub fn run_hil(
         qp_fallbacks: port.fallbacks,
         qp_not_optimal: port.not_optimal,
         invalid_measurements: 0,
-        failure: end.failure.clone(),
+        failure,
         stopped: end.stopped,
         timing: Timing {
             run_wall_s: wall,
@@ -961,10 +1011,176 @@ pub fn run_hil(
         },
     };
     drop(port);
-    Ok(HilResult {
-        sim,
-        precision,
-        ipc,
-        failed: end.failure,
-    })
+    Ok(HilResult { sim, precision, ipc })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::stepping::RowSink;
+    use shm_bridge::COMMAND_STEP;
+
+    /// A link whose node answers every state at once, but which hands each answer to the
+    /// plant only after the tick's deadline (a late wake-up). The answers to even ticks were
+    /// sent right after their state (on time); those to odd ticks after the deadline.
+    struct LateLookLink {
+        period_ns: u64,
+        pending: Option<(StateMsg, u64)>,
+        run_id: u64,
+        ready: bool,
+    }
+
+    impl PlantLink for LateLookLink {
+        fn offer_config(&mut self) -> Result<(), LinkError> {
+            Ok(())
+        }
+        fn send_state(&mut self, s: &StateMsg) -> Result<(), LinkError> {
+            self.pending = Some((*s, monotonic_ns()));
+            Ok(())
+        }
+        fn recv_command(
+            &mut self,
+            deadline: Instant,
+            _: &dyn Fn() -> bool,
+        ) -> Result<Option<CommandMsg>, LinkError> {
+            if !self.ready {
+                self.ready = true;
+                return Ok(Some(CommandMsg::ready(self.run_id, 64)));
+            }
+            let Some((s, sent)) = self.pending.take() else {
+                return Ok(None);
+            };
+            // Look late: past the tick's deadline (at most one period after the state).
+            let look = (deadline + Duration::from_micros(300)).max(Instant::now());
+            while Instant::now() < look {
+                std::hint::spin_loop();
+            }
+            let on_time = s.seq % 2 == 0;
+            Ok(Some(CommandMsg {
+                run_id: self.run_id,
+                seq: s.seq,
+                t: s.t,
+                kind: COMMAND_STEP,
+                precision_bits: 64,
+                sent_ns: if on_time {
+                    sent + self.period_ns / 10
+                } else {
+                    monotonic_ns()
+                },
+                ..CommandMsg::default()
+            }))
+        }
+        fn node(&mut self) -> Peer {
+            Peer::Alive
+        }
+        fn name(&self) -> String {
+            "late-look test link".into()
+        }
+    }
+
+    fn options(rate_scale: f64) -> HilOptions {
+        HilOptions {
+            method: SurgeMethod::Mbd,
+            mode: HilMode::Paced,
+            rate_scale,
+            wait: WaitMode::Poll,
+            spawn: false,
+            service: None,
+            precision: Precision::F64,
+            seed: None,
+            deadline: LOCKSTEP_DEADLINE,
+            connect_timeout: Duration::from_secs(1),
+            on_fault: OnFault::Stop,
+            reconnect_timeout: Duration::from_secs(1),
+            safe_command: (0.0, 0.0),
+            stall_ticks: 1_000_000,
+            keep_trajectory: true,
+        }
+    }
+
+    /// A miss is judged from when the node sent the command against the tick's deadline,
+    /// not from when the plant looked: every answer here is seen after its deadline, and
+    /// only the ones sent after it are misses.
+    #[test]
+    fn a_miss_is_the_command_sent_after_the_deadline_not_the_one_seen_late() {
+        let mut sc = Scenario::builtin("paper").unwrap();
+        sc.duration = 4.0; // 40 ticks
+        let opts = options(20.0); // a 5 ms period
+        let run_id = 7;
+        let link = LateLookLink {
+            period_ns: 5_000_000,
+            pending: None,
+            run_id,
+            ready: false,
+        };
+        let mut port = HilPort::new(link, &opts, &sc, run_id, ChildGuard(None));
+        let stop = StopFlag::never();
+        port.connect(&stop).unwrap();
+        let mut sink = RowSink::new(None, true).unwrap();
+        let end = run_loop(&sc, None, &mut port, &mut sink, &stop).unwrap();
+        assert_eq!(end.ticks, 40);
+        assert_eq!(port.deadline_misses, 20, "the 20 odd ticks, sent late");
+        assert_eq!(port.stale, 20, "their late commands are dropped");
+        assert_eq!(port.answered, 20, "the even ticks' commands were on time");
+    }
+
+    #[test]
+    fn the_fault_monitor_tells_slow_from_stalled_from_dead() {
+        let mut m = FaultMonitor::default();
+        m.heard();
+        assert!(!m.answered(0));
+        // Slow: late answers keep coming.
+        for k in 1..10 {
+            assert_eq!(m.missed(k, 0.0, true, Peer::Alive, false, 3), None);
+        }
+        // Silent but for less than the minimum silence: not yet a stall.
+        assert_eq!(m.missed(10, 0.0, false, Peer::Alive, false, 3), None);
+        assert_eq!(m.missed(11, 0.0, false, Peer::Alive, false, 3), None);
+        assert_eq!(m.missed(12, 0.0, false, Peer::Alive, false, 3), None);
+        std::thread::sleep(STALL_MIN_SILENCE);
+        assert_eq!(m.missed(13, 1.3, false, Peer::Alive, false, 3), Some("stalled"));
+        assert!(m.in_fault());
+        assert_eq!(
+            m.missed(14, 1.4, false, Peer::Gone, false, 3),
+            None,
+            "one fault at a time"
+        );
+        assert!(m.answered(20), "an answer ends the fault");
+        assert_eq!(m.faults[0].resumed_tick, Some(20));
+        assert_eq!(m.faults[0].detected_after_ticks, 13);
+        // Dead: at once, whatever the silence.
+        assert_eq!(m.missed(21, 2.1, false, Peer::Gone, false, 3), Some("died"));
+        m.answered(22);
+        m.bad_command(23, 2.3, "|tau_z| = 10 beyond 1".into());
+        assert_eq!(m.faults[2].kind, "bad_command");
+        assert_eq!(m.bad_commands, 1);
+    }
+
+    #[test]
+    fn a_command_beyond_the_limits_or_their_rates_is_bad() {
+        let sc = Scenario::builtin("paper").unwrap();
+        let l = Limits::of(&sc);
+        assert_eq!(l.check((5.0, 1.0), None, "f64"), None, "at the limits");
+        assert!(l.check((5.0 + 1e-6, 0.0), None, "f64").is_some());
+        assert!(l.check((0.0, -1.1), None, "f64").is_some());
+        assert!(l.check((f64::NAN, 0.0), None, "f64").is_some());
+        assert_eq!(l.check((0.0, 0.5), Some((0.0, 0.0)), "f64"), None);
+        assert!(l
+            .check((0.0, 0.6), Some((0.0, 0.0)), "f64")
+            .unwrap()
+            .contains("dtau_z"));
+        // f32 rounding at a limit is not a fault.
+        assert_eq!(l.check((0.0, 1.0 + 1e-7), None, "f32"), None);
+    }
+
+    #[test]
+    fn the_safe_command_is_approached_at_the_rate_limits_and_a_good_command_passes_bit_for_bit() {
+        let l = Limits::of(&Scenario::builtin("paper").unwrap());
+        // From a hard turn (tau_z 0.9) to the safe command 0: two steps of dtau_z = 0.5.
+        assert_eq!(l.toward((2.3, 0.9), (0.0, 0.0)), (0.0, 0.4));
+        assert_eq!(l.toward((0.0, 0.4), (0.0, 0.0)), (0.0, 0.0));
+        // Within the rates: the target exactly, not prev + (target - prev).
+        let (p, t) = ((0.1f64, 0.3f64), (0.1 + 1.0 / 3.0, 0.3 - 0.1 / 7.0));
+        assert_eq!(l.toward(p, t), t);
+    }
 }

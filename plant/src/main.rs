@@ -342,13 +342,13 @@ fn run(cli: Cli) -> Result<(), PlantError> {
                     Ok(Duration::from_secs_f64(v))
                 } else {
                     Err(PlantError::usage(format!(
-                        "{name} must be in [{lo}, {hi}], got {v}"
+                        "{name} must be in [{lo}, {hi}], got {v:?}"
                     )))
                 }
             };
             if !(1e-3..=1e4).contains(&rate_scale) {
                 return Err(PlantError::usage(format!(
-                    "--rate-scale must be in [0.001, 10000], got {rate_scale}"
+                    "--rate-scale must be in [0.001, 10000], got {rate_scale:?}"
                 )));
             }
             if sc.ts / rate_scale < 1e-5 {
@@ -362,7 +362,7 @@ fn run(cli: Cli) -> Result<(), PlantError> {
                 Some(ms) => {
                     if !(ms.is_finite() && ms > 0.0 && ms <= 3.6e6) {
                         return Err(PlantError::usage(format!(
-                            "--deadline-ms must be in (0, 3600000], got {ms}"
+                            "--deadline-ms must be in (0, 3600000], got {ms:?}"
                         )));
                     }
                     Duration::from_secs_f64(ms / 1000.0)

@@ -41,6 +41,9 @@ fn failed<E: std::fmt::Debug>(what: &str) -> impl FnOnce(E) -> LinkError + '_ {
     move |e| LinkError::Failed(format!("iceoryx2: {what}: {e:?}"))
 }
 
+/// The longest run name: `controller-node/NAME` must fit iceoryx2's 128-byte node names.
+pub const MAX_SERVICE_LEN: usize = 128 - "controller-node/".len();
+
 /// The parts of a run's services.
 const PARTS: [&str; 5] = ["config", "state", "command", "state-ready", "command-ready"];
 
@@ -69,11 +72,17 @@ pub fn validate_service(service: &str) -> Result<(), LinkError> {
     if !service.bytes().all(|b| b.is_ascii_graphic()) {
         return Err(bad("only printable ASCII without spaces is accepted"));
     }
+    if service.len() > MAX_SERVICE_LEN {
+        return Err(bad(&format!(
+            "too long ({} bytes, at most {MAX_SERVICE_LEN})",
+            service.len()
+        )));
+    }
     for part in PARTS {
         service_name(service, part)?;
     }
     for n in [plant_node_name(service), controller_node_name(service)] {
-        NodeName::new(&n).map_err(|_| bad("too long (at most 112 bytes)"))?;
+        NodeName::new(&n).map_err(|e| bad(&format!("node name {n}: {e:?}")))?;
     }
     Ok(())
 }

@@ -98,3 +98,79 @@ pub fn all_missing<const N: usize>(reasons: [Option<String>; N]) -> Option<Strin
     let v: Vec<String> = reasons.into_iter().flatten().collect();
     (!v.is_empty()).then(|| v.join("; "))
 }
+
+/// Helpers of the two-process tests (`plant hil` and `controller-node`).
+pub mod hil {
+    use super::{bin, plant_bin};
+    use std::path::{Path, PathBuf};
+    use std::process::{Child, Command, Output, Stdio};
+
+    pub fn node_bin() -> &'static Path {
+        bin("shm-bridge", "controller-node")
+    }
+
+    pub fn service(name: &str) -> String {
+        format!("test-{name}-{}", std::process::id())
+    }
+
+    pub fn run(args: &[&str]) -> Output {
+        node_bin();
+        Command::new(plant_bin()).args(args).output().expect("run plant")
+    }
+
+    /// The in-process run the shared-memory runs are compared with.
+    pub fn simulate(scenario: &str, controller: &str, out: &Path) {
+        let o = run(&[
+            "simulate",
+            "--scenario",
+            scenario,
+            "--controller",
+            controller,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", text(&o));
+    }
+
+    pub fn text(o: &Output) -> String {
+        format!(
+            "{}{}",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        )
+    }
+
+    pub fn summary(dir: &Path) -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+    }
+
+    pub fn rows(dir: &Path) -> Vec<Vec<f64>> {
+        let mut r = csv::Reader::from_path(dir.join("trajectory.csv")).unwrap();
+        r.records()
+            .map(|x| x.unwrap().iter().map(|v| v.parse().unwrap()).collect())
+            .collect()
+    }
+
+    pub fn start_node(service: &str, extra: &[&str]) -> Child {
+        Command::new(node_bin())
+            .args(["--service", service])
+            .args(extra)
+            .stdout(Stdio::null())
+            .spawn()
+            .expect("start controller-node")
+    }
+
+    /// A scenario file: the paper path, `duration` seconds.
+    pub fn short_scenario(dir: &Path, duration: f64) -> PathBuf {
+        let f = dir.join("short.toml");
+        let o = Command::new(plant_bin())
+            .args(["scenarios", "--show", "paper"])
+            .output()
+            .unwrap();
+        let toml = String::from_utf8(o.stdout)
+            .unwrap()
+            .replace("duration = 400.0", &format!("duration = {duration:.1}"));
+        std::fs::write(&f, toml).unwrap();
+        f
+    }
+}

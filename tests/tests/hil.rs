@@ -3,79 +3,10 @@
 //! resumed by a restarted node), a stalled one, a killed run followed by a clean start, and
 //! a paced run. Every test uses its own service name.
 
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-use tests::{bin, plant_bin, scratch};
-
-fn node_bin() -> &'static Path {
-    bin("shm-bridge", "controller-node")
-}
-
-fn service(name: &str) -> String {
-    format!("test-{name}-{}", std::process::id())
-}
-
-fn run(args: &[&str]) -> Output {
-    node_bin();
-    Command::new(plant_bin()).args(args).output().expect("run plant")
-}
-
-/// The in-process run the shared-memory runs are compared with.
-fn simulate(scenario: &str, controller: &str, out: &Path) {
-    let o = run(&[
-        "simulate",
-        "--scenario",
-        scenario,
-        "--controller",
-        controller,
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", text(&o));
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
-
-fn summary(dir: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
-}
-
-fn rows(dir: &Path) -> Vec<Vec<f64>> {
-    let mut r = csv::Reader::from_path(dir.join("trajectory.csv")).unwrap();
-    r.records()
-        .map(|x| x.unwrap().iter().map(|v| v.parse().unwrap()).collect())
-        .collect()
-}
-
-fn start_node(service: &str, extra: &[&str]) -> Child {
-    Command::new(node_bin())
-        .args(["--service", service])
-        .args(extra)
-        .stdout(Stdio::null())
-        .spawn()
-        .expect("start controller-node")
-}
-
-/// A scenario file: the paper path, `duration` seconds.
-fn short_scenario(dir: &Path, duration: f64) -> PathBuf {
-    let f = dir.join("short.toml");
-    let o = Command::new(plant_bin())
-        .args(["scenarios", "--show", "paper"])
-        .output()
-        .unwrap();
-    let toml = String::from_utf8(o.stdout)
-        .unwrap()
-        .replace("duration = 400.0", &format!("duration = {duration:.1}"));
-    std::fs::write(&f, toml).unwrap();
-    f
-}
+use tests::hil::{node_bin, rows, run, service, short_scenario, simulate, start_node, summary, text};
+use tests::{plant_bin, scratch};
 
 #[test]
 fn lockstep_is_byte_identical_to_simulate() {

@@ -98,7 +98,7 @@ fn in_range(name: &str, v: f64, lo: f64, hi: f64, lo_open: bool) -> Result<(), S
     } else {
         let open = if lo_open { "(" } else { "[" };
         Err(Stop::Usage(format!(
-            "{name} must be in {open}{lo}, {hi}], got {v}"
+            "{name} must be in {open}{lo}, {hi}], got {v:?}"
         )))
     }
 }

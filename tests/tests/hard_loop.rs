@@ -1,0 +1,458 @@
+//! The hard loop under a hostile user: two plants or two nodes on one service, Ctrl-C and
+//! SIGTERM in the middle of a run, SIGSTOP/SIGCONT of either process, absurd option values,
+//! a tiny Ts, a controller that commands beyond its limits. Each case was reproduced as a
+//! defect before the fix (silent corruption, lost rows, exit 1 or 101).
+
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::Duration;
+use tests::hil::{node_bin, rows, run, service, short_scenario, simulate, start_node, summary, text};
+use tests::{plant_bin, scratch};
+
+fn hil(args: &[&str]) -> Command {
+    node_bin();
+    let mut c = Command::new(plant_bin());
+    c.arg("hil")
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    c
+}
+
+fn same_file(a: &Path, b: &Path) -> bool {
+    std::fs::read(a).unwrap() == std::fs::read(b).unwrap()
+}
+
+fn signal(child: &Child, sig: &str) {
+    let ok = Command::new("kill")
+        .args([&format!("-{sig}"), &child.id().to_string()])
+        .status()
+        .unwrap()
+        .success();
+    assert!(ok, "kill -{sig}");
+}
+
+#[test]
+fn a_second_plant_on_a_busy_service_is_refused_and_the_first_run_is_untouched() {
+    let dir = scratch("hard-two-plants");
+    let svc = service("two-plants");
+    simulate("paper", "mbd", &dir.join("sim"));
+    let first = hil(&["--scenario", "paper", "--controller", "mbd", "--mode", "lockstep"])
+        .args(["--service", &svc, "--out"])
+        .arg(dir.join("first"))
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    // Was: accepted; the first run followed the second's commands from tick 2350 on.
+    let second = hil(&["--scenario", "sharp", "--controller", "mbd", "--mode", "lockstep"])
+        .args(["--service", &svc, "--out"])
+        .arg(dir.join("second"))
+        .output()
+        .unwrap();
+    assert_eq!(second.status.code(), Some(2), "{}", text(&second));
+    let pid = first.id().to_string();
+    let err = String::from_utf8_lossy(&second.stderr);
+    assert!(
+        err.contains(&format!("service {svc} is in use by pid {pid}")),
+        "names the owner: {err}"
+    );
+    let mut node = start_node(&svc, &[]);
+    let o = first.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(node.wait().unwrap().success());
+    assert!(same_file(
+        &dir.join("sim/trajectory.csv"),
+        &dir.join("first/trajectory.csv")
+    ));
+}
+
+#[test]
+fn a_second_node_on_a_busy_service_is_refused_and_the_run_is_untouched() {
+    let dir = scratch("hard-two-nodes");
+    let svc = service("two-nodes");
+    simulate("paper", "mbd", &dir.join("sim"));
+    let mut first = start_node(&svc, &[]);
+    std::thread::sleep(Duration::from_millis(300));
+    // Was: both answered; 1,186 tau_z jumps of 2.0 against a 0.5 limit.
+    let second = Command::new(node_bin())
+        .args(["--service", &svc])
+        .output()
+        .unwrap();
+    assert_eq!(second.status.code(), Some(2), "{}", text(&second));
+    let err = String::from_utf8_lossy(&second.stderr);
+    assert!(
+        err.contains(&format!("in use by pid {}", first.id())),
+        "names the node that serves the run: {err}"
+    );
+    let o = run(&[
+        "hil",
+        "--scenario",
+        "paper",
+        "--controller",
+        "mbd",
+        "--mode",
+        "lockstep",
+        "--service",
+        &svc,
+        "--out",
+        dir.join("run").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(first.wait().unwrap().success());
+    assert!(same_file(
+        &dir.join("sim/trajectory.csv"),
+        &dir.join("run/trajectory.csv")
+    ));
+    let s = summary(&dir.join("run"));
+    assert_eq!(s["constraint_violations"], 0);
+    assert_eq!(s["ipc"]["duplicate_commands"], 0);
+    assert_eq!(s["ipc"]["foreign_commands"], 0);
+    assert_eq!(s["ipc"]["node_pids"], serde_json::json!([first.id()]));
+}
+
+/// Ctrl-C (SIGINT) and SIGTERM three seconds into a paced run: the run stops at the next tick
+/// with every row and the summary (was: an empty out dir), exit 130 / 143, and the spawned
+/// node is reaped.
+#[test]
+fn sigint_and_sigterm_stop_a_paced_run_with_its_rows_and_summary() {
+    let dir = scratch("hard-signals");
+    for (sig, code) in [("INT", 130), ("TERM", 143)] {
+        let out = dir.join(sig);
+        let plant = hil(&["--scenario", "paper", "--controller", "mbd", "--mode", "paced"])
+            .args(["--rate-scale", "10", "--spawn-controller", "--out"])
+            .arg(&out)
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_secs(3));
+        signal(&plant, sig);
+        let o = plant.wait_with_output().unwrap();
+        assert_eq!(o.status.code(), Some(code), "SIG{sig}: {}", text(&o));
+        let s = summary(&out);
+        assert_eq!(s["stopped"]["signal"], format!("SIG{sig}"), "{s}");
+        let tick = s["stopped"]["tick"].as_u64().unwrap() as usize;
+        assert!((200..=400).contains(&tick), "about 3 s at 100 Hz: {tick}");
+        assert_eq!(rows(&out).len(), tick, "every tick run is on disk");
+        assert_eq!(s["ipc"]["ticks"], tick);
+        // The node of this run is gone (reaped by the plant).
+        let ps = Command::new("pgrep")
+            .args([
+                "-f",
+                &format!(
+                    "controller-node --service {}",
+                    s["ipc"]["service"].as_str().unwrap()
+                ),
+            ])
+            .output();
+        if let Ok(ps) = ps {
+            assert!(ps.stdout.is_empty(), "the spawned node was reaped");
+        }
+    }
+}
+
+/// SIGSTOP and SIGCONT (Ctrl-Z, fg) of the plant and of the node during a lockstep run in
+/// event mode: interrupted waits are retried (was: `InterruptSignal`, exit 1, no files), and
+/// the trajectory is byte-identical to `simulate`.
+#[test]
+fn sigstop_and_sigcont_leave_a_lockstep_run_byte_identical() {
+    let dir = scratch("hard-stop-cont");
+    let sc = short_scenario(&dir, 3000.0);
+    let sim = dir.join("sim");
+    simulate(sc.to_str().unwrap(), "mbd", &sim);
+    for who in ["plant", "node"] {
+        let svc = service(&format!("stop-cont-{who}"));
+        let out = dir.join(who);
+        let node = start_node(&svc, &[]);
+        let plant = hil(&["--scenario", sc.to_str().unwrap(), "--controller", "mbd"])
+            .args(["--mode", "lockstep", "--service", &svc, "--out"])
+            .arg(&out)
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(300));
+        let target = if who == "plant" { &plant } else { &node };
+        for _ in 0..5 {
+            signal(target, "STOP");
+            std::thread::sleep(Duration::from_millis(150));
+            signal(target, "CONT");
+            std::thread::sleep(Duration::from_millis(150));
+        }
+        let o = plant.wait_with_output().unwrap();
+        assert!(o.status.success(), "{who}: {}", text(&o));
+        let mut node = node;
+        assert!(node.wait().unwrap().success(), "{who}: the node ends cleanly");
+        assert_eq!(
+            rows(&out).len(),
+            30_000,
+            "{who}: the run went on while stopped and continued"
+        );
+        assert!(
+            same_file(&sim.join("trajectory.csv"), &out.join("trajectory.csv")),
+            "{who}: byte-identical to simulate"
+        );
+    }
+}
+
+/// A paused plant (SIGSTOP for 1 s of a paced 100 Hz run) misses the ticks of its pause: the
+/// deadlines passed while it was stopped.
+#[test]
+fn a_paused_paced_plant_counts_its_pause_as_deadline_misses() {
+    let dir = scratch("hard-paced-pause");
+    let out = dir.join("run");
+    let plant = hil(&["--scenario", "paper", "--controller", "mbd", "--mode", "paced"])
+        .args(["--rate-scale", "10", "--spawn-controller", "--out"])
+        .arg(&out)
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    signal(&plant, "STOP");
+    std::thread::sleep(Duration::from_secs(1));
+    signal(&plant, "CONT");
+    let o = plant.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let ipc = &summary(&out)["ipc"];
+    let misses = ipc["deadline_misses"].as_u64().unwrap();
+    assert!((95..=200).contains(&misses), "a 1 s pause at 100 Hz: {ipc}");
+    assert!(ipc["plant_overruns"].as_u64().unwrap() >= 95, "{ipc}");
+    assert_eq!(
+        ipc["faults"].as_array().unwrap().len(),
+        0,
+        "a paused plant is not a faulty node"
+    );
+}
+
+/// Every option of both binaries just beyond its range is refused with exit 2 naming it
+/// (was: panics, exit 101, from Duration::from_secs_f64), and at its limits it is accepted.
+#[test]
+fn options_beyond_their_ranges_are_refused_naming_the_option() {
+    let long = "x".repeat(300);
+    let plant_cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["--deadline-ms", "1e300"], "--deadline-ms"),
+        (vec!["--deadline-ms", "0"], "--deadline-ms"),
+        (vec!["--deadline-ms", "nan"], "--deadline-ms"),
+        (vec!["--connect-timeout", "1e300"], "--connect-timeout"),
+        (vec!["--connect-timeout", "1e19"], "--connect-timeout"),
+        (vec!["--connect-timeout=-1"], "--connect-timeout"),
+        (vec!["--reconnect-timeout", "1e300"], "--reconnect-timeout"),
+        (vec!["--reconnect-timeout", "inf"], "--reconnect-timeout"),
+        (vec!["--safe-command", "1e6,1e6"], "--safe-command"),
+        (vec!["--safe-command", "0,1.01"], "--safe-command"),
+        (vec!["--rate-scale", "1e300"], "--rate-scale"),
+        (vec!["--rate-scale", "0"], "--rate-scale"),
+        (vec!["--stall-ticks", "0"], "--stall-ticks"),
+    ];
+    for (args, name) in &plant_cases {
+        let o = hil(&["--scenario", "paper", "--controller", "mbd", "--mode", "paced"])
+            .args(["--service", "no-such-run"])
+            .args(args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(name), "{args:?} names {name}: {err}");
+    }
+    for (svc, why) in [
+        ("ä", "ASCII"),
+        (long.as_str(), "too long"),
+        ("a b", "ASCII"),
+        ("", "empty"),
+    ] {
+        let o = hil(&["--scenario", "paper", "--controller", "mbd", "--mode", "paced"])
+            .args(["--service", svc])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "--service {svc:?}: {err}");
+        assert!(err.contains("--service") && err.contains(why), "{err}");
+        let o = Command::new(node_bin())
+            .args(["--service", svc])
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(2), "controller-node --service {svc:?}");
+    }
+    let node_cases: [(&[&str], &str); 7] = [
+        (&["--connect-timeout", "nan"], "--connect-timeout"),
+        (&["--connect-timeout=-1"], "--connect-timeout"),
+        (&["--connect-timeout", "1e300"], "--connect-timeout"),
+        (&["--idle-check", "nan"], "--idle-check"),
+        (&["--idle-check=-1"], "--idle-check"),
+        (&["--idle-check", "0"], "--idle-check"),
+        (&["--delay-ms", "1e300"], "--delay-ms"),
+    ];
+    for (args, name) in node_cases {
+        let o = Command::new(node_bin())
+            .args(["--service", "no-such-run"])
+            .args(args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(name), "{args:?} names {name}: {err}");
+    }
+    // At the limits: accepted (the run then fails to find a node within 0 s: exit 1).
+    let svc = service("limits");
+    let at_limits = [
+        "--deadline-ms",
+        "3600000",
+        "--connect-timeout",
+        "0",
+        "--reconnect-timeout",
+        "3600",
+        "--safe-command",
+        "5,-1",
+        "--rate-scale",
+        "1000",
+        "--stall-ticks",
+        "1000000",
+    ];
+    let o = hil(&["--scenario", "paper", "--controller", "mbd", "--mode", "paced"])
+        .args(["--service", &svc])
+        .args(at_limits)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no controller node connected"));
+    let o = Command::new(node_bin())
+        .args([
+            "--service",
+            &svc,
+            "--connect-timeout",
+            "0",
+            "--idle-check",
+            "3600",
+        ])
+        .args(["--delay-ms", "60000"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+}
+
+/// Lockstep with a small valid Ts (1e-4 s): no deadline derived from Ts, so no held command
+/// and no different trajectory (was: misses from the default deadline of Ts).
+#[test]
+fn lockstep_at_a_ts_of_1e_4_is_byte_identical_to_simulate() {
+    let dir = scratch("hard-tiny-ts");
+    let f = dir.join("tiny.toml");
+    let toml = String::from_utf8(
+        Command::new(plant_bin())
+            .args(["scenarios", "--show", "paper"])
+            .output()
+            .unwrap()
+            .stdout,
+    )
+    .unwrap()
+    .replace("duration = 400.0", "duration = 2.0")
+    .replace("ts = 0.1\n", "ts = 0.0001\n");
+    assert!(toml.contains("ts = 0.0001"));
+    std::fs::write(&f, toml).unwrap();
+    simulate(f.to_str().unwrap(), "mbd", &dir.join("sim"));
+    let o = run(&[
+        "hil",
+        "--scenario",
+        f.to_str().unwrap(),
+        "--controller",
+        "mbd",
+        "--mode",
+        "lockstep",
+        "--spawn-controller",
+        "--out",
+        dir.join("hil").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(summary(&dir.join("hil"))["ipc"]["deadline_misses"], 0);
+    assert!(same_file(
+        &dir.join("sim/trajectory.csv"),
+        &dir.join("hil/trajectory.csv")
+    ));
+}
+
+/// A node that commands ten times the steering limit: a `bad_command` fault, the safe
+/// command applied instead, never the bad one.
+#[test]
+fn a_command_beyond_the_limits_is_a_fault_and_never_applied() {
+    let dir = scratch("hard-bad-command");
+    let svc = service("bad-command");
+    let mut node = start_node(&svc, &["--fault-after", "200", "--fault", "bad-command"]);
+    let out = dir.join("run");
+    let o = run(&[
+        "hil",
+        "--scenario",
+        "paper",
+        "--controller",
+        "mbd",
+        "--mode",
+        "lockstep",
+        "--service",
+        &svc,
+        "--safe-command",
+        "1,0",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let _ = node.kill();
+    let _ = node.wait();
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    let s = summary(&out);
+    let f = &s["ipc"]["faults"][0];
+    assert_eq!(f["kind"], "bad_command", "{}", s["ipc"]);
+    assert_eq!(f["tick"], 200);
+    assert!(f["detail"].as_str().unwrap().contains("tau_z"), "{f}");
+    let r = rows(&out);
+    assert!(
+        r.iter().all(|row| row[8].abs() <= 1.0),
+        "no bad command was applied"
+    );
+    // The safe command (1, 0) from the fault on, approached at the rate limits (tau_z may be
+    // in a turn: at most 0.5 per tick), and the run stops there (--on-fault stop).
+    assert_eq!(r.len(), 201);
+    assert_eq!(r[200][7], 1.0, "the safe tau_x at the fault");
+    let dz = (r[200][8] - r[199][8]).abs();
+    assert!(dz <= 0.5 + 1e-12, "{dz}");
+    assert!(r[200][8].abs() <= (r[199][8].abs() - 0.5).max(0.0) + 1e-12);
+    assert_eq!(
+        s["constraint_violations"], 0,
+        "the plant's own moves keep the limits"
+    );
+}
+
+/// A SIGSTOPped node is a stall; a replacement started meanwhile is refused (the stopped one
+/// still owns the run: two nodes would both answer once it is continued), and the continued
+/// node resumes the run.
+#[test]
+fn a_replacement_for_a_stopped_node_is_refused_and_the_continued_node_resumes() {
+    let dir = scratch("hard-replace-stopped");
+    let svc = service("replace-stopped");
+    let sc = short_scenario(&dir, 200.0);
+    let out = dir.join("run");
+    let node = start_node(&svc, &[]);
+    let plant = hil(&["--scenario", sc.to_str().unwrap(), "--controller", "mbd"])
+        .args(["--mode", "paced", "--rate-scale", "10", "--service", &svc])
+        .args(["--on-fault", "wait", "--reconnect-timeout", "30", "--out"])
+        .arg(&out)
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1000));
+    signal(&node, "STOP");
+    std::thread::sleep(Duration::from_millis(600));
+    let replacement = Command::new(node_bin())
+        .args(["--service", &svc])
+        .output()
+        .unwrap();
+    assert_eq!(replacement.status.code(), Some(2), "{}", text(&replacement));
+    assert!(String::from_utf8_lossy(&replacement.stderr).contains(&format!("in use by pid {}", node.id())));
+    signal(&node, "CONT");
+    let o = plant.wait_with_output().unwrap();
+    let mut node = node;
+    let _ = node.wait();
+    assert!(o.status.success(), "{}", text(&o));
+    let s = summary(&out);
+    let f = &s["ipc"]["faults"][0];
+    assert_eq!(f["kind"], "stalled", "{}", s["ipc"]);
+    let (fault, resumed) = (f["tick"].as_u64().unwrap(), f["resumed_tick"].as_u64().unwrap());
+    assert!(resumed > fault, "{f}");
+    assert_eq!(
+        s["ipc"]["node_pids"],
+        serde_json::json!([node.id()]),
+        "one node served the run: {}",
+        s["ipc"]
+    );
+    assert_eq!(s["constraint_violations"], 0);
+}
