@@ -1,4 +1,4 @@
-//! QP sequences in the QP export format of shared/notes/design.md (`plant simulate
+//! QP sequences in the QP export format of docs/formats.md (`plant simulate
 //! --dump-qp`): recorded in-process from a closed-loop run, or read from a file.
 
 use controller::SurgeMethod;

@@ -112,7 +112,7 @@ impl Default for GuidanceSection {
 
 /// One MPC: horizons (which must equal the compiled sizes), weights, limits. A section in a
 /// file may give any subset of the fields; the rest are that MPC's defaults (the heading's
-/// and the surge's differ, so each section is read through [`PartialMpc`]).
+/// and the surge's differ, so each section is read through `PartialMpc`).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct MpcSection {

@@ -65,7 +65,7 @@ pub struct Row {
     pub qp_iter_surge: u16,
 }
 
-/// The trajectory.csv header, exactly as shared/notes/design.md fixes it.
+/// The trajectory.csv header, exactly as docs/formats.md gives it.
 pub const TRAJECTORY_HEADER: &str =
     "t,x,y,psi,u,v,r,tau_x,tau_z,psi_d,u_d,y_e,leg,pc,qp_iter_heading,qp_iter_surge";
 

@@ -299,3 +299,80 @@ impl ConfigMsg {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use core::mem::{align_of, offset_of, size_of};
+
+    /// The layouts docs/formats.md gives a monitor in another language: if this test fails,
+    /// the protocol changed and the document must change with it.
+    #[test]
+    fn message_layouts_are_the_documented_ones() {
+        assert_eq!((size_of::<StateMsg>(), align_of::<StateMsg>()), (88, 8));
+        let state = [
+            offset_of!(StateMsg, run_id),
+            offset_of!(StateMsg, seq),
+            offset_of!(StateMsg, t),
+            offset_of!(StateMsg, state),
+            offset_of!(StateMsg, sent_ns),
+            offset_of!(StateMsg, status),
+            offset_of!(StateMsg, _reserved),
+        ];
+        assert_eq!(state, [0, 8, 16, 24, 72, 80, 84]);
+        assert_eq!((size_of::<CommandMsg>(), align_of::<CommandMsg>()), (120, 8));
+        let command = [
+            offset_of!(CommandMsg, run_id),
+            offset_of!(CommandMsg, seq),
+            offset_of!(CommandMsg, t),
+            offset_of!(CommandMsg, tau_x),
+            offset_of!(CommandMsg, tau_z),
+            offset_of!(CommandMsg, psi_d),
+            offset_of!(CommandMsg, u_d),
+            offset_of!(CommandMsg, y_e),
+            offset_of!(CommandMsg, pc),
+            offset_of!(CommandMsg, leg),
+            offset_of!(CommandMsg, waypoints_reached),
+            offset_of!(CommandMsg, qp_iter_heading),
+            offset_of!(CommandMsg, qp_iter_surge),
+            offset_of!(CommandMsg, status),
+            offset_of!(CommandMsg, precision_bits),
+            offset_of!(CommandMsg, kind),
+            offset_of!(CommandMsg, step_ns),
+            offset_of!(CommandMsg, sent_ns),
+            offset_of!(CommandMsg, node_pid),
+            offset_of!(CommandMsg, _reserved),
+        ];
+        assert_eq!(
+            command,
+            [0, 8, 16, 24, 32, 40, 48, 56, 64, 72, 76, 80, 82, 84, 88, 92, 96, 104, 112, 116]
+        );
+        assert_eq!((size_of::<ConfigMsg>(), align_of::<ConfigMsg>()), (920, 8));
+        let config = [
+            offset_of!(ConfigMsg, run_id),
+            offset_of!(ConfigMsg, plant_pid),
+            offset_of!(ConfigMsg, _reserved0),
+            offset_of!(ConfigMsg, ts),
+            offset_of!(ConfigMsg, method),
+            offset_of!(ConfigMsg, param_set),
+            offset_of!(ConfigMsg, n_waypoints),
+            offset_of!(ConfigMsg, n_speed),
+            offset_of!(ConfigMsg, waypoints),
+            offset_of!(ConfigMsg, speed),
+            offset_of!(ConfigMsg, delta),
+            offset_of!(ConfigMsg, switch_distance),
+            offset_of!(ConfigMsg, beta_time_constant),
+            offset_of!(ConfigMsg, adaptive_gain),
+            offset_of!(ConfigMsg, beta_mode),
+            offset_of!(ConfigMsg, surge_model),
+            offset_of!(ConfigMsg, heading),
+            offset_of!(ConfigMsg, surge),
+            offset_of!(ConfigMsg, qp_max_iter),
+            offset_of!(ConfigMsg, _reserved),
+        ];
+        assert_eq!(
+            config,
+            [0, 8, 12, 16, 24, 28, 32, 36, 40, 552, 808, 816, 824, 832, 840, 844, 848, 880, 912, 916]
+        );
+    }
+}
