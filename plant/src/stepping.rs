@@ -13,7 +13,6 @@ use crate::sim::{non_finite, Plant, Row, TRAJECTORY_HEADER};
 use controller::VesselState;
 use serde::Serialize;
 use shm_bridge::signals::{signal_name, StopFlag};
-use std::fs::File;
 use std::path::{Path, PathBuf};
 
 /// What the controller made of one tick, as trajectory.csv logs it.
@@ -74,30 +73,60 @@ pub struct LoopEnd {
 
 /// Where the rows go: trajectory.csv, streamed (or nowhere), and memory for the metrics and
 /// figures (or not: a soak keeps nothing per tick).
+///
+/// The file is written by a thread of its own: a tick only hands its row over (a bounded
+/// channel), so no write syscall (which a loaded machine can hold for milliseconds) lands
+/// on the paced loop's tick.
 pub struct RowSink {
-    file: Option<(PathBuf, csv::Writer<File>)>,
+    writer: Option<RowWriter>,
     keep: bool,
     rows: Vec<Row>,
     progress: Option<indicatif::ProgressBar>,
 }
 
+/// The thread that writes trajectory.csv.
+struct RowWriter {
+    path: PathBuf,
+    tx: std::sync::mpsc::SyncSender<Row>,
+    thread: std::thread::JoinHandle<Result<(), String>>,
+}
+
+/// Rows the writer thread may lag behind by (about 0.5 MB).
+const WRITE_AHEAD: usize = 4096;
+
 impl RowSink {
     /// Rows to `path` (header written now) if given, and kept in memory if `keep`.
     pub fn new(path: Option<&Path>, keep: bool) -> Result<Self, PlantError> {
-        let file = match path {
+        let writer = match path {
             Some(p) => {
+                let err =
+                    |e: &dyn std::fmt::Display| PlantError::run(format!("cannot write {}: {e}", p.display()));
                 let mut w = csv::WriterBuilder::new()
                     .has_headers(false)
                     .from_path(p)
-                    .map_err(|e| PlantError::run(format!("cannot write {}: {e}", p.display())))?;
+                    .map_err(|e| err(&e))?;
                 w.write_record(TRAJECTORY_HEADER.split(','))
-                    .map_err(|e| PlantError::run(format!("cannot write {}: {e}", p.display())))?;
-                Some((p.to_path_buf(), w))
+                    .map_err(|e| err(&e))?;
+                let (tx, rx) = std::sync::mpsc::sync_channel::<Row>(WRITE_AHEAD);
+                let thread = std::thread::Builder::new()
+                    .name("trajectory.csv".into())
+                    .spawn(move || -> Result<(), String> {
+                        for r in rx {
+                            w.serialize(r).map_err(|e| e.to_string())?;
+                        }
+                        w.flush().map_err(|e| e.to_string())
+                    })
+                    .map_err(|e| err(&e))?;
+                Some(RowWriter {
+                    path: p.to_path_buf(),
+                    tx,
+                    thread,
+                })
             }
             None => None,
         };
         Ok(RowSink {
-            file,
+            writer,
             keep,
             rows: Vec::new(),
             progress: None,
@@ -112,9 +141,15 @@ impl RowSink {
 
     /// One row (shortest round-trip float formatting: the same run gives the same bytes).
     pub fn push(&mut self, r: Row) -> Result<(), PlantError> {
-        if let Some((p, w)) = &mut self.file {
-            w.serialize(r)
-                .map_err(|e| PlantError::run(format!("cannot write {}: {e}", p.display())))?;
+        if let Some(w) = &self.writer {
+            if w.tx.send(r).is_err() {
+                // The writer stopped on an error: its result says which.
+                let path = w.path.display().to_string();
+                return Err(self
+                    .finish_writer()
+                    .err()
+                    .unwrap_or_else(|| PlantError::run(format!("cannot write {path}"))));
+            }
         }
         if self.keep {
             self.rows.push(r);
@@ -125,13 +160,29 @@ impl RowSink {
         Ok(())
     }
 
-    /// Flushes the file; the kept rows.
+    fn finish_writer(&mut self) -> Result<(), PlantError> {
+        let Some(w) = self.writer.take() else {
+            return Ok(());
+        };
+        drop(w.tx);
+        let done = w
+            .thread
+            .join()
+            .unwrap_or_else(|_| Err("the writer thread panicked".into()));
+        done.map_err(|e| PlantError::run(format!("cannot write {}: {e}", w.path.display())))
+    }
+
+    /// Writes out every row and closes the file; the kept rows.
     pub fn finish(mut self) -> Result<Vec<Row>, PlantError> {
-        if let Some((p, w)) = &mut self.file {
-            w.flush()
-                .map_err(|e| PlantError::run(format!("cannot write {}: {e}", p.display())))?;
-        }
-        Ok(self.rows)
+        self.finish_writer()?;
+        Ok(std::mem::take(&mut self.rows))
+    }
+}
+
+impl Drop for RowSink {
+    /// A run that ends by an error still gets every row it handed over written.
+    fn drop(&mut self) {
+        let _ = self.finish_writer();
     }
 }
 
