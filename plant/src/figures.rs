@@ -962,18 +962,15 @@ struct Overshoot {
 /// Every turn some run made, in order, with each run's overshoot there. Turn k is the
 /// switch onto leg k (from WPk to WPk+1), at WPk. Right after a switch the vessel is off
 /// the new leg by the geometry alone (the switch is `switch_distance` before the
-/// way-point), so the overshoot is how far it crosses to the other side of the new leg
-/// within 60 s on it.
+/// way-point), so the overshoot is how far it crosses to the other side of the new leg:
+/// `cross_track_overshoot_after_turn` of summary.json ([`crate::metrics::cross_track_overshoot`]).
 fn turn_overshoots(tracks: &[Track<'_>]) -> Vec<(usize, Vec<Overshoot>)> {
     let mut turns: Vec<(usize, Vec<Overshoot>)> = Vec::new();
     for (run, t) in tracks.iter().enumerate() {
         for k in (1..t.rows.len()).filter(|&k| t.rows[k].leg != t.rows[k - 1].leg) {
-            let (leg, switch, side) = (t.rows[k].leg, t.rows[k].t, t.rows[k].y_e.signum());
-            let (over, peak) = t.rows[k..]
-                .iter()
-                .take_while(|r| r.leg == leg && r.t <= switch + 60.0)
-                .map(|r| (-side * r.y_e, r.t))
-                .fold((0.0, switch), |a, b| if b.0 > a.0 { b } else { a });
+            let (leg, switch) = (t.rows[k].leg, t.rows[k].t);
+            // The metric of summary.json, so the caption shows the same numbers.
+            let (over, peak) = crate::metrics::cross_track_overshoot(t.rows, k);
             let o = Overshoot {
                 run,
                 switch,

@@ -131,7 +131,7 @@ enum Command {
         wait: WaitArg,
         /// Float type of the spawned controller node (with --service, the node's own
         /// `--precision` decides).
-        #[arg(long, value_parser = named::<Precision>(), requires = "spawn_controller")]
+        #[arg(long, value_parser = named::<Precision>())]
         precision: Option<Precision>,
         /// Overrides the scenario's disturbance seed.
         #[arg(long)]
@@ -324,6 +324,12 @@ fn run(cli: Cli) -> Result<(), PlantError> {
             no_trajectory,
             out,
         } => {
+            if precision.is_some() && !spawn_controller {
+                return Err(PlantError::usage(
+                    "--precision sets the float type of the node --spawn-controller starts; with \
+                     --service the node's own `controller-node --precision` decides",
+                ));
+            }
             let sc = Scenario::load(&scenario)?;
             let precision = precision.unwrap_or(Precision::F64);
             // The spawned node builds its controller in its own float type: check the

@@ -142,22 +142,24 @@ pub fn loops(waypoints: &[[f64; 2]], rows: &[Row]) -> u32 {
 
 /// The cross-track overshoot of the turn at row `k` (the first row on the new leg): the
 /// largest excursion to the far side of the new leg, from the switch to the next switch or
-/// [`TURN_AFTER`] s, m. The near side is the side of y_e at the switch (legs switch before
-/// the way-point, so the vessel starts off the new leg and the jump there is not an error);
-/// a switch exactly on the new leg counts excursions to either side.
-fn cross_track_overshoot(rows: &[Row], k: usize) -> f64 {
+/// [`TURN_AFTER`] s, m, and the time it was reached (the switch's time for none). The near
+/// side is the side of y_e at the switch (legs switch before the way-point, so the vessel
+/// starts off the new leg and the jump there is not an error); a switch exactly on the new
+/// leg counts excursions to either side. The path figure's zoom names the same values.
+pub fn cross_track_overshoot(rows: &[Row], k: usize) -> (f64, f64) {
     let (leg, t0, e0) = (rows[k].leg, rows[k].t, rows[k].y_e);
     rows[k..]
         .iter()
         .take_while(|r| r.leg == leg && r.t <= t0 + TURN_AFTER)
         .map(|r| {
-            if e0 == 0.0 {
+            let past = if e0 == 0.0 {
                 r.y_e.abs()
             } else {
                 -e0.signum() * r.y_e
-            }
+            };
+            (past, r.t)
         })
-        .fold(0.0, f64::max)
+        .fold((0.0, t0), |best, x| if x.0 > best.0 { x } else { best })
 }
 
 /// Computes the summary of a run.
@@ -190,7 +192,10 @@ pub fn summarize(
     };
     let mut dips = Vec::new();
     let mut overshoots = Vec::new();
-    let track_overshoots: Vec<f64> = switches.iter().map(|&k| cross_track_overshoot(rows, k)).collect();
+    let track_overshoots: Vec<f64> = switches
+        .iter()
+        .map(|&k| cross_track_overshoot(rows, k).0)
+        .collect();
     for &ts in &turn_times {
         // A step down of u_d makes u > u_d for a while: that is left out of the overshoot
         // only (design.md); the speed is above the command then, so it cannot fake a dip.

@@ -98,13 +98,36 @@ fn create_node(name: &str) -> Result<Node<Ipc>, LinkError> {
         .map_err(failed("create node"))
 }
 
+/// A service as opened: the error of a service that exists with other settings, or whose
+/// creator gave it room for more than one `what` (opening takes the limits of whoever
+/// created the service, at least ours: one publisher must mean one).
+fn owned<F, E: std::fmt::Debug>(
+    opened: Result<F, E>,
+    room: impl Fn(&F) -> usize,
+    service: &str,
+    part: &str,
+    what: &str,
+) -> Result<F, LinkError> {
+    let f = opened.map_err(|e| {
+        LinkError::Invalid(format!(
+            "service mbd-ship/{service}/{part} exists with other settings ({e:?}): another program (or version) made it"
+        ))
+    })?;
+    match room(&f) {
+        1 => Ok(f),
+        n => Err(LinkError::Invalid(format!(
+            "service mbd-ship/{service}/{part} was made by another program with room for {n} {what}"
+        ))),
+    }
+}
+
 fn pubsub<T: ZeroCopySend + std::fmt::Debug + Copy + 'static>(
     node: &Node<Ipc>,
     service: &str,
     part: &str,
     history: usize,
 ) -> Result<PubSubFactory<Ipc, T, ()>, LinkError> {
-    let f = node
+    let opened = node
         .service_builder(&service_name(service, part)?)
         .publish_subscribe::<T>()
         .enable_safe_overflow(true)
@@ -113,43 +136,31 @@ fn pubsub<T: ZeroCopySend + std::fmt::Debug + Copy + 'static>(
         .max_publishers(1)
         .max_subscribers(MAX_OBSERVERS)
         .max_nodes(MAX_NODES)
-        .open_or_create()
-        .map_err(|e| {
-            LinkError::Invalid(format!(
-                "service mbd-ship/{service}/{part} exists with other settings ({e:?}): another program (or version) made it"
-            ))
-        })?;
-    // Opening takes the limits of whoever created the service (at least ours): one
-    // publisher must mean one.
-    if f.static_config().max_publishers() != 1 {
-        return Err(LinkError::Invalid(format!(
-            "service mbd-ship/{service}/{part} was made by another program with room for {} publishers",
-            f.static_config().max_publishers()
-        )));
-    }
-    Ok(f)
+        .open_or_create();
+    owned(
+        opened,
+        |f| f.static_config().max_publishers(),
+        service,
+        part,
+        "publishers",
+    )
 }
 
 fn event(node: &Node<Ipc>, service: &str, part: &str) -> Result<EventFactory<Ipc>, LinkError> {
-    let f = node
+    let opened = node
         .service_builder(&service_name(service, part)?)
         .event()
         .max_notifiers(1)
         .max_listeners(MAX_OBSERVERS)
         .max_nodes(MAX_NODES)
-        .open_or_create()
-        .map_err(|e| {
-            LinkError::Invalid(format!(
-                "service mbd-ship/{service}/{part} exists with other settings ({e:?}): another program (or version) made it"
-            ))
-        })?;
-    if f.static_config().max_notifiers() != 1 {
-        return Err(LinkError::Invalid(format!(
-            "service mbd-ship/{service}/{part} was made by another program with room for {} notifiers",
-            f.static_config().max_notifiers()
-        )));
-    }
-    Ok(f)
+        .open_or_create();
+    owned(
+        opened,
+        |f| f.static_config().max_notifiers(),
+        service,
+        part,
+        "notifiers",
+    )
 }
 
 /// iceoryx2 logs at warning level by default (a missing config file, for one); the tools

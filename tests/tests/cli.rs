@@ -225,3 +225,79 @@ fn dump_qp_writes_every_qp_with_a_feasible_solution() {
         "the short run should drive some constraint to its bound"
     );
 }
+
+/// `--precision` of `plant hil` is the spawned node's: with `--service` the node's own flag
+/// decides, so giving it there is refused, not silently ignored.
+#[test]
+fn hil_refuses_a_precision_it_cannot_apply() {
+    let o = plant(&[
+        "hil",
+        "--scenario",
+        "paper",
+        "--controller",
+        "mbd",
+        "--mode",
+        "lockstep",
+        "--service",
+        "x",
+        "--precision",
+        "f32",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--spawn-controller"), "{}", stderr(&o));
+}
+
+/// Closed sets are named in `--help` and a wrong name lists the valid ones.
+#[test]
+fn closed_sets_are_listed_and_checked_by_name() {
+    let help = plant(&["simulate", "--help"]);
+    let text = String::from_utf8_lossy(&help.stdout);
+    assert!(
+        text.contains("--controller") && text.contains("model-based decoupling"),
+        "{text}"
+    );
+    assert!(text.contains("[possible values: mbd, smpc]"), "{text}");
+    let o = plant(&["simulate", "--scenario", "paper", "--controller", "MBD"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("mbd, smpc"), "{}", stderr(&o));
+    let o = plant(&["replay", "--inputs", "x.csv", "--out", "y.csv", "--params", "cs3"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("cs2-table-literal"), "{}", stderr(&o));
+}
+
+/// A run into a directory an earlier run used leaves none of that run's files behind (was:
+/// the figures of an earlier `--plot` run beside new data).
+#[test]
+fn a_run_replaces_what_an_earlier_run_left_in_its_directory() {
+    let dir = scratch("cli-stale-out");
+    let f = dir.join("s.toml");
+    std::fs::write(
+        &f,
+        "name = \"s\"\nduration = 20.0\nwaypoints = [[0.0, 0.0], [15.0, 0.0], [15.0, 20.0]]\nspeed = [[0.0, 0.8]]\n",
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "simulate",
+            "--scenario",
+            f.to_str().unwrap(),
+            "--controller",
+            "mbd",
+        ];
+        args.extend_from_slice(extra);
+        args.extend_from_slice(&["--out", out.to_str().unwrap()]);
+        let o = plant(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+    };
+    run(&["--plot"]);
+    assert!(out.join("path.png").exists());
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    run(&[]);
+    assert!(!out.join("path.png").exists(), "the earlier run's figure is gone");
+    assert!(out.join("trajectory.csv").exists());
+    assert!(
+        out.join("notes.txt").exists(),
+        "files the run does not write are left alone"
+    );
+}
