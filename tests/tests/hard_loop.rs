@@ -456,3 +456,29 @@ fn a_replacement_for_a_stopped_node_is_refused_and_the_continued_node_resumes() 
     );
     assert_eq!(s["constraint_violations"], 0);
 }
+
+/// kill -9 of the plant three seconds into a paced run: the rows are streamed, so the file
+/// holds all but the last buffer's worth (8 KiB, about 40 rows), the last line possibly cut.
+#[test]
+fn a_killed_plant_leaves_its_streamed_rows() {
+    let dir = scratch("hard-kill-plant");
+    let out = dir.join("run");
+    let mut plant = hil(&["--scenario", "paper", "--controller", "mbd", "--mode", "paced"])
+        .args(["--rate-scale", "10", "--spawn-controller", "--out"])
+        .arg(&out)
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_secs(3));
+    plant.kill().unwrap();
+    let _ = plant.wait();
+    let text = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let complete = text.lines().filter(|l| l.split(',').count() == 16).count() - 1;
+    assert!(
+        (230..=310).contains(&complete),
+        "about 300 ticks in 3 s at 100 Hz: {complete} rows"
+    );
+    assert!(
+        !out.join("summary.json").exists(),
+        "no summary claims a finished run"
+    );
+}
