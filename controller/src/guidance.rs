@@ -75,8 +75,10 @@ pub enum GuidanceError {
     /// A way-point coordinate is NaN or infinite.
     NonFinite,
     /// A guidance parameter is out of its range: `delta` and `beta_time_constant` must be
-    /// positive, `switch_distance` and `adaptive_gain` non-negative, all finite (the field's
-    /// name). With delta = 0, y_e / delta of eq (12) is NaN on the line.
+    /// positive (delta^2 too, not underflowing to 0), `switch_distance` and `adaptive_gain`
+    /// non-negative, all finite (the field's name). With delta = 0, y_e / delta of eq (12)
+    /// is NaN on the line; with delta = 1e-200 the adaptive law's delta^2 is 0 and so is
+    /// its denominator on the line.
     Parameter(&'static str),
 }
 
@@ -117,7 +119,8 @@ impl<T: Real> Guidance<T> {
         let positive = |v: T| v.is_finite() && v > T::zero();
         let non_negative = |v: T| v.is_finite() && v >= T::zero();
         for (ok, name) in [
-            (positive(config.delta), "delta"),
+            // delta^2 enters the adaptive law: it must not underflow to 0 (0/0 there).
+            (positive(config.delta * config.delta), "delta"),
             (non_negative(config.switch_distance), "switch_distance"),
             (positive(config.beta_time_constant), "beta_time_constant"),
             (non_negative(config.adaptive_gain), "adaptive_gain"),

@@ -273,3 +273,14 @@ fn closed_sets_round_trip_through_their_names() {
     }
     assert_eq!(SurgeMethod::from_name("MBD"), None, "names are exact");
 }
+
+#[test]
+fn a_lookahead_whose_square_underflows_is_refused() {
+    use controller::{ConfigError, GuidanceError};
+    let mut cfg = config(SurgeMethod::Mbd);
+    cfg.guidance.delta = 1e-200;
+    assert_eq!(
+        PaperController::new(cfg).err(),
+        Some(ConfigError::Guidance(GuidanceError::Parameter("delta")))
+    );
+}

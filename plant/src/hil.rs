@@ -17,7 +17,7 @@ use shm_bridge::clock::monotonic_ns;
 use shm_bridge::signals::StopFlag;
 use shm_bridge::{
     CommandMsg, ConfigMsg, IceoryxPlant, LinkError, Peer, PlantLink, StateMsg, WaitMode, COMMAND_READY,
-    STATE_END, STATE_RUN,
+    COMMAND_REFUSED, STATE_END, STATE_RUN,
 };
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
@@ -528,9 +528,13 @@ impl Limits {
     /// rate limits allow it (bit for bit: a controller's own commands pass unchanged), else
     /// one rate limit's step toward it. So the safe command after a fault is approached, and
     /// a resumed controller's command rejoined, without breaking a limit.
-    fn toward(&self, prev: (f64, f64), target: (f64, f64)) -> (f64, f64) {
+    ///
+    /// "Allow" is the same test as [`check`](Self::check)'s, with the slack of the node's
+    /// float type: an f32 controller's dtau of 0.5000000042 is its own rounding, not a move
+    /// to clamp (clamping it would make a lockstep f32 run differ from `simulate`'s).
+    fn toward(&self, prev: (f64, f64), target: (f64, f64), precision: &str) -> (f64, f64) {
         let step = |p: f64, t: f64, rate: f64| {
-            if (t - p).abs() <= rate {
+            if (t - p).abs() <= rate + violation_slack(precision, rate) {
                 t
             } else {
                 p + rate.copysign(t - p)
@@ -600,6 +604,8 @@ pub struct HilPort<'a, L: PlantLink> {
     /// When the link was last asked about the node, and what it said.
     peer_checked: Option<(Instant, Peer)>,
     node_pids: Vec<u32>,
+    /// Commands whose status says the node refused the measurement (or saw a time jump).
+    refused: usize,
 }
 
 impl<'a, L: PlantLink> HilPort<'a, L> {
@@ -632,6 +638,7 @@ impl<'a, L: PlantLink> HilPort<'a, L> {
             waypoints_reached: 0,
             peer_checked: None,
             node_pids: Vec::new(),
+            refused: 0,
         }
     }
 
@@ -659,6 +666,12 @@ impl<'a, L: PlantLink> HilPort<'a, L> {
                     self.precision_bits = c.precision_bits;
                     self.monitor.heard();
                     return Ok(());
+                }
+                if c.run_id == self.run_id && c.kind == COMMAND_REFUSED {
+                    return Err(PlantError::run(format!(
+                        "the controller node (pid {}, f{}) cannot build a controller from this run's configuration; its stderr says why",
+                        c.node_pid, c.precision_bits
+                    )));
                 }
                 self.foreign += usize::from(c.run_id != self.run_id);
             }
@@ -750,6 +763,12 @@ impl<L: PlantLink> ControlPort for HilPort<'_, L> {
             };
             match self.link.recv_command(until, &stopped).map_err(link_error)? {
                 Some(c) if c.run_id != self.run_id => self.foreign += 1,
+                Some(c) if c.kind == COMMAND_REFUSED => {
+                    log::warn!(
+                        "plant: a controller node (pid {}) cannot serve this run's configuration",
+                        c.node_pid
+                    );
+                }
                 Some(c) if c.kind == COMMAND_READY => {
                     self.monitor.heard();
                     self.precision_bits = c.precision_bits;
@@ -838,6 +857,7 @@ impl<L: PlantLink> ControlPort for HilPort<'_, L> {
                 self.answered += 1;
                 self.precision_bits = c.precision_bits;
                 self.fallbacks += usize::from(c.status == 1);
+                self.refused += usize::from(c.status == 2 || c.status == 4);
                 self.not_optimal += usize::from(c.status != 0);
                 self.waypoints_reached = c.waypoints_reached as usize;
                 self.last = Some(c);
@@ -878,7 +898,7 @@ impl<L: PlantLink> ControlPort for HilPort<'_, L> {
                 }
             }
         }
-        let command = self.limits.toward(self.previous, self.applied);
+        let command = self.limits.toward(self.previous, self.applied, self.precision());
         self.previous = command;
         let tele = self.last.unwrap_or_default();
         let this_tick = self.monitor.last_answered() == Some(k);
@@ -903,7 +923,7 @@ impl<L: PlantLink> ControlPort for HilPort<'_, L> {
 pub fn run_hil(
     scenario: &Scenario,
     opts: &HilOptions,
-    trajectory: Option<&Path>,
+    out: &Path,
     stop: &StopFlag,
     progress: &indicatif::ProgressBar,
 ) -> Result<HilResult, PlantError> {
@@ -940,7 +960,15 @@ pub fn run_hil(
     }
     let mut port = HilPort::new(link, opts, scenario, run_id, child);
     port.connect(stop)?;
-    let mut sink = RowSink::new(trajectory, opts.keep_trajectory)?.with_progress(progress);
+    // The run owns its service and has its node: now the files of an earlier run in `out`
+    // go (not before: a refused second plant must not touch the first one's files).
+    crate::output::remove_owned(out, &["trajectory.csv", "summary.json"])?;
+    let trajectory = out.join("trajectory.csv");
+    let mut sink = RowSink::new(
+        opts.keep_trajectory.then_some(trajectory.as_path()),
+        opts.keep_trajectory,
+    )?
+    .with_progress(progress);
     let start = Instant::now();
     let end = run_loop(scenario, opts.seed, &mut port, &mut sink, stop)?;
     let rows = sink.finish()?;
@@ -948,11 +976,21 @@ pub fn run_hil(
     // A run that reached its end while a fault still held did not run its controller to the
     // end: it is not a success (the files say what happened).
     let failure = end.failure.clone().or_else(|| {
-        let f = port.monitor.faults.last().filter(|_| port.monitor.in_fault())?;
-        (end.stopped.is_none()).then(|| {
-            format!(
+        if end.stopped.is_some() {
+            return None;
+        }
+        if let Some(f) = port.monitor.faults.last().filter(|_| port.monitor.in_fault()) {
+            return Some(format!(
                 "the run ended in a controller fault (`{}` since tick {})",
                 f.kind, f.tick
+            ));
+        }
+        // A node too slow for every tick never controlled the vessel: the run held its
+        // initial command throughout, which is not the closed loop it would claim to be.
+        (end.ticks > 0 && port.node_pids.is_empty()).then(|| {
+            format!(
+                "no command of the node arrived in time in any of the {} ticks",
+                end.ticks
             )
         })
     });
@@ -1002,7 +1040,7 @@ pub fn run_hil(
         rows,
         qp_fallbacks: port.fallbacks,
         qp_not_optimal: port.not_optimal,
-        invalid_measurements: 0,
+        invalid_measurements: port.refused,
         failure,
         stopped: end.stopped,
         timing: Timing {
@@ -1177,10 +1215,15 @@ mod tests {
     fn the_safe_command_is_approached_at_the_rate_limits_and_a_good_command_passes_bit_for_bit() {
         let l = Limits::of(&Scenario::builtin("paper").unwrap());
         // From a hard turn (tau_z 0.9) to the safe command 0: two steps of dtau_z = 0.5.
-        assert_eq!(l.toward((2.3, 0.9), (0.0, 0.0)), (0.0, 0.4));
-        assert_eq!(l.toward((0.0, 0.4), (0.0, 0.0)), (0.0, 0.0));
+        assert_eq!(l.toward((2.3, 0.9), (0.0, 0.0), "f64"), (0.0, 0.4));
+        assert_eq!(l.toward((0.0, 0.4), (0.0, 0.0), "f64"), (0.0, 0.0));
         // Within the rates: the target exactly, not prev + (target - prev).
         let (p, t) = ((0.1f64, 0.3f64), (0.1 + 1.0 / 3.0, 0.3 - 0.1 / 7.0));
-        assert_eq!(l.toward(p, t), t);
+        assert_eq!(l.toward(p, t, "f64"), t);
+        // An f32 controller's rounding at the rate limit passes as it is (found by review:
+        // it was clamped, and lockstep f32 runs on `sharp` differed from `simulate`).
+        let t32 = (0.0, 0.5000000042);
+        assert_eq!(l.toward((0.0, 0.0), t32, "f32"), t32);
+        assert_eq!(l.toward((0.0, 0.0), t32, "f64"), (0.0, 0.5));
     }
 }

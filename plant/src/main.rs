@@ -6,7 +6,7 @@ use plant::figures::{write_figures, Track, FIGURES};
 use plant::hil::{run_hil, HilMode, HilOptions, OnFault, LOCKSTEP_DEADLINE};
 use plant::metrics::{summarize, Summary};
 use plant::names::value_parser as named;
-use plant::output::{ensure_dir, remove_owned, write_summary};
+use plant::output::{claim_dir, remove_owned, write_summary};
 use plant::replay::{read_inputs, replay, write_states};
 use plant::report::{comparison_csv, comparison_markdown, path_verdict};
 use plant::scenario::{Scenario, BUILTIN};
@@ -136,8 +136,8 @@ enum Command {
         /// Overrides the scenario's disturbance seed.
         #[arg(long)]
         seed: Option<u64>,
-        /// Lockstep: a command not there after this long is a controller fault (0 to 3.6e6 ms)
-        /// [default: 1000].
+        /// Lockstep: a command not there after this long is a controller fault, ms (more than
+        /// 0, at most 3600000) [default: 1000].
         #[arg(long, value_name = "MS")]
         deadline_ms: Option<f64>,
         /// Seconds to wait for the controller node to connect (0 to 3600).
@@ -151,7 +151,12 @@ enum Command {
         reconnect_timeout: f64,
         /// The command applied after a fault, within the scenario's limits (|tau_x| <=
         /// surge.tau_max, |tau_z| <= heading.tau_max).
-        #[arg(long, value_name = "TAU_X,TAU_Z", default_value = "0,0")]
+        #[arg(
+            long,
+            value_name = "TAU_X,TAU_Z",
+            default_value = "0,0",
+            allow_hyphen_values = true
+        )]
         safe_command: String,
         /// Paced: ticks without any message from a live controller that make it stalled
         /// (and at least 200 ms; 1 to 1000000).
@@ -173,7 +178,7 @@ enum Command {
         #[arg(long, value_name = "FILE.csv")]
         out: PathBuf,
         /// Initial state x,y,psi,u,v,r [default: all zero].
-        #[arg(long, value_name = "x,y,psi,u,v,r")]
+        #[arg(long, value_name = "x,y,psi,u,v,r", allow_hyphen_values = true)]
         x0: Option<String>,
         /// Vessel parameter set: cs2 (Iz = 1.76) or cs2-table-literal (Table 1 as printed, Iz = 17.6).
         #[arg(long, value_parser = named::<ParamSet>(), default_value = "cs2")]
@@ -246,7 +251,7 @@ fn run(cli: Cli) -> Result<(), PlantError> {
         } => {
             if all {
                 let out = out.unwrap_or_else(|| PathBuf::from("out/compare-all"));
-                ensure_dir(&out)?;
+                let _lock = claim_dir(&out)?;
                 remove_owned(&out, &["report.md"])?;
                 let mut report = String::from("# SMPC against MBD on every built-in scenario\n\n");
                 report += "Each scenario's directory holds `table.md`, `table.csv`, the figures, and \
@@ -339,7 +344,7 @@ fn run(cli: Cli) -> Result<(), PlantError> {
             let (tx, tz) = parse_pair(&safe_command, "--safe-command")?;
             if tx.abs() > sc.surge.tau_max || tz.abs() > sc.heading.tau_max {
                 return Err(PlantError::usage(format!(
-                    "--safe-command {tx},{tz} is outside the scenario's limits |tau_x| <= {}, |tau_z| <= {}",
+                    "--safe-command {tx:?},{tz:?} is outside the scenario's limits |tau_x| <= {}, |tau_z| <= {}",
                     sc.surge.tau_max, sc.heading.tau_max
                 )));
             }
@@ -410,18 +415,12 @@ fn run(cli: Cli) -> Result<(), PlantError> {
             };
             let out =
                 out.unwrap_or_else(|| PathBuf::from(format!("out/{}-{}-hil", sc.name, controller.name())));
-            ensure_dir(&out)?;
-            remove_owned(&out, &["trajectory.csv", "summary.json"])?;
+            let _lock = claim_dir(&out)?;
             let stop = stop_flag()?;
-            let trajectory = out.join("trajectory.csv");
             let progress = progress_bar(sc.ticks() as u64, "ticks");
-            let res = run_hil(
-                &sc,
-                &opts,
-                (!no_trajectory).then_some(trajectory.as_path()),
-                &stop,
-                &progress,
-            )?;
+            // run_hil clears the directory's earlier files only once the run owns its
+            // service and has its node: a refused or unconnected run removes nothing.
+            let res = run_hil(&sc, &opts, &out, &stop, &progress)?;
             progress.finish_and_clear();
             let mut summary = summarize(&sc, controller.name(), &res.precision, &res.sim, false);
             summary.ticks = res.ipc.ticks;
@@ -429,14 +428,21 @@ fn run(cli: Cli) -> Result<(), PlantError> {
             write_summary(&out.join("summary.json"), &summary)?;
             let ipc = &res.ipc;
             println!(
-                "{} {} hil {}: {} ticks ({:.0}/s), round trip p50 {:.1} us p99 {:.1} us, {} deadline misses, {} fault(s), {} -> {}",
+                "{} {} hil {}: {} ticks ({:.0}/s), round trip {}, {} deadline misses, {} fault(s), {} -> {}",
                 summary.scenario,
                 summary.controller,
                 ipc.mode,
                 ipc.ticks,
                 ipc.ticks_per_second,
-                ipc.round_trip_ns.p50 as f64 / 1e3,
-                ipc.round_trip_ns.p99 as f64 / 1e3,
+                if ipc.round_trip_ns.max == 0 {
+                    "n/a (no command in time)".to_string()
+                } else {
+                    format!(
+                        "p50 {:.1} us p99 {:.1} us",
+                        ipc.round_trip_ns.p50 as f64 / 1e3,
+                        ipc.round_trip_ns.p99 as f64 / 1e3
+                    )
+                },
                 ipc.deadline_misses,
                 ipc.faults.len(),
                 path_verdict(&summary),
@@ -525,12 +531,29 @@ fn simulate_to(
     dump_qp: Option<&Path>,
     stop: &StopFlag,
 ) -> Result<(Summary, SimResult), PlantError> {
-    ensure_dir(out)?;
+    let _lock = claim_dir(out)?;
     // What an earlier run left here is not this run's: its figures beside new data would
     // pass for this run's.
     let mut owned = vec!["trajectory.csv", "summary.json"];
     owned.extend(FIGURES.iter().map(|f| f.file));
     remove_owned(out, &owned)?;
+    // The export must not be one of the run's own files (it would interleave with the rows
+    // or be overwritten by the summary).
+    if let Some(p) = dump_qp {
+        let own = |f: &str| {
+            let mine = out.join(f);
+            p == mine
+                || (p.file_name() == mine.file_name()
+                    && p.parent().and_then(|d| d.canonicalize().ok()) == out.canonicalize().ok())
+        };
+        if ["trajectory.csv", "summary.json"].into_iter().any(own) {
+            return Err(PlantError::usage(format!(
+                "--dump-qp {} is one of the run's own files in {}",
+                p.display(),
+                out.display()
+            )));
+        }
+    }
     let mut dump = match dump_qp {
         Some(p) => Some(BufWriter::new(std::fs::File::create(p).map_err(|e| {
             PlantError::usage(format!("--dump-qp: cannot create {}: {e}", p.display()))
@@ -575,7 +598,7 @@ fn compare_to(
     out: &Path,
     stop: &StopFlag,
 ) -> Result<Comparison, PlantError> {
-    ensure_dir(out)?;
+    let _lock = claim_dir(out)?;
     remove_owned(out, &["table.md", "table.csv"])?;
     let mut done: Vec<(SurgeMethod, Summary, SimResult)> = Vec::new();
     for method in [SurgeMethod::Smpc, SurgeMethod::Mbd] {

@@ -70,6 +70,9 @@ pub struct Summary {
     pub qp_iterations_max: QpIterationsMax,
     /// Ticks on which a QP was not optimal and the fallback command was used.
     pub qp_fallbacks: usize,
+    /// Ticks whose measurement the controller refused (non-finite or beyond its
+    /// plausibility limits) or took for a time jump: it returned the safe command.
+    pub refused_measurements: usize,
     /// Why the run ended before its duration (its rows up to then were kept), if it did.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub failure: Option<String>,
@@ -256,6 +259,7 @@ pub fn summarize(
         constraint_violations: violations,
         qp_iterations_max: qp_max,
         qp_fallbacks: result.qp_fallbacks,
+        refused_measurements: result.invalid_measurements,
         failure: result.failure.clone(),
         stopped: result.stopped.clone(),
         timing: with_timing.then_some(result.timing),

@@ -57,3 +57,48 @@ pub fn remove_owned(dir: &Path, files: &[&str]) -> Result<(), PlantError> {
     }
     Ok(())
 }
+
+/// An output directory this process writes into, locked against other runs until dropped
+/// (two runs into one directory would leave one's trajectory beside the other's summary).
+#[derive(Debug)]
+pub struct DirLock {
+    _file: std::fs::File,
+}
+
+/// The lock file in an output directory (it holds the pid of the run that writes there).
+pub const LOCK_FILE: &str = ".plant-lock";
+
+/// Creates `dir` if needed and claims it for this run: a second run into the same directory
+/// is refused (exit 2) naming the pid of the run that writes there. The lock is the
+/// operating system's (flock), so a killed run's lock is gone with it.
+pub fn claim_dir(dir: &Path) -> Result<DirLock, PlantError> {
+    use std::io::{Read, Seek, Write};
+    ensure_dir(dir)?;
+    let path = dir.join(LOCK_FILE);
+    let mut file = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(&path)
+        .map_err(|e| PlantError::usage(format!("cannot create {}: {e}", path.display())))?;
+    match file.try_lock() {
+        Ok(()) => {}
+        Err(std::fs::TryLockError::WouldBlock) => {
+            let mut pid = String::new();
+            let _ = file.read_to_string(&mut pid);
+            return Err(PlantError::usage(format!(
+                "output directory {} is in use by another run (pid {}); give this one another --out",
+                dir.display(),
+                pid.trim()
+            )));
+        }
+        Err(std::fs::TryLockError::Error(e)) => {
+            return Err(PlantError::usage(format!("cannot lock {}: {e}", path.display())))
+        }
+    }
+    let _ = file.set_len(0);
+    let _ = file.rewind();
+    let _ = write!(file, "{}", std::process::id());
+    Ok(DirLock { _file: file })
+}

@@ -61,6 +61,12 @@ pub fn read_inputs(path: &Path) -> Result<Vec<InputRow>, PlantError> {
         let text = std::str::from_utf8(&buf)
             .map_err(|_| PlantError::usage(format!("{name} row {line}: not UTF-8 text")))?;
         let text = text.trim_end_matches(['\n', '\r']);
+        // A byte-order mark some editors write before the header is not part of it.
+        let text = if line == 1 {
+            text.trim_start_matches('\u{feff}')
+        } else {
+            text
+        };
         let fields: Vec<&str> = text.split(',').map(str::trim).collect();
         if line == 1 {
             if fields != want {
@@ -160,7 +166,10 @@ pub fn replay(
 /// Writes the replay output CSV `t,x,y,psi,u,v,r`.
 pub fn write_states(path: &Path, states: &[(f64, VesselState<f64>)]) -> Result<(), PlantError> {
     let err = |e: &dyn std::fmt::Display| PlantError::run(format!("cannot write {}: {e}", path.display()));
-    let mut w = csv::Writer::from_path(path).map_err(|e| err(&e))?;
+    // A path that cannot be created is a bad argument (exit 2); a write that fails later
+    // (a full disk) is a failed run (exit 1).
+    let mut w = csv::Writer::from_path(path)
+        .map_err(|e| PlantError::usage(format!("--out: cannot create {}: {e}", path.display())))?;
     w.write_record(["t", "x", "y", "psi", "u", "v", "r"])
         .map_err(|e| err(&e))?;
     for (t, s) in states {

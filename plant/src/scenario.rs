@@ -34,8 +34,10 @@ pub struct Scenario {
     #[serde(default = "default_params", with = "serde_named")]
     pub params: ParamSet,
     /// Way-points [x, y], NED, m.
+    #[serde(deserialize_with = "exact_rows::<_, 2>")]
     pub waypoints: Vec<[f64; 2]>,
     /// Commanded speed steps [t, u_d].
+    #[serde(deserialize_with = "exact_rows::<_, 2>")]
     pub speed: Vec<[f64; 2]>,
     #[serde(default)]
     pub initial: Initial,
@@ -50,6 +52,27 @@ pub struct Scenario {
     pub disturbance: Option<Disturbance>,
 }
 
+/// An array of exactly N numbers (serde's fixed-size arrays would drop extra entries of a
+/// TOML array without a word: `[0.0, 0.8, 3.0]` for a speed step read as `[0.0, 0.8]`).
+fn exact<'de, D: serde::Deserializer<'de>, const N: usize>(d: D) -> Result<[f64; N], D::Error> {
+    let v = Vec::<f64>::deserialize(d)?;
+    <[f64; N]>::try_from(v.as_slice())
+        .map_err(|_| serde::de::Error::custom(format!("needs exactly {N} numbers, got {}", v.len())))
+}
+
+/// A list of arrays of exactly N numbers each; the error names the entry.
+fn exact_rows<'de, D: serde::Deserializer<'de>, const N: usize>(d: D) -> Result<Vec<[f64; N]>, D::Error> {
+    let v = Vec::<Vec<f64>>::deserialize(d)?;
+    v.iter()
+        .enumerate()
+        .map(|(i, row)| {
+            <[f64; N]>::try_from(row.as_slice()).map_err(|_| {
+                serde::de::Error::custom(format!("entry {i} needs exactly {N} numbers, got {}", row.len()))
+            })
+        })
+        .collect()
+}
+
 fn default_ts() -> f64 {
     0.1
 }
@@ -61,6 +84,15 @@ fn default_params() -> ParamSet {
 /// about 130 bytes per tick for its metrics and figures (1.3 GB at the limit) and writes
 /// about 200 bytes per tick to trajectory.csv.
 pub const MAX_TICKS: usize = 10_000_000;
+
+/// The range of the LOS lookahead distance, m: a centimetre to 100 km (a lookahead far below
+/// the hull's length turns the guidance into a bang-bang law; 1e-200 made every tick NaN).
+pub const MIN_DELTA: f64 = 0.01;
+/// See [`MIN_DELTA`].
+pub const MAX_DELTA: f64 = 1.0e5;
+
+/// The largest scenario file, bytes (a full file with 32 way-points is about 2 KiB).
+pub const MAX_FILE_BYTES: u64 = 1 << 20;
 
 /// The longest scenario name: it names output directories.
 pub const MAX_NAME_LEN: usize = 64;
@@ -200,8 +232,10 @@ pub struct Disturbance {
     /// Noise power P: samples N(0, P / Ts) held for one controller tick.
     pub noise_power: f64,
     /// Weights of the noise on surge, sway, yaw.
+    #[serde(deserialize_with = "exact::<_, 3>")]
     pub noise_channels: [f64; 3],
     /// Constant force: surge N, sway N, yaw N m.
+    #[serde(deserialize_with = "exact::<_, 3>")]
     pub constant: [f64; 3],
     pub seed: u64,
 }
@@ -337,8 +371,19 @@ impl Scenario {
                 BUILTIN.join(", ")
             )));
         }
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| PlantError::usage(format!("cannot read scenario file {}: {e}", path.display())))?;
+        // Read bounded: a scenario is a page of TOML (`--scenario /dev/zero` must not fill
+        // the memory).
+        let bad = |e: &dyn std::fmt::Display| {
+            PlantError::usage(format!("cannot read scenario file {}: {e}", path.display()))
+        };
+        let file = std::fs::File::open(path).map_err(|e| bad(&e))?;
+        let mut bytes = Vec::new();
+        std::io::Read::read_to_end(&mut std::io::Read::take(file, MAX_FILE_BYTES + 1), &mut bytes)
+            .map_err(|e| bad(&e))?;
+        if bytes.len() as u64 > MAX_FILE_BYTES {
+            return Err(bad(&format!("larger than {} KiB", MAX_FILE_BYTES / 1024)));
+        }
+        let text = String::from_utf8(bytes).map_err(|_| bad(&"not UTF-8 text"))?;
         Self::load_str(&text, &path.display().to_string())
     }
 
@@ -428,11 +473,12 @@ impl Scenario {
                 let u = self.speed[i][1];
                 if at_speed(0.8).is_ok() {
                     format!(
-                        "`speed[{i}]`: the {sec} MPC cannot be set up at u_d = {u} m/s ({status:?}); it can at 0.8 m/s"
+                        "`speed[{i}]`: the {sec} MPC cannot be set up at u_d = {u} m/s ({status:?}); the same settings set up at the paper's 0.8 m/s"
                     )
                 } else {
                     format!(
-                        "the {sec} QP cannot be set up ({status:?}) at any speed: check `{sec}.q`, `{sec}.r`, `{sec}.tau_max` and `{sec}.dtau_max`"
+                        "the {sec} QP cannot be set up ({status:?}) with these settings at any speed: check `ts` ({}) and `{sec}.q`, `{sec}.r`, `{sec}.tau_max`, `{sec}.dtau_max`",
+                        self.ts
                     )
                 }
             }
@@ -532,26 +578,35 @@ impl Scenario {
                 ));
             }
         }
-        // The initial state must be one the controller accepts as a measurement: beyond the
-        // plausibility limits every tick would get the safe command, a run that looks
-        // perfect and controls nothing.
+        // The initial state must be one the controller accepts as a measurement, with room
+        // to move: at the plausibility limits themselves (psi = 1e6 rad) the first tick's
+        // motion carries it beyond, and every later tick gets the safe command, a run that
+        // looks perfect and controls nothing. So a tenth of each limit for the pose (which
+        // drifts), the limit itself for the velocities (which the run shows, or blows up on).
         let i = &self.initial;
         for (n, v, limit, unit) in [
-            ("x", i.x, MAX_POSITION, "m"),
-            ("y", i.y, MAX_POSITION, "m"),
-            ("psi", i.psi, MAX_HEADING, "rad"),
+            ("x", i.x, MAX_POSITION / 10.0, "m"),
+            ("y", i.y, MAX_POSITION / 10.0, "m"),
+            ("psi", i.psi, MAX_HEADING / 10.0, "rad"),
             ("u", i.u, MAX_SPEED, "m/s"),
             ("v", i.v, MAX_SPEED, "m/s"),
             ("r", i.r, MAX_YAW_RATE, "rad/s"),
         ] {
             if !(v.is_finite() && v.abs() <= limit) {
                 return Err(format!(
-                    "`initial.{n}` = {v:?} is beyond the controller's plausibility limit of +-{limit} {unit}"
+                    "`initial.{n}` = {v:?} is beyond +-{limit:e} {unit} (the controller refuses measurements past +-{:e})",
+                    if n == "x" || n == "y" { MAX_POSITION } else if n == "psi" { MAX_HEADING } else { limit }
                 ));
             }
         }
         let g = &self.guidance;
         pos("guidance.delta", g.delta)?;
+        if !(MIN_DELTA..=MAX_DELTA).contains(&g.delta) {
+            return Err(format!(
+                "`guidance.delta` must be in [{MIN_DELTA}, {MAX_DELTA}] m, got {:?}",
+                g.delta
+            ));
+        }
         pos("guidance.switch_distance", g.switch_distance)?;
         pos("guidance.beta_time_constant", g.beta_time_constant)?;
         if !(g.adaptive_gain.is_finite() && g.adaptive_gain >= 0.0) {

@@ -250,7 +250,7 @@ impl<T: Real> ControlPort for InProcess<'_, T> {
         self.tick_ns_sum += tick_ns as f64;
         match out.status {
             StepStatus::QpFallback => self.fallbacks += 1,
-            StepStatus::InvalidMeasurement => self.invalid += 1,
+            StepStatus::InvalidMeasurement | StepStatus::TimeJump => self.invalid += 1,
             _ => {}
         }
         if tm.heading_qp.status != QpStatus::Optimal || tm.surge_qp.status != QpStatus::Optimal {
@@ -295,6 +295,16 @@ fn run<T: Real>(scenario: &Scenario, opts: SimOptions<'_>) -> Result<SimResult, 
     let run_start = Instant::now();
     let end = run_loop(scenario, opts.seed, &mut port, &mut sink, &opts.stop)?;
     let rows = sink.finish()?;
+    // A simulation's sensor is perfect: a measurement the controller refuses means the state
+    // left what it can control, and the run is not the closed loop it claims to be.
+    let failure = end.failure.or_else(|| {
+        (port.invalid > 0).then(|| {
+            format!(
+                "the controller refused {} of {} measurements (beyond its plausibility limits) and returned its safe command",
+                port.invalid, end.ticks
+            )
+        })
+    });
     let mut timing = port.timing;
     timing.run_wall_s = run_start.elapsed().as_secs_f64();
     timing.tick_ns_mean = if end.ticks > 0 {
@@ -310,7 +320,7 @@ fn run<T: Real>(scenario: &Scenario, opts: SimOptions<'_>) -> Result<SimResult, 
         qp_not_optimal: port.not_optimal,
         invalid_measurements: port.invalid,
         timing,
-        failure: end.failure,
+        failure,
         stopped: end.stopped,
     })
 }

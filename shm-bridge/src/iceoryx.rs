@@ -28,14 +28,21 @@ use std::time::Instant;
 
 type Ipc = ipc::Service;
 
-/// Subscribers (and listeners) a service has room for: the owner on the other side, a
-/// replacement node while the old one is cleaned up, and passive observers.
+/// Passive observers (monitors, loggers) a run has room for on each of its services.
 pub const MAX_OBSERVERS: usize = 8;
-/// Nodes a service has room for: the two owners, the observers, a refused second instance.
-const MAX_NODES: usize = 2 * MAX_OBSERVERS;
+/// Subscribers (and listeners) a service has room for: the owner on the other side, a
+/// replacement node while the old one is cleaned up, and the observers.
+const MAX_SUBSCRIBERS: usize = MAX_OBSERVERS + 2;
+/// Nodes a service has room for: the two owners, a replacement, a refused second instance,
+/// the observers.
+const MAX_NODES: usize = MAX_OBSERVERS + 4;
 /// The longest single blocking wait: a stop request is seen within this even if no signal
 /// interrupts the wait.
 const WAIT_SLICE: Duration = Duration::from_millis(50);
+/// A blocking wait ends this long before its deadline, and the rest is polled: iceoryx2's
+/// timed wait (a socket receive timeout) can return milliseconds after the time asked for,
+/// which on a 1 kHz paced tick made every tick a node did not answer start a period late.
+const WAIT_GUARD: Duration = Duration::from_millis(5);
 
 fn failed<E: std::fmt::Debug>(what: &str) -> impl FnOnce(E) -> LinkError + '_ {
     move |e| LinkError::Failed(format!("iceoryx2: {what}: {e:?}"))
@@ -134,7 +141,7 @@ fn pubsub<T: ZeroCopySend + std::fmt::Debug + Copy + 'static>(
         .history_size(history)
         .subscriber_max_buffer_size(history.max(4))
         .max_publishers(1)
-        .max_subscribers(MAX_OBSERVERS)
+        .max_subscribers(MAX_SUBSCRIBERS)
         .max_nodes(MAX_NODES)
         .open_or_create();
     owned(
@@ -146,12 +153,82 @@ fn pubsub<T: ZeroCopySend + std::fmt::Debug + Copy + 'static>(
     )
 }
 
+/// A passive observer of a run: subscribes to its states and commands and never publishes,
+/// so the run goes on as if it were not there (up to [`MAX_OBSERVERS`] of them). It opens
+/// the run's services, never creates them: the plant must have started.
+pub struct Observer {
+    _node: Node<Ipc>,
+    states: Subscriber<Ipc, StateMsg, ()>,
+    commands: Subscriber<Ipc, CommandMsg, ()>,
+}
+
+impl Observer {
+    /// Observes run `service`; `None` while its services do not exist yet.
+    pub fn open(service: &str) -> Result<Option<Self>, LinkError> {
+        validate_service(service)?;
+        quiet_iceoryx2();
+        let node = NodeBuilder::new()
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<Ipc>()
+            .map_err(failed("create node"))?;
+        let exists = |part: &str| -> Result<Option<ServiceName>, LinkError> {
+            let name = service_name(service, part)?;
+            let there =
+                ipc::Service::does_exist(&name, Config::global_config(), MessagingPattern::PublishSubscribe)
+                    .map_err(failed("look up service"))?;
+            Ok(there.then_some(name))
+        };
+        let (Some(state), Some(command)) = (exists("state")?, exists("command")?) else {
+            return Ok(None);
+        };
+        let states = node
+            .service_builder(&state)
+            .publish_subscribe::<StateMsg>()
+            .open()
+            .map_err(failed("open state"))?
+            .subscriber_builder()
+            .create()
+            .map_err(failed("state subscriber"))?;
+        let commands = node
+            .service_builder(&command)
+            .publish_subscribe::<CommandMsg>()
+            .open()
+            .map_err(failed("open command"))?
+            .subscriber_builder()
+            .create()
+            .map_err(failed("command subscriber"))?;
+        Ok(Some(Observer {
+            _node: node,
+            states,
+            commands,
+        }))
+    }
+
+    /// The next state received, if any.
+    pub fn next_state(&self) -> Result<Option<StateMsg>, LinkError> {
+        Ok(self
+            .states
+            .receive()
+            .map_err(failed("receive state"))?
+            .map(|s| *s))
+    }
+
+    /// The next command received, if any.
+    pub fn next_command(&self) -> Result<Option<CommandMsg>, LinkError> {
+        Ok(self
+            .commands
+            .receive()
+            .map_err(failed("receive command"))?
+            .map(|s| *s))
+    }
+}
+
 fn event(node: &Node<Ipc>, service: &str, part: &str) -> Result<EventFactory<Ipc>, LinkError> {
     let opened = node
         .service_builder(&service_name(service, part)?)
         .event()
         .max_notifiers(1)
-        .max_listeners(MAX_OBSERVERS)
+        .max_listeners(MAX_SUBSCRIBERS)
         .max_nodes(MAX_NODES)
         .open_or_create();
     owned(
@@ -235,7 +312,8 @@ fn node_alive(name: &str) -> Option<bool> {
 }
 
 /// Receives until `got()` says so, `deadline` passes or `stop()` is true. Between checks it
-/// spins (poll) or blocks on the listener (event) in slices of at most [`WAIT_SLICE`]; a
+/// spins (poll) or blocks on the listener (event) in slices of at most [`WAIT_SLICE`],
+/// ending [`WAIT_GUARD`] before the deadline, and polls (yielding the core) from there; a
 /// wake-up without data and an interrupted wait (`InterruptSignal`: a caught signal,
 /// SIGSTOP and SIGCONT) are not timeouts: it re-checks and waits on.
 fn wait_until(
@@ -253,9 +331,11 @@ fn wait_until(
         if now >= deadline || stop() {
             return Ok(false);
         }
+        let left = deadline - now;
         match mode {
             WaitMode::Poll => std::hint::spin_loop(),
-            WaitMode::Event => match listener.timed_wait(|_| {}, (deadline - now).min(WAIT_SLICE)) {
+            WaitMode::Event if left <= WAIT_GUARD => std::thread::yield_now(),
+            WaitMode::Event => match listener.timed_wait(|_| {}, (left - WAIT_GUARD).min(WAIT_SLICE)) {
                 Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
                 Err(e) => return Err(LinkError::Failed(format!("iceoryx2: wait on event: {e:?}"))),
             },

@@ -12,6 +12,8 @@ pub mod link;
 pub mod messages;
 pub mod signals;
 
-pub use iceoryx::{IceoryxNode, IceoryxPlant};
+pub use iceoryx::{IceoryxNode, IceoryxPlant, Observer};
 pub use link::{LinkError, NodeLink, Peer, PlantLink, WaitMode};
-pub use messages::{CommandMsg, ConfigMsg, StateMsg, COMMAND_READY, COMMAND_STEP, STATE_END, STATE_RUN};
+pub use messages::{
+    CommandMsg, ConfigMsg, StateMsg, COMMAND_READY, COMMAND_REFUSED, COMMAND_STEP, STATE_END, STATE_RUN,
+};

@@ -57,6 +57,10 @@ pub const COMMAND_STEP: u32 = 0;
 /// handshake; `seq` is 0 and the command fields are unused).
 pub const COMMAND_READY: u32 = 1;
 
+/// `CommandMsg::kind`: the node cannot build a controller from the run's configuration (in
+/// its float type) and leaves; its stderr says why.
+pub const COMMAND_REFUSED: u32 = 2;
+
 /// Controller -> plant: the command answering state `seq`, with the telemetry the plant
 /// logs in trajectory.csv.
 #[repr(C)]
@@ -82,7 +86,7 @@ pub struct CommandMsg {
     pub status: u32,
     /// 32 or 64: the controller's float type.
     pub precision_bits: u32,
-    /// [`COMMAND_STEP`] or [`COMMAND_READY`].
+    /// [`COMMAND_STEP`], [`COMMAND_READY`] or [`COMMAND_REFUSED`].
     pub kind: u32,
     /// Wall time of `Controller::step` in the node, ns.
     pub step_ns: u64,
@@ -130,6 +134,14 @@ impl CommandMsg {
             precision_bits,
             node_pid: std::process::id(),
             ..CommandMsg::default()
+        }
+    }
+
+    /// The answer of a node that cannot serve run `run_id` with its configuration.
+    pub fn refused(run_id: u64, precision_bits: u32) -> Self {
+        CommandMsg {
+            kind: COMMAND_REFUSED,
+            ..CommandMsg::ready(run_id, precision_bits)
         }
     }
 }

@@ -120,11 +120,44 @@ fn scenario_files_with_bad_values() {
             format!("{GOOD}[initial]\nu = 1e3\n"),
             "initial.u",
         ),
+        // At the limit itself the first tick's motion carries it beyond (found by review).
+        (
+            "psi-at-limit.toml",
+            format!("{GOOD}[initial]\npsi = 1e6\n"),
+            "initial.psi",
+        ),
+        (
+            "x-at-limit.toml",
+            format!("{GOOD}[initial]\nx = 1e7\n"),
+            "initial.x",
+        ),
         // A leg no longer than the switch distance would be skipped at once.
         (
             "switch.toml",
             format!("{GOOD}[guidance]\nswitch_distance = 20.0\n"),
             "guidance.switch_distance",
+        ),
+        // A lookahead of 1e-200 m made the adaptive law 0/0 on every tick.
+        (
+            "tiny-delta.toml",
+            format!("{GOOD}[guidance]\ndelta = 1e-200\n"),
+            "guidance.delta",
+        ),
+        // Over-long arrays were dropped without a word (serde's fixed-size arrays).
+        (
+            "long-waypoint.toml",
+            GOOD.replace("[20.0, 0.0]]", "[20.0, 0.0, 1e300]]"),
+            "waypoints",
+        ),
+        (
+            "long-speed.toml",
+            GOOD.replace("[[0.0, 0.8]]", "[[0.0, 0.8, 3.0]]"),
+            "speed",
+        ),
+        (
+            "long-channels.toml",
+            format!("{GOOD}[disturbance]\nnoise_channels = [1.0, 1.0, 0.0, 7.0]\n"),
+            "disturbance.noise_channels",
         ),
         (
             "far.toml",
@@ -255,12 +288,13 @@ fn a_scenario_name_never_writes_outside_the_output_directory() {
     assert!(!dir.join("escaped-mbd").exists() && !dir.join("out").exists());
 }
 
-/// Values are checked in the run's float type: 1e300 is a number in f64 and infinite in f32.
+/// Values are checked in the run's float type: 1e39 is a number in f64 and infinite in f32
+/// (here the filtered beta's time constant, which the adaptive default does not use).
 #[test]
 fn values_beyond_f32_are_refused_for_an_f32_run() {
     let dir = scratch("bad-input-f32");
     let f = dir.join("d.toml");
-    std::fs::write(&f, format!("{GOOD}[guidance]\ndelta = 1e300\n")).unwrap();
+    std::fs::write(&f, format!("{GOOD}[guidance]\nbeta_time_constant = 1e39\n")).unwrap();
     let run = |precision: &str| {
         std::process::Command::new(plant_bin())
             .args([
@@ -278,7 +312,10 @@ fn values_beyond_f32_are_refused_for_an_f32_run() {
     let o = run("f32");
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(err.contains("guidance.delta") && err.contains("f32"), "{err}");
+    assert!(
+        err.contains("guidance.beta_time_constant") && err.contains("f32"),
+        "{err}"
+    );
     assert!(run("f64").status.success(), "the same file is a valid f64 run");
 }
 

@@ -92,6 +92,7 @@ fn trajectory_header_is_exactly_the_design() {
         "cross_track_final",
         "heading_rmse",
         "constraint_violations",
+        "refused_measurements",
         "qp_iterations_max",
     ] {
         assert!(summary.get(key).is_some(), "summary.json lacks {key}");

@@ -482,3 +482,249 @@ fn a_killed_plant_leaves_its_streamed_rows() {
         "no summary claims a finished run"
     );
 }
+
+/// Lockstep with an f32 node is byte-identical to `simulate --precision f32` (found by
+/// review: the plant clamped an f32 command whose dtau was 0.5 + 4e-9, its own rounding).
+#[test]
+fn lockstep_with_an_f32_node_is_byte_identical_to_an_f32_simulate() {
+    let dir = scratch("hard-f32-lockstep");
+    for (scenario, ctl) in [("sharp", "mbd"), ("sharp-dist2", "smpc")] {
+        let sim = dir.join(format!("{scenario}-{ctl}-sim"));
+        let hil = dir.join(format!("{scenario}-{ctl}-hil"));
+        let o = run(&[
+            "simulate",
+            "--scenario",
+            scenario,
+            "--controller",
+            ctl,
+            "--precision",
+            "f32",
+            "--out",
+            sim.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", text(&o));
+        let o = run(&[
+            "hil",
+            "--scenario",
+            scenario,
+            "--controller",
+            ctl,
+            "--mode",
+            "lockstep",
+            "--spawn-controller",
+            "--precision",
+            "f32",
+            "--out",
+            hil.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", text(&o));
+        assert_eq!(summary(&hil)["precision"], "f32");
+        assert!(
+            same_file(&sim.join("trajectory.csv"), &hil.join("trajectory.csv")),
+            "{scenario} {ctl}: f32 hil differs from f32 simulate"
+        );
+    }
+}
+
+/// Two runs into one output directory: the second is refused (was: one run's trajectory
+/// beside the other's summary, both exit 0), and the first finishes with its own files.
+#[test]
+fn a_second_run_into_a_busy_output_directory_is_refused() {
+    let dir = scratch("hard-busy-out");
+    let out = dir.join("same");
+    // A paced run takes its wall-clock time: it is surely still running below.
+    let first = hil(&["--scenario", "paper", "--controller", "mbd", "--mode", "paced"])
+        .args(["--rate-scale", "20", "--spawn-controller", "--out"])
+        .arg(&out)
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    for second in [
+        run(&[
+            "simulate",
+            "--scenario",
+            "sharp",
+            "--controller",
+            "smpc",
+            "--out",
+            out.to_str().unwrap(),
+        ]),
+        run(&[
+            "hil",
+            "--scenario",
+            "sharp",
+            "--controller",
+            "smpc",
+            "--mode",
+            "lockstep",
+            "--spawn-controller",
+            "--out",
+            out.to_str().unwrap(),
+        ]),
+    ] {
+        assert_eq!(second.status.code(), Some(2), "{}", text(&second));
+        let msg = text(&second);
+        assert!(
+            msg.contains("in use by another run") && msg.contains(&first.id().to_string()),
+            "{msg}"
+        );
+    }
+    let o = first.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let s = summary(&out);
+    assert_eq!(
+        (s["scenario"].as_str(), s["controller"].as_str()),
+        (Some("paper"), Some("mbd"))
+    );
+    assert_eq!(rows(&out).len(), 4000, "the first run's rows, all of them");
+}
+
+/// Eight passive observers on the run's services, there before the node arrives: the node
+/// still gets its place, the run is byte-identical to `simulate`, and every observer sees
+/// the states and commands (was: 8 observers on `state` made the node fail to subscribe).
+#[test]
+fn eight_observers_leave_the_run_untouched() {
+    use shm_bridge::Observer;
+    let dir = scratch("hard-observers");
+    let svc = service("observers");
+    let sim = dir.join("sim");
+    simulate("paper", "mbd", &sim);
+    let out = dir.join("run");
+    let plant = hil(&["--scenario", "paper", "--controller", "mbd", "--mode", "lockstep"])
+        .args(["--service", &svc, "--out"])
+        .arg(&out)
+        .spawn()
+        .unwrap();
+    let until = std::time::Instant::now() + Duration::from_secs(10);
+    let mut observers = Vec::new();
+    while observers.len() < shm_bridge::iceoryx::MAX_OBSERVERS {
+        match Observer::open(&svc).unwrap() {
+            Some(o) => observers.push(o),
+            None => std::thread::sleep(Duration::from_millis(20)),
+        }
+        assert!(std::time::Instant::now() < until, "the plant made its services");
+    }
+    let mut node = start_node(&svc, &[]);
+    // Read what the observers see while the run goes (a departed publisher's samples go
+    // with it).
+    let mut seen = vec![(None::<shm_bridge::StateMsg>, 0usize); observers.len()];
+    let mut plant = plant;
+    loop {
+        for (obs, (last, commands)) in observers.iter().zip(seen.iter_mut()) {
+            while let Some(s) = obs.next_state().unwrap() {
+                *last = Some(s);
+            }
+            while obs.next_command().unwrap().is_some() {
+                *commands += 1;
+            }
+        }
+        if plant.try_wait().unwrap().is_some() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let o = plant.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(node.wait().unwrap().success());
+    assert!(same_file(
+        &sim.join("trajectory.csv"),
+        &out.join("trajectory.csv")
+    ));
+    for (last, commands) in seen {
+        let s = last.expect("an observer sees the states");
+        assert!(s.seq >= 3990, "an observer follows the run to its end: {}", s.seq);
+        assert!(commands > 0, "an observer sees the commands");
+    }
+}
+
+/// After a SIGINT in the middle of a lockstep tick the plant's end message carries the seq of
+/// the state the node has just answered; the node must still take it as the end, at once
+/// (was: dropped as a repeat about one time in three, the node lingering for --idle-check).
+#[test]
+fn a_node_leaves_at_once_when_a_stopped_plant_ends_the_run() {
+    let dir = scratch("hard-end-after-stop");
+    let sc = short_scenario(&dir, 100_000.0);
+    for i in 0..3 {
+        let svc = service(&format!("end-after-stop-{i}"));
+        let mut node = start_node(&svc, &["--idle-check", "30"]);
+        let plant = hil(&["--scenario", sc.to_str().unwrap(), "--controller", "mbd"])
+            .args([
+                "--mode",
+                "lockstep",
+                "--no-trajectory",
+                "--service",
+                &svc,
+                "--out",
+            ])
+            .arg(dir.join(format!("run-{i}")))
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(1000));
+        signal(&plant, "INT");
+        let o = plant.wait_with_output().unwrap();
+        assert_eq!(o.status.code(), Some(130), "{}", text(&o));
+        let t0 = std::time::Instant::now();
+        let status = loop {
+            if let Some(s) = node.try_wait().unwrap() {
+                break s;
+            }
+            assert!(t0.elapsed() < Duration::from_secs(5), "the node is still there");
+            std::thread::sleep(Duration::from_millis(10));
+        };
+        assert!(status.success());
+    }
+}
+
+/// A node that cannot build the run's controller (an f32 node, a value beyond f32) says so:
+/// the plant stops at once naming the reason's place (was: it waited its whole connect
+/// timeout and said that no node had connected).
+#[test]
+fn a_node_that_cannot_build_the_controller_is_reported_at_once() {
+    let dir = scratch("hard-refused-config");
+    let svc = service("refused-config");
+    let f = dir.join("f32-unfit.toml");
+    let toml = String::from_utf8(
+        Command::new(plant_bin())
+            .args(["scenarios", "--show", "paper"])
+            .output()
+            .unwrap()
+            .stdout,
+    )
+    .unwrap()
+    .replace("beta_time_constant = 5.0", "beta_time_constant = 1e39");
+    assert!(toml.contains("1e39"));
+    std::fs::write(&f, toml).unwrap();
+    let node = Command::new(node_bin())
+        .args(["--service", &svc, "--precision", "f32"])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    let o = run(&[
+        "hil",
+        "--scenario",
+        f.to_str().unwrap(),
+        "--controller",
+        "mbd",
+        "--mode",
+        "lockstep",
+        "--service",
+        &svc,
+        "--connect-timeout",
+        "30",
+        "--out",
+        dir.join("run").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("cannot build a controller"), "{}", text(&o));
+    assert!(
+        t0.elapsed() < Duration::from_secs(10),
+        "at once, not after the timeout"
+    );
+    let n = node.wait_with_output().unwrap();
+    assert_eq!(n.status.code(), Some(1));
+    assert!(
+        String::from_utf8_lossy(&n.stderr).contains("beta_time_constant")
+            || String::from_utf8_lossy(&n.stderr).contains("f32")
+    );
+}

@@ -363,7 +363,8 @@ fn a_sigstopped_controller_is_stalled() {
 }
 
 /// A node that answers every state 15 ms late on a 10 ms tick: deadline misses counted and
-/// the last command held, the late answers counted as stale, and no fault (slow, not dead).
+/// the last command held, the late answers counted as stale, and no fault (slow, not dead);
+/// but a run in which no command was ever in time did not control the vessel: exit 1.
 #[test]
 fn a_slow_controller_is_counted_not_faulted() {
     let dir = scratch("hil-slow");
@@ -387,11 +388,18 @@ fn a_slow_controller_is_counted_not_faulted() {
         out.to_str().unwrap(),
     ]);
     let _ = node.wait();
-    assert!(o.status.success(), "{}", text(&o));
-    let ipc = &summary(&out)["ipc"];
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(
+        text(&o).contains("no command of the node arrived in time"),
+        "{}",
+        text(&o)
+    );
+    let s = summary(&out);
+    let ipc = &s["ipc"];
     assert_eq!(ipc["faults"].as_array().unwrap().len(), 0, "{ipc}");
-    assert!(ipc["deadline_misses"].as_u64().unwrap() > 100, "{ipc}");
+    assert_eq!(ipc["deadline_misses"], 200, "{ipc}");
     assert!(ipc["stale_commands"].as_u64().unwrap() > 50, "{ipc}");
+    assert!(s["failure"].is_string());
 }
 
 /// Repeated and out-of-order commands (the node's fault injection) are dropped by their

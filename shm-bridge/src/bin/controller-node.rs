@@ -156,14 +156,22 @@ fn serve<T: Real, L: NodeLink>(link: &mut L, args: &Args, stop: &StopFlag) -> Re
             args.service, args.connect_timeout
         )));
     };
-    let config = cfg
-        .decode::<T>()
-        .map_err(|f| Stop::Failed(format!("bad configuration field `{f}`")))?;
-    let mut ctl = Box::new(
-        PaperController::<T>::new(config)
-            .map_err(|e| Stop::Failed(format!("controller configuration: {e:?}")))?,
-    );
     let bits = (core::mem::size_of::<T>() * 8) as u32;
+    let built = cfg
+        .decode::<T>()
+        .map_err(|f| format!("bad configuration field `{f}`"))
+        .and_then(|c| {
+            PaperController::<T>::new(c)
+                .map_err(|e| format!("the run's configuration builds no controller in f{bits}: {e:?}"))
+        });
+    let mut ctl = match built {
+        Ok(c) => Box::new(c),
+        Err(why) => {
+            // Tell the plant, which would otherwise wait for a node until its timeout.
+            let _ = link.send_command(&CommandMsg::refused(cfg.run_id, bits));
+            return Err(Stop::Failed(why));
+        }
+    };
     link.send_command(&CommandMsg::ready(cfg.run_id, bits))?;
     eprintln!(
         "controller-node: serving run {:016x} of plant pid {} ({}, f{bits})",
@@ -204,6 +212,15 @@ fn serve<T: Real, L: NodeLink>(link: &mut L, args: &Args, stop: &StopFlag) -> Re
             foreign += 1;
             continue;
         }
+        // The end comes first: after a stop mid-tick its seq is that of the last state,
+        // which this node has answered already.
+        if s.status == STATE_END {
+            eprintln!(
+                "controller-node: the plant ended the run; exiting ({})",
+                summary(answered, dropped, foreign)
+            );
+            return Ok(());
+        }
         if last_seq.is_some_and(|l| s.seq <= l) {
             // A repeated or out-of-order state: answered already (or older than one that was).
             log::warn!(
@@ -213,13 +230,6 @@ fn serve<T: Real, L: NodeLink>(link: &mut L, args: &Args, stop: &StopFlag) -> Re
             );
             dropped += 1;
             continue;
-        }
-        if s.status == STATE_END {
-            eprintln!(
-                "controller-node: the plant ended the run; exiting ({})",
-                summary(answered, dropped, foreign)
-            );
-            return Ok(());
         }
         let m = Measurement::of_state(T::of(s.t), s.state.map(T::of));
         let t0 = Instant::now();
