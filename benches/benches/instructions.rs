@@ -13,6 +13,12 @@
 //!
 //! `cargo bench -p benches --bench instructions` (needs valgrind; without it, says so and
 //! exits 0). The counts are also written to `<target>/callgrind/instructions.json`.
+//!
+//! A regression gate: `cargo bench -p benches --bench instructions -- --check` counts the
+//! three gated ticks ([`GATED`]: typical, turn onset, speed step) and fails when one grows by
+//! more than 2 % over the figure recorded in `benches/instructions.json`; `-- --record`
+//! writes that file (a visible change in a commit). CI runs `--check`; with `CI=true` a
+//! missing valgrind is a failure, not a skip.
 
 use benches::closed_loop::{method_from_name, method_name, Run};
 use controller::{Measurement, NoClock, PaperController, StepOutput, SurgeMethod};
@@ -23,6 +29,24 @@ use std::path::Path;
 use std::process::Command;
 
 const CHILD_ENV: &str = "MBD_CALLGRIND_SPEC";
+
+/// The ticks the regression gate counts: (label, scenario, controller, tick).
+const GATED: [(&str, &str, SurgeMethod, usize); 3] = [
+    ("typical (straight leg)", "paper", SurgeMethod::Mbd, 1000),
+    (
+        "turn onset (sharp SMPC tick 144)",
+        "sharp",
+        SurgeMethod::Smpc,
+        144,
+    ),
+    ("speed step (re-linearization)", "paper", SurgeMethod::Mbd, 2000),
+];
+
+/// How much a gated count may grow over its record.
+const GATE_GROWTH: f64 = 0.02;
+
+/// The record file, relative to the workspace root.
+const RECORD: &str = "benches/instructions.json";
 
 /// One counted tick: the scenario (a built-in name, or a TOML file), controller, tick.
 struct Case {
@@ -115,15 +139,108 @@ fn sweep_cases(path: &Path, tmp: &Path) -> Vec<Case> {
     cases
 }
 
+/// Counts the instructions of `case` under callgrind: (heading+surge iterations, whether it
+/// re-linearized, instructions), or why it could not.
+fn count(exe: &Path, file: &Path, c: &Case) -> Result<(String, bool, u64), String> {
+    let spec = json!({"scenario": c.scenario, "controller": method_name(c.method), "tick": c.tick});
+    let out = Command::new("valgrind")
+        .arg("--tool=callgrind")
+        .arg(format!("--callgrind-out-file={}", file.display()))
+        .arg("--collect-atstart=no")
+        .arg("--toggle-collect=mbd_callgrind_tick")
+        .arg(exe)
+        .env(CHILD_ENV, spec.to_string())
+        .output()
+        .map_err(|e| format!("valgrind: {e}"))?;
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let text = std::fs::read_to_string(file).unwrap_or_default();
+    let total = text
+        .lines()
+        .find_map(|l| l.strip_prefix("totals:").or_else(|| l.strip_prefix("summary:")))
+        .and_then(|s| s.trim().parse::<u64>().ok())
+        .filter(|_| out.status.success())
+        .ok_or_else(|| format!("callgrind failed: {}", String::from_utf8_lossy(&out.stderr)))?;
+    let f: Vec<&str> = stdout.split_whitespace().collect();
+    let iters = format!("{}+{}", f.first().unwrap_or(&"?"), f.get(1).unwrap_or(&"?"));
+    Ok((iters, f.get(2) == Some(&"true"), total))
+}
+
+/// `--check` and `--record`: the gated ticks against (or into) the record file.
+fn gate(exe: &Path, out_dir: &Path, record: bool) -> Result<(), String> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(RECORD);
+    let recorded: Value = if record {
+        Value::Null
+    } else {
+        let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+        serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?
+    };
+    let mut counts = serde_json::Map::new();
+    let mut grown = Vec::new();
+    for (i, (label, scenario, method, tick)) in GATED.iter().enumerate() {
+        let c = Case {
+            label: label.to_string(),
+            scenario: scenario.to_string(),
+            method: *method,
+            tick: *tick,
+        };
+        let (iters, _, n) = count(exe, &out_dir.join(format!("gate-{i}.out")), &c)?;
+        counts.insert(label.to_string(), json!(n));
+        if record {
+            println!("{label:<36} {iters:>6} {n:>12}");
+            continue;
+        }
+        let was = recorded[label].as_u64().ok_or_else(|| {
+            format!(
+                "{} has no count for `{label}` (record it: -- --record)",
+                path.display()
+            )
+        })?;
+        let change = n as f64 / was as f64 - 1.0;
+        println!(
+            "{label:<36} {iters:>6} {n:>12}  recorded {was:>12}  {:+.2} %",
+            100.0 * change
+        );
+        if change > GATE_GROWTH {
+            grown.push(format!("{label}: {n} against {was} ({:+.2} %)", 100.0 * change));
+        }
+    }
+    if record {
+        let text = serde_json::to_string_pretty(&Value::Object(counts)).map_err(|e| e.to_string())?;
+        std::fs::write(&path, text + "\n").map_err(|e| format!("{}: {e}", path.display()))?;
+        println!("instructions: recorded in {}", path.display());
+        return Ok(());
+    }
+    if grown.is_empty() {
+        println!(
+            "instructions: every gated tick within {:.0} % of its record",
+            100.0 * GATE_GROWTH
+        );
+        Ok(())
+    } else {
+        Err(format!(
+            "more than {:.0} % over the record (if intended, `-- --record` and commit {RECORD}): {}",
+            100.0 * GATE_GROWTH,
+            grown.join("; ")
+        ))
+    }
+}
+
 fn main() {
     if let Ok(spec) = std::env::var(CHILD_ENV) {
         child(&spec);
         return;
     }
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let check = args.iter().any(|a| a == "--check");
+    let record = args.iter().any(|a| a == "--record");
     if Command::new("valgrind").arg("--version").output().is_err() {
         println!(
             "instructions: valgrind not found; install it (apt-get install valgrind) to count instructions"
         );
+        if (check || record) && std::env::var("CI").is_ok_and(|v| v == "true") {
+            eprintln!("instructions: the gate cannot run under CI=true without valgrind");
+            std::process::exit(1);
+        }
         return;
     }
     let exe = std::env::current_exe().expect("current exe");
@@ -135,6 +252,13 @@ fn main() {
         .map_or_else(std::env::temp_dir, Path::to_path_buf)
         .join("callgrind");
     std::fs::create_dir_all(&out_dir).expect("callgrind dir");
+    if check || record {
+        if let Err(e) = gate(&exe, &out_dir, record) {
+            eprintln!("instructions: {e}");
+            std::process::exit(1);
+        }
+        return;
+    }
 
     let (name, method, tick, iters) = builtin_most_iterations();
     let mut cases = vec![
@@ -176,33 +300,13 @@ fn main() {
     );
     let mut rows = Vec::new();
     for (i, c) in cases.iter().enumerate() {
-        let file = out_dir.join(format!("tick-{i}.out"));
-        let spec = json!({"scenario": c.scenario, "controller": method_name(c.method), "tick": c.tick});
-        let out = Command::new("valgrind")
-            .arg("--tool=callgrind")
-            .arg(format!("--callgrind-out-file={}", file.display()))
-            .arg("--collect-atstart=no")
-            .arg("--toggle-collect=mbd_callgrind_tick")
-            .arg(&exe)
-            .env(CHILD_ENV, spec.to_string())
-            .output()
-            .expect("valgrind");
-        let stdout = String::from_utf8_lossy(&out.stdout);
-        let text = std::fs::read_to_string(&file).unwrap_or_default();
-        let total = text
-            .lines()
-            .find_map(|l| l.strip_prefix("totals:").or_else(|| l.strip_prefix("summary:")))
-            .and_then(|s| s.trim().parse::<u64>().ok());
-        let Some(total) = total.filter(|_| out.status.success()) else {
-            eprintln!(
-                "instructions: callgrind failed on {}: {}",
-                c.label,
-                String::from_utf8_lossy(&out.stderr)
-            );
-            continue;
+        let (iters, reconfigured, total) = match count(&exe, &out_dir.join(format!("tick-{i}.out")), c) {
+            Ok(r) => r,
+            Err(e) => {
+                eprintln!("instructions: {}: {e}", c.label);
+                continue;
+            }
         };
-        let f: Vec<&str> = stdout.split_whitespace().collect();
-        let iters = format!("{}+{}", f.first().unwrap_or(&"?"), f.get(1).unwrap_or(&"?"));
         let shown = Path::new(&c.scenario)
             .file_stem()
             .map_or(c.scenario.clone(), |s| s.to_string_lossy().into_owned());
@@ -217,7 +321,7 @@ fn main() {
         );
         rows.push(json!({
             "case": c.label, "scenario": shown, "controller": method_name(c.method), "tick": c.tick,
-            "iterations": iters, "reconfigured": f.get(2) == Some(&"true"), "instructions": total,
+            "iterations": iters, "reconfigured": reconfigured, "instructions": total,
         }));
     }
     let path = out_dir.join("instructions.json");
