@@ -1,0 +1,303 @@
+//! A dense dual active-set QP solver, written for the condensed MPC problems of eqs (20)
+//! and (28):
+//!
+//! ```text
+//! minimize 0.5 x'Hx + f'x   subject to   lb <= x <= ub,   lbA <= A x <= ubA
+//! ```
+//!
+//! with H symmetric positive definite and fixed between ticks (only f and the bounds change).
+//!
+//! The method is the dual active-set method of Goldfarb and Idnani in the form DAQP uses
+//! (Arnstrom, Bemporad, Axehill 2022): with the Cholesky factor H = R'R, the substitution
+//! u = R (x - x_unc), where x_unc = -H^-1 f is the unconstrained optimum, turns the problem
+//! into a least-distance problem `min 0.5 |u|^2 s.t. a_i u <= d_i` whose rows a_i (the
+//! constraint rows times R^-1, normalized) depend on H and A only. Its dual is solved by a
+//! primal active-set method on the multipliers, keeping an LDL' factor of the Gram matrix of
+//! the working set that is updated by one row per added constraint and downdated by a rank-one
+//! update per removed one.
+//!
+//! What is known about these problems is used where it pays:
+//! - `setup` factors H once (the Hessian is constant per operating point); a solve does two
+//!   triangular products for x_unc and nothing else of O(n^3);
+//! - the early exit: if x_unc is feasible it is the optimum, at O(n^2) cost;
+//! - the warm start keeps the last working set, *its LDL' factor* (the Gram matrix does not
+//!   depend on f or the bounds) *and its multipliers*, so a tick whose active set did not
+//!   change is one solve, and one whose set changed in a few members costs about those few
+//!   changes (see [`solve`](ActiveSetQp::solve));
+//! - iterative refinement of x runs once, when the plain iterate looks optimal, not after
+//!   every step (the steps between only pick the next constraint);
+//! - the products with R^-1 run over contiguous memory (R^-1 keeps its transpose in its lower
+//!   triangle) in axpy form, and the dot products in four partial sums, so they vectorize;
+//! - the primal iterate is a sum of precomputed x-space directions H^-1 c_i (no triangular
+//!   product per iteration), and the forward half of the multipliers' solve is extended by
+//!   one row per added constraint instead of redone;
+//! - the constraint rows of both MPCs are cumulative sums (tau_{k+j} = tau_{k-1} + sum of the
+//!   increments, eqs (17b), (25b)): with [`RowStructure::CumulativeSum`] A x is a prefix sum.
+//!
+//! Degeneracy: a constraint that is linearly dependent on the working set is brought in by
+//! exchanging it against the working-set member that its dual ray blocks first; a dual ray
+//! with no blocking member proves the problem infeasible. After a run of zero-length dual
+//! steps the entering rule switches from "most violated" to "lowest index" (Bland's rule),
+//! which cannot cycle. An iteration cap bounds the work in any case. Every failure is a
+//! [`QpStatus`], never a panic.
+//!
+//! # Layout
+//!
+//! The files split the method as DAQP splits its core (the iteration in daqp.c a short loop
+//! of named steps, the factor's updates in factorization.c):
+//! - `setup.rs`: what is done once per Hessian (the factor R, R^-1, the normalized rows and
+//!   their scales, the x-space directions);
+//! - `rows.rs`: the constraint rows in u-space: values A x, right-hand sides d_k, products
+//!   with a row;
+//! - `linalg.rs`: the dot product and the products with R^-1 and R^-T;
+//! - `factor.rs`: the LDL' factor of the working set's Gram matrix, its updates when a member
+//!   is added or removed, and the solves with it (lambda*);
+//! - `working_set.rs`: the working set's members, signs and multipliers, the constraints
+//!   skipped, the state of Bland's rule, the entering constraint, adding (with the exchange
+//!   of a dependent row) and removing a member;
+//! - `primal.rs`: the primal iterate from the multipliers, and its refinement;
+//! - `solve.rs`: the solve, a loop of the steps of the method.
+
+use crate::real::Real;
+
+mod factor;
+mod linalg;
+mod primal;
+mod rows;
+mod setup;
+mod solve;
+mod working_set;
+
+/// The outcome of a solve.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum QpStatus {
+    /// KKT conditions met to the tolerances.
+    Optimal,
+    /// The iteration cap was reached; the returned x is the last primal iterate, which
+    /// may violate constraints.
+    IterationLimit,
+    /// The constraints admit no point (lower above upper, or a dual ray).
+    Infeasible,
+    /// H is not positive definite (its Cholesky factorization failed).
+    NonConvex,
+    /// A NaN or infinite value in the data where a finite one is required.
+    InvalidInput,
+    /// `solve` was called before a successful `setup`.
+    #[default]
+    NotSetUp,
+}
+
+/// The structure of the general constraint rows A.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RowStructure {
+    /// Any dense M x N matrix.
+    Dense,
+    /// Row i is [1, 1, ..., 1 (i + 1 ones), 0, ..., 0]: the cumulative sum of the increments.
+    CumulativeSum,
+}
+
+/// Solver settings; tolerances are scaled from the float type's epsilon by default.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct QpSettings<T> {
+    /// Largest number of working-set changes per solve.
+    pub max_iter: u16,
+    /// Largest accepted constraint violation, in the normalized (u-space) metric.
+    pub primal_tol: T,
+    /// A multiplier below -dual_tol counts as negative.
+    pub dual_tol: T,
+    /// A new working-set row whose squared distance from the span of the others is below
+    /// this is linearly dependent.
+    pub pivot_tol: T,
+    /// Zero-length dual steps in a row after which the entering rule turns to Bland's.
+    pub bland_after: u16,
+}
+
+impl<T: Real> Default for QpSettings<T> {
+    fn default() -> Self {
+        let sqrt_eps = T::EPS.sqrt();
+        QpSettings {
+            max_iter: 400,
+            primal_tol: sqrt_eps * T::of(1e-2),
+            dual_tol: sqrt_eps * T::of(1e-2),
+            pivot_tol: T::EPS * T::of(1e3),
+            bland_after: 8,
+        }
+    }
+}
+
+/// What a solve did.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct QpInfo {
+    /// How the solve ended; only [`QpStatus::Optimal`] makes the MPC use the solution.
+    pub status: QpStatus,
+    /// Working-set changes (constraints added plus removed).
+    pub iterations: u16,
+    /// The unconstrained optimum was feasible: no active-set iteration was needed.
+    pub early_exit: bool,
+    /// Size of the final working set.
+    pub active: u16,
+}
+
+/// A constraint of the problem: a bound on x_i (`id < N`) or general row `id - N`.
+type ConstraintId = u16;
+
+/// The solver: setup data, workspace and result in one fixed-size value (no heap).
+#[derive(Clone, Debug)]
+pub struct ActiveSetQp<T, const N: usize, const M: usize> {
+    settings: QpSettings<T>,
+    ready: bool,
+    structure: RowStructure,
+    /// The Cholesky factor R of H = R'R, upper triangular.
+    r: [[T; N]; N],
+    /// R^-1 (upper triangular) with its transpose in the lower triangle: row i holds column
+    /// i of R^-1 in 0..=i and row i of R^-1 in i..N. Both are needed contiguous: the rows are
+    /// the bound constraints in u-space, and R^-1 w is formed as a sum of columns (axpy
+    /// form, which vectorizes) instead of dot products over strided columns.
+    rinv: [[T; N]; N],
+    /// The general rows A (kept for A x in the dense case).
+    a: [[T; N]; M],
+    /// Rows of A R^-1, normalized to unit length.
+    mrow: [[T; N]; M],
+    /// For cumulative-sum rows: row i holds H^-1 c_i, c_i = (1, .., 1, 0, ..) with i + 1
+    /// ones (not normalized), i = 0..N. Constraint k's direction in x-space, R^-1 a_k', is
+    /// then one of these rows (general row i) or the difference of two (bound j:
+    /// H^-1 e_j = H^-1 c_j - H^-1 c_{j-1}), so x = x_unc + R^-1 u is a sum of at most
+    /// 2 |W| rows, without the triangular product with R^-1 per iteration.
+    xdir: [[T; N]; N],
+    /// 1 / |row i of R^-1|: the scale of bound i.
+    bound_scale: [T; N],
+    /// 1 / |A_i R^-1|: the scale of row i (0 for an all-zero row).
+    row_scale: [T; M],
+    /// This solve's bounds.
+    lb: [T; N],
+    ub: [T; N],
+    lba: [T; M],
+    uba: [T; M],
+    /// v = R^-T f, and the unconstrained optimum x_unc = -R^-1 v = -H^-1 f.
+    v: [T; N],
+    x_unc: [T; N],
+    /// The primal iterate x = x_unc + R^-1 u.
+    x: [T; N],
+    /// u = -sum over the working set of lambda_k a_k.
+    u: [T; N],
+    /// Working set: constraint ids, sides (+1 upper, -1 lower), multipliers.
+    nw: usize,
+    w_id: [ConstraintId; N],
+    w_sign: [i8; N],
+    lam: [T; N],
+    lam_star: [T; N],
+    /// Normalized right-hand sides d_k of the working set.
+    w_rhs: [T; N],
+    /// The forward substitution L^-1 (-d_W) of lambda*'s system, valid in its first
+    /// `fwd_len` entries: appending a member leaves the leading rows of L (and so those
+    /// entries) unchanged, removing member p changes rows p.., new right-hand sides all.
+    fwd: [T; N],
+    fwd_len: usize,
+    /// LDL' of the Gram matrix of the working set (unit lower L, diagonal D).
+    ldl_l: [[T; N]; N],
+    ldl_d: [T; N],
+    /// Scratch vectors.
+    tmp_g: [T; N],
+    tmp_p: [T; N],
+    /// Constraints found satisfied given the working set (linearly dependent on it, with
+    /// a right-hand side its members already meet): not candidates until a member leaves.
+    skip_bound: [bool; N],
+    skip_row: [bool; M],
+}
+
+impl<T: Real, const N: usize, const M: usize> Default for ActiveSetQp<T, N, M> {
+    fn default() -> Self {
+        Self::new(QpSettings::default())
+    }
+}
+
+impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
+    /// An empty solver; call [`setup`](Self::setup) before solving.
+    pub fn new(settings: QpSettings<T>) -> Self {
+        let z = T::zero();
+        ActiveSetQp {
+            settings,
+            ready: false,
+            structure: RowStructure::Dense,
+            r: [[z; N]; N],
+            rinv: [[z; N]; N],
+            a: [[z; N]; M],
+            mrow: [[z; N]; M],
+            xdir: [[z; N]; N],
+            bound_scale: [z; N],
+            row_scale: [z; M],
+            lb: [z; N],
+            ub: [z; N],
+            lba: [z; M],
+            uba: [z; M],
+            v: [z; N],
+            x_unc: [z; N],
+            x: [z; N],
+            u: [z; N],
+            nw: 0,
+            w_id: [0; N],
+            w_sign: [0; N],
+            lam: [z; N],
+            lam_star: [z; N],
+            w_rhs: [z; N],
+            fwd: [z; N],
+            fwd_len: 0,
+            ldl_l: [[z; N]; N],
+            ldl_d: [z; N],
+            tmp_g: [z; N],
+            tmp_p: [z; N],
+            skip_bound: [false; N],
+            skip_row: [false; M],
+        }
+    }
+
+    /// The settings in force.
+    pub fn settings(&self) -> &QpSettings<T> {
+        &self.settings
+    }
+
+    /// Replaces the settings (takes effect at the next solve).
+    pub fn set_settings(&mut self, settings: QpSettings<T>) {
+        self.settings = settings;
+    }
+
+    /// The solution (or last iterate) of the last solve.
+    pub fn solution(&self) -> &[T; N] {
+        &self.x
+    }
+
+    /// The unconstrained optimum -H^-1 f of the last solve.
+    pub fn unconstrained_solution(&self) -> &[T; N] {
+        &self.x_unc
+    }
+
+    /// Signed Lagrange multipliers in the original problem's scaling: H x + f + sum
+    /// mu_i e_i + A' mu_A = 0, with mu > 0 on an active upper side and mu < 0 on a lower.
+    pub fn multipliers(&self, bounds: &mut [T; N], rows: &mut [T; M]) {
+        *bounds = [T::zero(); N];
+        *rows = [T::zero(); M];
+        for k in 0..self.nw {
+            let id = self.w_id[k] as usize;
+            let s = T::of(self.w_sign[k] as f64);
+            if id < N {
+                bounds[id] = s * self.lam[k] * self.bound_scale[id];
+            } else if let Some(r) = rows.get_mut(id - N) {
+                *r = s * self.lam[k] * self.row_scale[id - N];
+            }
+        }
+    }
+
+    /// The working set: (constraint id, side) pairs, bound ids first-come.
+    /// Id `i < N` is the bound on x_i, `N + j` the general row j; side +1 is upper.
+    pub fn working_set(&self) -> impl Iterator<Item = (usize, i8)> + '_ {
+        self.w_id[..self.nw]
+            .iter()
+            .zip(self.w_sign[..self.nw].iter())
+            .map(|(i, s)| (*i as usize, *s))
+    }
+
+    /// Forgets the working set (the next warm solve starts cold).
+    pub fn clear_working_set(&mut self) {
+        self.nw = 0;
+    }
+}

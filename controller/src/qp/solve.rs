@@ -1,0 +1,252 @@
+//! The solve: checks and the unconstrained optimum, the early exit, the warm start, then the
+//! dual active-set iteration as a loop of its steps (the step toward lambda*, removing the
+//! member that blocks it, or taking the full step and adding the most violated constraint,
+//! until none is violated).
+
+use super::working_set::{AddOutcome, Degeneracy};
+use super::{ActiveSetQp, ConstraintId, QpInfo, QpStatus};
+use crate::real::Real;
+
+impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
+    /// Solves for a new linear term and new bounds. `warm` starts from the working set of
+    /// the previous solve (with its factorization); otherwise from the empty set.
+    pub fn solve(
+        &mut self,
+        f: &[T; N],
+        lb: &[T; N],
+        ub: &[T; N],
+        lba: &[T; M],
+        uba: &[T; M],
+        warm: bool,
+    ) -> QpInfo {
+        let mut info = QpInfo::default();
+        if !self.ready {
+            info.status = QpStatus::NotSetUp;
+            return info;
+        }
+        if !warm {
+            self.nw = 0;
+        }
+        if let Err(status) = self.load_problem(f, lb, ub, lba, uba) {
+            info.status = status;
+            self.nw = 0;
+            return info;
+        }
+        self.unconstrained_optimum(f);
+        if self.early_exit() {
+            info.status = QpStatus::Optimal;
+            info.early_exit = true;
+            return info;
+        }
+        self.warm_start();
+
+        let mut degeneracy = Degeneracy::default();
+        info.status = loop {
+            if info.iterations >= self.settings.max_iter {
+                break QpStatus::IterationLimit;
+            }
+            // The dual step toward lambda*, the multipliers of the working set taken as active:
+            // partial if a member's multiplier reaches zero on the way, and that member leaves;
+            self.solve_lambda_star();
+            if let Some((kb, alpha)) = self.blocking_member() {
+                self.remove_blocking(kb, alpha, &mut degeneracy);
+                info.iterations += 1;
+                continue;
+            }
+            // else full, and the most violated constraint enters (none: the iterate is optimal).
+            self.full_step();
+            let bland = degeneracy.bland(self.settings.bland_after);
+            let Some((id, sign)) = self.entering_constraint(bland) else {
+                break QpStatus::Optimal;
+            };
+            info.iterations += 1;
+            if let Err(status) = self.add_constraint(id, sign, &mut degeneracy) {
+                break status;
+            }
+        };
+        if info.status != QpStatus::Optimal {
+            // The returned x: the primal iterate of the last multipliers.
+            self.update_primal();
+        }
+        info.active = self.nw as u16;
+        info
+    }
+
+    /// Checks the data (finite f, no NaN bounds, lower <= upper) and takes the bounds in;
+    /// every constraint is a candidate.
+    fn load_problem(
+        &mut self,
+        f: &[T; N],
+        lb: &[T; N],
+        ub: &[T; N],
+        lba: &[T; M],
+        uba: &[T; M],
+    ) -> Result<(), QpStatus> {
+        for i in 0..N {
+            if !f[i].is_finite() || lb[i].isnan() || ub[i].isnan() {
+                return Err(QpStatus::InvalidInput);
+            }
+            if lb[i] > ub[i] {
+                return Err(QpStatus::Infeasible);
+            }
+        }
+        for i in 0..M {
+            if lba[i].isnan() || uba[i].isnan() {
+                return Err(QpStatus::InvalidInput);
+            }
+            // An all-zero row constrains nothing but 0 itself.
+            let zero_row_bad = self.row_scale[i] == T::zero() && (lba[i] > T::zero() || uba[i] < T::zero());
+            if lba[i] > uba[i] || zero_row_bad {
+                return Err(QpStatus::Infeasible);
+            }
+        }
+        self.lb = *lb;
+        self.ub = *ub;
+        self.lba = *lba;
+        self.uba = *uba;
+        self.clear_skips();
+        Ok(())
+    }
+
+    /// The unconstrained optimum x_unc = -R^-1 R^-T f, and v = R^-T f.
+    fn unconstrained_optimum(&mut self, f: &[T; N]) {
+        let t = self.mul_rinv_t(f);
+        let s = self.mul_rinv(&t);
+        for i in 0..N {
+            self.x_unc[i] = -s[i];
+        }
+        self.v = t;
+    }
+
+    /// Early exit: whether the unconstrained optimum is feasible, and so the solution
+    /// (checked against every constraint, so the warm working set is set aside for the check;
+    /// if it is feasible, the working set is left empty).
+    fn early_exit(&mut self) -> bool {
+        self.x = self.x_unc;
+        let warm_size = self.nw;
+        self.nw = 0;
+        if self.most_violated(false).is_none() {
+            self.u = [T::zero(); N];
+            return true;
+        }
+        self.nw = warm_size;
+        false
+    }
+
+    /// Warm start: keep the working set and its factor, refresh the right-hand sides and
+    /// start from the last solve's multipliers. Any lambda >= 0 is dual feasible, so the
+    /// method may start there; the first dual step then goes from the old optimum toward
+    /// the new lambda* and removes only the members whose multiplier crosses zero on the
+    /// way. Starting from lambda = 0 instead blocks at a zero step on *every* member with
+    /// a negative lambda*, which near a degenerate vertex (the plan saturated over the
+    /// horizon, many multipliers near zero) is half the set, and a fresh start from the
+    /// empty set re-adds every member. On the heading QPs of the built-in and randomized
+    /// scenarios this takes far fewer working-set changes, in all and at most per QP, than
+    /// the zero start that dropped a set most of whose lambda* were negative. A member whose
+    /// bound is no longer finite leaves the set.
+    fn warm_start(&mut self) {
+        self.fwd_len = 0;
+        let mut k = 0;
+        while k < self.nw {
+            let d = self.rhs(self.w_id[k], self.w_sign[k]);
+            if d.is_finite() {
+                self.w_rhs[k] = d;
+                self.lam[k] = self.lam[k].max(T::zero());
+                k += 1;
+            } else {
+                self.remove_from_working_set(k);
+            }
+        }
+    }
+
+    /// The dual tolerance for lambda*: the setting plus the rounding error the multipliers
+    /// carry relative to their size.
+    fn dual_tolerance(&self) -> T {
+        let lam_size = self.lam_star[..self.nw]
+            .iter()
+            .fold(T::zero(), |m, v| m.max(v.abs()));
+        self.settings.dual_tol + T::of(64.0) * T::EPS * lam_size
+    }
+
+    /// The step toward lambda*: if lambda* has a negative component, the member whose
+    /// multiplier reaches zero first on the way from lambda, and the partial step length
+    /// alpha to it; `None` if the full step is possible.
+    fn blocking_member(&self) -> Option<(usize, T)> {
+        let mut blocking: Option<usize> = None;
+        let mut alpha = T::one();
+        let dual_tol = self.dual_tolerance();
+        for k in 0..self.nw {
+            if self.lam_star[k] < -dual_tol {
+                let denom = self.lam[k] - self.lam_star[k];
+                let ak = if denom > T::zero() {
+                    self.lam[k] / denom
+                } else {
+                    T::zero()
+                };
+                if blocking.is_none() || ak < alpha {
+                    alpha = ak;
+                    blocking = Some(k);
+                }
+            }
+        }
+        blocking.map(|kb| (kb, alpha))
+    }
+
+    /// Removes a constraint: the partial step lambda += alpha (lambda* - lambda), after
+    /// which member kb's multiplier is zero and it leaves the working set.
+    fn remove_blocking(&mut self, kb: usize, alpha: T, degeneracy: &mut Degeneracy) {
+        for k in 0..self.nw {
+            self.lam[k] += alpha * (self.lam_star[k] - self.lam[k]);
+        }
+        let removed = self.w_id[kb];
+        self.remove_from_working_set(kb);
+        if degeneracy.removed(removed, alpha <= T::EPS) {
+            // The constraint just added leaves again at once: its violation was
+            // rounding. Not a candidate again until the working set shrinks.
+            self.skip(removed);
+        }
+    }
+
+    /// The full step: lambda = lambda*, and the primal iterate for it.
+    fn full_step(&mut self) {
+        for k in 0..self.nw {
+            self.lam[k] = self.lam_star[k].max(T::zero());
+        }
+        self.update_primal();
+    }
+
+    /// Checks optimality after a full step: the constraint to enter the working set (see
+    /// [`most_violated`](Self::most_violated)), or `None` if the iterate is optimal.
+    fn entering_constraint(&mut self, bland: bool) -> Option<(ConstraintId, i8)> {
+        let mut next = self.most_violated(bland);
+        if next.is_none() && self.nw > 0 {
+            // No violation at the plain iterate: refine it (and the multipliers) on the
+            // KKT residuals and look again. Refining only here, not after every full
+            // step, costs one refinement per solve; the iterates between only choose
+            // the next constraint, which rounding-level errors in x do not change but
+            // for near ties, and a constraint taken in by rounding leaves again at once.
+            self.refine_primal();
+            next = self.most_violated(bland);
+        }
+        next
+    }
+
+    /// Adds a constraint to the working set (exchanging it against members if it is
+    /// dependent on them); a dual ray with no blocking member proves the problem infeasible.
+    fn add_constraint(
+        &mut self,
+        id: ConstraintId,
+        sign: i8,
+        degeneracy: &mut Degeneracy,
+    ) -> Result<(), QpStatus> {
+        degeneracy.entered(id);
+        match self.add_to_working_set(id, sign) {
+            AddOutcome::Added | AddOutcome::Satisfied => Ok(()),
+            AddOutcome::Exchanged(zero_step) => {
+                degeneracy.exchanged(zero_step);
+                Ok(())
+            }
+            AddOutcome::Infeasible => Err(QpStatus::Infeasible),
+        }
+    }
+}

@@ -1,0 +1,227 @@
+//! The working set: its members (constraint ids), their sides and multipliers, the
+//! constraints skipped given it, the state of the entering rule (most violated, or Bland's
+//! lowest index after a run of zero-length steps), the choice of the entering constraint,
+//! and adding (with the exchange of a dependent row) and removing a member.
+
+use super::{ActiveSetQp, ConstraintId, RowStructure};
+use crate::real::Real;
+
+/// What adding a constraint to the working set did.
+pub(super) enum AddOutcome {
+    Added,
+    /// Dependent on the working set and already satisfied given it: not added.
+    Satisfied,
+    /// Added after exchanging out dependent members; true if the exchange was a zero step.
+    Exchanged(bool),
+    Infeasible,
+}
+
+/// The state of the entering rule over one solve: the run of zero-length dual steps (after
+/// `bland_after` of them in a row the rule turns to Bland's, which cannot cycle) and the
+/// constraint the last step added.
+#[derive(Default)]
+pub(super) struct Degeneracy {
+    /// Zero-length dual steps in a row.
+    run: u16,
+    /// The constraint the last step added (`None` after a step that removed one).
+    last_added: Option<ConstraintId>,
+}
+
+impl Degeneracy {
+    /// Whether the entering rule is Bland's, after `bland_after` zero-length steps in a row.
+    pub(super) fn bland(&self, bland_after: u16) -> bool {
+        self.run >= bland_after
+    }
+
+    /// A step added (or tried to add) constraint `id`.
+    pub(super) fn entered(&mut self, id: ConstraintId) {
+        self.last_added = Some(id);
+    }
+
+    /// An add exchanged out dependent members, by a zero-length step if `zero_step`.
+    pub(super) fn exchanged(&mut self, zero_step: bool) {
+        if zero_step {
+            self.run = self.run.saturating_add(1);
+        }
+    }
+
+    /// A partial dual step removed member `removed`, a zero-length one if `zero_step`.
+    /// Returns whether that member was the constraint just added, leaving again at once.
+    pub(super) fn removed(&mut self, removed: ConstraintId, zero_step: bool) -> bool {
+        let bounced = zero_step && Some(removed) == self.last_added;
+        self.last_added = None;
+        if zero_step {
+            self.run = self.run.saturating_add(1);
+        } else {
+            self.run = 0;
+        }
+        bounced
+    }
+}
+
+impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
+    /// Every constraint is a candidate again.
+    pub(super) fn clear_skips(&mut self) {
+        self.skip_bound = [false; N];
+        self.skip_row = [false; M];
+    }
+
+    /// Constraint id is not a candidate until the working set shrinks.
+    pub(super) fn skip(&mut self, id: ConstraintId) {
+        let id = id as usize;
+        if id < N {
+            self.skip_bound[id] = true;
+        } else if let Some(f) = self.skip_row.get_mut(id - N) {
+            *f = true;
+        }
+    }
+
+    fn is_skipped(&self, id: usize) -> bool {
+        if id < N {
+            self.skip_bound[id]
+        } else {
+            self.skip_row.get(id - N).copied().unwrap_or(false)
+        }
+    }
+
+    /// The constraint (not in the working set) with the largest normalized violation at
+    /// the primal iterate self.x, or with `bland` the violated one of lowest id.
+    pub(super) fn most_violated(&self, bland: bool) -> Option<(ConstraintId, i8)> {
+        let tol = self.settings.primal_tol;
+        let mut best: Option<(ConstraintId, i8)> = None;
+        let mut worst = tol;
+        let in_ws = |id: usize| self.w_id[..self.nw].iter().any(|w| *w as usize == id);
+        let mut consider = |id: usize, value: T, lo: T, hi: T, scale: T| -> bool {
+            let up = (value - hi) * scale;
+            let down = (lo - value) * scale;
+            let (viol, sign) = if up >= down { (up, 1i8) } else { (down, -1i8) };
+            if viol > worst && !in_ws(id) && !self.is_skipped(id) {
+                best = Some((id as ConstraintId, sign));
+                if bland {
+                    return true;
+                }
+                worst = viol;
+            }
+            false
+        };
+        for i in 0..N {
+            if consider(i, self.x[i], self.lb[i], self.ub[i], self.bound_scale[i]) {
+                return best;
+            }
+        }
+        match self.structure {
+            RowStructure::CumulativeSum => {
+                let mut acc = T::zero();
+                for i in 0..M {
+                    acc += self.x[i];
+                    if consider(N + i, acc, self.lba[i], self.uba[i], self.row_scale[i]) {
+                        return best;
+                    }
+                }
+            }
+            RowStructure::Dense => {
+                for i in 0..M {
+                    let v = self.row_value(i, &self.x);
+                    if consider(N + i, v, self.lba[i], self.uba[i], self.row_scale[i]) {
+                        return best;
+                    }
+                }
+            }
+        }
+        best
+    }
+
+    /// Appends constraint (id, sign) to the working set, with multiplier `lam` (the
+    /// right-hand side left to the caller), if its row is independent of the set's (see
+    /// [`ldl_append`](Self::ldl_append), which extends the factor). Returns whether it was.
+    pub(super) fn try_append(&mut self, id: ConstraintId, sign: i8, lam: T) -> bool {
+        if !self.ldl_append(id, sign) {
+            return false;
+        }
+        let n = self.nw;
+        self.w_id[n] = id;
+        self.w_sign[n] = sign;
+        self.lam[n] = lam;
+        self.nw = n + 1;
+        true
+    }
+
+    /// Adds constraint (id, sign) to the working set with multiplier 0, or, if its row is
+    /// linearly dependent on the working set, exchanges it against the member its dual
+    /// ray blocks first.
+    pub(super) fn add_to_working_set(&mut self, id: ConstraintId, sign: i8) -> AddOutcome {
+        let mut exchanged = None;
+        // At most N exchanges can be needed; bound the loop for safety.
+        for _ in 0..=N {
+            let n = self.nw;
+            if self.try_append(id, sign, exchanged.map_or(T::zero(), |(t, _)| t)) {
+                self.w_rhs[n] = self.rhs(id, sign);
+                return match exchanged {
+                    None => AddOutcome::Added,
+                    Some((_, degenerate)) => AddOutcome::Exchanged(degenerate),
+                };
+            }
+            // Dependent: a_j = sum p_k a_k with p = L^-T r.
+            self.ldl_dependence();
+            // The violation of j given that the working set is active: a_j u - d_j =
+            // sum p_k d_k - d_j, from the right-hand sides alone (no rounding of x). If it is
+            // not positive, j only looked violated through rounding (a duplicate of a member,
+            // or a row through the same vertex): leave it out until the working set shrinks.
+            let d_j = self.rhs(id, sign);
+            let mut combo = T::zero();
+            let mut size = d_j.abs();
+            for k in 0..n {
+                combo += self.tmp_p[k] * self.w_rhs[k];
+                size += (self.tmp_p[k] * self.w_rhs[k]).abs();
+            }
+            let violation = combo - d_j;
+            if violation <= self.settings.primal_tol + T::of(64.0) * T::EPS * size {
+                self.skip(id);
+                return AddOutcome::Satisfied;
+            }
+            // Raise lambda_j by t, lower lambda_W by t p: blocked by the first lambda_k -> 0.
+            let mut blocking: Option<usize> = None;
+            let mut t = T::zero();
+            for k in 0..n {
+                if self.tmp_p[k] > self.settings.pivot_tol {
+                    let tk = self.lam[k] / self.tmp_p[k];
+                    if blocking.is_none() || tk < t {
+                        t = tk;
+                        blocking = Some(k);
+                    }
+                }
+            }
+            let Some(kb) = blocking else {
+                return AddOutcome::Infeasible;
+            };
+            for k in 0..n {
+                self.lam[k] -= t * self.tmp_p[k];
+            }
+            self.lam[kb] = T::zero();
+            let carried = exchanged.map_or(T::zero(), |(t0, _)| t0);
+            exchanged = Some((carried + t, t <= T::EPS));
+            self.remove_from_working_set(kb);
+        }
+        AddOutcome::Infeasible
+    }
+
+    /// Removes working-set member p: its row and column leave the LDL' factor (a rank-one
+    /// update, see [`ldl_remove`](Self::ldl_remove)), the members after it move up one
+    /// place, and the skipped constraints are candidates again.
+    pub(super) fn remove_from_working_set(&mut self, p: usize) {
+        let n = self.nw;
+        if p >= n {
+            return;
+        }
+        self.ldl_remove(p);
+        for i in p + 1..n {
+            self.w_id[i - 1] = self.w_id[i];
+            self.w_sign[i - 1] = self.w_sign[i];
+            self.lam[i - 1] = self.lam[i];
+            self.lam_star[i - 1] = self.lam_star[i];
+            self.w_rhs[i - 1] = self.w_rhs[i];
+        }
+        self.nw = n - 1;
+        self.clear_skips();
+    }
+}
