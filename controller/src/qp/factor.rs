@@ -12,6 +12,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     /// g_k = a_k . a_j (signed), y = L^-1 g in `tmp_g`, r = D^-1 y in `tmp_p`; the row is
     /// appended to the factor (the caller records the member) if its pivot
     /// gamma - y' D^-1 y shows it independent of the set. Returns whether it was.
+    #[inline(always)]
     pub(super) fn ldl_append(&mut self, id: ConstraintId, sign: i8) -> bool {
         let n = self.nw;
         let mut row = [T::zero(); N];
@@ -45,6 +46,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
 
     /// After [`ldl_append`](Self::ldl_append) found the row of a_j dependent on the working
     /// set: a_j = sum p_k a_k with p = L^-T r, into `tmp_p` (which holds r).
+    #[inline(always)]
     pub(super) fn ldl_dependence(&mut self) {
         ldl_back_solve(&self.ldl_l, self.nw, &mut self.tmp_p);
     }
@@ -52,6 +54,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     /// Removes row and column p from the factor of the working set (of `nw` members, which
     /// the caller then updates): a rank-one update of the trailing block (Gill, Golub, Murray,
     /// Saunders, method C1), then the row and column are dropped.
+    #[inline(always)]
     pub(super) fn ldl_remove(&mut self, p: usize) {
         let n = self.nw;
         // Trailing block update with w = L[p+1.., p], alpha = D[p].

@@ -22,16 +22,14 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
 
     /// R^-T f. `(R^-T f)_j = sum_{i <= j} rinv[i][j] f_i`, accumulated row by row of R^-1
     /// (contiguous); each sum is formed in the same order as a dot product.
-    #[inline]
-    pub(super) fn mul_rinv_t(&self, f: &[T; N]) -> [T; N] {
-        let mut t = [T::zero(); N];
+    #[inline(always)]
+    pub(super) fn mul_rinv_t(&self, f: &[T; N], t: &mut [T; N]) {
         for i in 0..N {
             let fi = f[i];
             for (tj, rij) in t[i..].iter_mut().zip(self.rinv[i][i..].iter()) {
                 *tj += *rij * fi;
             }
         }
-        t
     }
 }
 

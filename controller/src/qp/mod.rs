@@ -68,6 +68,16 @@ mod setup;
 mod solve;
 mod working_set;
 
+// Some forms here are chosen for the code they compile to, checked with the instruction counts
+// (`cargo bench -p benches --bench instructions`) and the firmware's stack figure: the steps
+// `solve`, `setup_rows` and the factor's updates are made of, each called once, are
+// `#[inline(always)]` (inlined before the optimizer runs, they compile as one function would;
+// inlined late, some made the frame of `solve`'s caller on the microcontroller larger);
+// `blocking_member` writes alpha through a reference and `mul_rinv_t` into the caller's array
+// (returned by value, they cost a register copy per iteration of the ratio test and an array
+// copy); `load_problem` clears the working set in each failing branch, and `try_append` reads
+// `nw` before the factor is extended (so the compiler knows the new member's index in range).
+
 /// The outcome of a solve.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum QpStatus {

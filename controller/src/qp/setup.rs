@@ -136,6 +136,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
 
     /// Zeroes the strict lower triangle of self.r and checks the factor: finite, with a
     /// positive diagonal.
+    #[inline(always)]
     fn check_factor(&mut self) -> Result<(), QpStatus> {
         for i in 0..N {
             for j in 0..N {
@@ -154,6 +155,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     }
 
     /// R^-1 into the upper triangle of `rinv`, its transpose into the lower.
+    #[inline(always)]
     fn invert_factor(&mut self) {
         let r = &self.r;
         // R^-1 by back substitution, column by column (upper triangular).
@@ -179,6 +181,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     }
 
     /// Bound rows: row i of R^-1; their scales 1 / |row i|.
+    #[inline(always)]
     fn scale_bounds(&mut self) {
         for i in 0..N {
             let n2: T = self.rinv[i][i..].iter().fold(T::zero(), |s, v| s + *v * *v);
@@ -188,6 +191,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
 
     /// Cumulative-sum rows (not yet normalized): row i of A R^-1 is the sum of rows 0..=i of
     /// R^-1.
+    #[inline(always)]
     fn cumulative_rows(&mut self) {
         let mut p = [T::zero(); N];
         for i in 0..M {
@@ -199,6 +203,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     }
 
     /// The x-space directions H^-1 c_i of cumulative-sum rows (see `xdir`).
+    #[inline(always)]
     fn x_directions(&mut self) {
         // H^-1 = R^-1 R^-T (its upper triangle from the rows of R^-1, n^3/6
         // multiply-adds, mirrored), then H^-1 c_i as prefix sums of its rows (H^-1
@@ -222,6 +227,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     }
 
     /// Dense rows (not yet normalized): A R^-1.
+    #[inline(always)]
     fn dense_rows(&mut self) {
         for i in 0..M {
             for j in 0..N {
@@ -236,6 +242,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
 
     /// Normalizes the general rows to unit length; their scales 1 / |A_i R^-1| (0 for an
     /// all-zero row).
+    #[inline(always)]
     fn normalize_rows(&mut self) {
         for i in 0..M {
             let mut n2 = T::zero();
@@ -258,6 +265,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
 
 /// Cholesky H = R'R (upper R; the upper triangle of H is used); `None` if H is not positive
 /// definite.
+#[inline(always)]
 fn cholesky<T: Real, const N: usize>(h: &[[T; N]; N]) -> Option<[[T; N]; N]> {
     let mut r = [[T::zero(); N]; N];
     for j in 0..N {

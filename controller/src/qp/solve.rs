@@ -29,7 +29,6 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         }
         if let Err(status) = self.load_problem(f, lb, ub, lba, uba) {
             info.status = status;
-            self.nw = 0;
             return info;
         }
         self.unconstrained_optimum(f);
@@ -48,7 +47,8 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             // The dual step toward lambda*, the multipliers of the working set taken as active:
             // partial if a member's multiplier reaches zero on the way, and that member leaves;
             self.solve_lambda_star();
-            if let Some((kb, alpha)) = self.blocking_member() {
+            let mut alpha = T::one();
+            if let Some(kb) = self.blocking_member(&mut alpha) {
                 self.remove_blocking(kb, alpha, &mut degeneracy);
                 info.iterations += 1;
                 continue;
@@ -73,7 +73,8 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     }
 
     /// Checks the data (finite f, no NaN bounds, lower <= upper) and takes the bounds in;
-    /// every constraint is a candidate.
+    /// every constraint is a candidate. Bad data clears the working set.
+    #[inline(always)]
     fn load_problem(
         &mut self,
         f: &[T; N],
@@ -84,19 +85,23 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     ) -> Result<(), QpStatus> {
         for i in 0..N {
             if !f[i].is_finite() || lb[i].isnan() || ub[i].isnan() {
+                self.nw = 0;
                 return Err(QpStatus::InvalidInput);
             }
             if lb[i] > ub[i] {
+                self.nw = 0;
                 return Err(QpStatus::Infeasible);
             }
         }
         for i in 0..M {
             if lba[i].isnan() || uba[i].isnan() {
+                self.nw = 0;
                 return Err(QpStatus::InvalidInput);
             }
             // An all-zero row constrains nothing but 0 itself.
             let zero_row_bad = self.row_scale[i] == T::zero() && (lba[i] > T::zero() || uba[i] < T::zero());
             if lba[i] > uba[i] || zero_row_bad {
+                self.nw = 0;
                 return Err(QpStatus::Infeasible);
             }
         }
@@ -109,8 +114,10 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     }
 
     /// The unconstrained optimum x_unc = -R^-1 R^-T f, and v = R^-T f.
+    #[inline(always)]
     fn unconstrained_optimum(&mut self, f: &[T; N]) {
-        let t = self.mul_rinv_t(f);
+        let mut t = [T::zero(); N];
+        self.mul_rinv_t(f, &mut t);
         let s = self.mul_rinv(&t);
         for i in 0..N {
             self.x_unc[i] = -s[i];
@@ -121,6 +128,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     /// Early exit: whether the unconstrained optimum is feasible, and so the solution
     /// (checked against every constraint, so the warm working set is set aside for the check;
     /// if it is feasible, the working set is left empty).
+    #[inline(always)]
     fn early_exit(&mut self) -> bool {
         self.x = self.x_unc;
         let warm_size = self.nw;
@@ -144,6 +152,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     /// scenarios this takes far fewer working-set changes, in all and at most per QP, than
     /// the zero start that dropped a set most of whose lambda* were negative. A member whose
     /// bound is no longer finite leaves the set.
+    #[inline(always)]
     fn warm_start(&mut self) {
         self.fwd_len = 0;
         let mut k = 0;
@@ -169,11 +178,12 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     }
 
     /// The step toward lambda*: if lambda* has a negative component, the member whose
-    /// multiplier reaches zero first on the way from lambda, and the partial step length
-    /// alpha to it; `None` if the full step is possible.
-    fn blocking_member(&self) -> Option<(usize, T)> {
+    /// multiplier reaches zero first on the way from lambda, with the partial step length
+    /// alpha to it in `alpha`; `None` if the full step is possible.
+    #[inline(always)]
+    fn blocking_member(&self, alpha: &mut T) -> Option<usize> {
         let mut blocking: Option<usize> = None;
-        let mut alpha = T::one();
+        *alpha = T::one();
         let dual_tol = self.dual_tolerance();
         for k in 0..self.nw {
             if self.lam_star[k] < -dual_tol {
@@ -183,17 +193,18 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
                 } else {
                     T::zero()
                 };
-                if blocking.is_none() || ak < alpha {
-                    alpha = ak;
+                if blocking.is_none() || ak < *alpha {
+                    *alpha = ak;
                     blocking = Some(k);
                 }
             }
         }
-        blocking.map(|kb| (kb, alpha))
+        blocking
     }
 
     /// Removes a constraint: the partial step lambda += alpha (lambda* - lambda), after
     /// which member kb's multiplier is zero and it leaves the working set.
+    #[inline(always)]
     fn remove_blocking(&mut self, kb: usize, alpha: T, degeneracy: &mut Degeneracy) {
         for k in 0..self.nw {
             self.lam[k] += alpha * (self.lam_star[k] - self.lam[k]);
@@ -208,6 +219,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     }
 
     /// The full step: lambda = lambda*, and the primal iterate for it.
+    #[inline(always)]
     fn full_step(&mut self) {
         for k in 0..self.nw {
             self.lam[k] = self.lam_star[k].max(T::zero());
@@ -217,6 +229,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
 
     /// Checks optimality after a full step: the constraint to enter the working set (see
     /// [`most_violated`](Self::most_violated)), or `None` if the iterate is optimal.
+    #[inline(always)]
     fn entering_constraint(&mut self, bland: bool) -> Option<(ConstraintId, i8)> {
         let mut next = self.most_violated(bland);
         if next.is_none() && self.nw > 0 {
@@ -233,6 +246,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
 
     /// Adds a constraint to the working set (exchanging it against members if it is
     /// dependent on them); a dual ray with no blocking member proves the problem infeasible.
+    #[inline(always)]
     fn add_constraint(
         &mut self,
         id: ConstraintId,

@@ -135,10 +135,10 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     /// right-hand side left to the caller), if its row is independent of the set's (see
     /// [`ldl_append`](Self::ldl_append), which extends the factor). Returns whether it was.
     pub(super) fn try_append(&mut self, id: ConstraintId, sign: i8, lam: T) -> bool {
+        let n = self.nw;
         if !self.ldl_append(id, sign) {
             return false;
         }
-        let n = self.nw;
         self.w_id[n] = id;
         self.w_sign[n] = sign;
         self.lam[n] = lam;
