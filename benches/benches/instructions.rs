@@ -15,7 +15,7 @@
 //! exits 0). The counts are also written to `<target>/callgrind/instructions.json`.
 //!
 //! A regression gate: `cargo bench -p benches --bench instructions -- --check` counts the
-//! three gated ticks ([`GATED`]: typical, turn onset, speed step) and fails when one grows by
+//! gated ticks ([`GATED`]: typical, turn onset, speed step, a tick preparing the step ahead) and fails when one grows by
 //! more than 2 % over the figure recorded in `benches/instructions.json`; `-- --record`
 //! writes that file (a visible change in a commit). CI runs `--check`; with `CI=true` a
 //! missing valgrind is a failure, not a skip.
@@ -31,7 +31,7 @@ use std::process::Command;
 const CHILD_ENV: &str = "MBD_CALLGRIND_SPEC";
 
 /// The ticks the regression gate counts: (label, scenario, controller, tick).
-const GATED: [(&str, &str, SurgeMethod, usize); 3] = [
+const GATED: [(&str, &str, SurgeMethod, usize); 4] = [
     ("typical (straight leg)", "paper", SurgeMethod::Mbd, 1000),
     (
         "turn onset (sharp SMPC tick 144)",
@@ -40,6 +40,13 @@ const GATED: [(&str, &str, SurgeMethod, usize); 3] = [
         144,
     ),
     ("speed step (re-linearization)", "paper", SurgeMethod::Mbd, 2000),
+    // A tick that builds a slice of the next operating point's factor ahead of the step.
+    (
+        "preparing ahead (paper MBD tick 1988)",
+        "paper",
+        SurgeMethod::Mbd,
+        1988,
+    ),
 ];
 
 /// How much a gated count may grow over its record.

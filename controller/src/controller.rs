@@ -30,6 +30,15 @@ pub const MAX_HEADING: f64 = 1.0e6;
 /// ([`StepStatus::TimeJump`]): 10 ticks, 1 s at the paper's Ts = 0.1 s.
 pub const MAX_SAMPLE_GAP: f64 = 10.0;
 
+/// How many sample times before a scheduled change of the commanded speed the controller
+/// starts building the new operating point's heading model and factor (it needs
+/// 1 + ceil(NP / [`FACTOR_ROWS_PER_TICK`]) ticks: 8 for the paper's NP = 70).
+pub const PREPARE_AHEAD_TICKS: usize = 16;
+
+/// Rows of Theta folded into the factor being prepared per tick (each costs about NU^2
+/// multiply-adds: 10 rows are about a tenth of a re-linearization's work).
+pub const FACTOR_ROWS_PER_TICK: usize = 10;
+
 /// Capacity of the speed schedule [`ControllerConfig::speed`] (the paper's scenario uses 2
 /// steps).
 pub const MAX_SPEED_STEPS: usize = 16;
@@ -216,6 +225,9 @@ pub struct Telemetry<T> {
     pub surge_fallback: bool,
     /// The MPC models were re-linearized at this tick (operating-point change).
     pub reconfigured: bool,
+    /// This tick built part of the next operating point's model and factor ahead
+    /// ([`PREPARE_AHEAD_TICKS`]).
+    pub prepared_ahead: bool,
     /// Way-points after the start reached so far (see
     /// [`Guidance::waypoints_reached`](crate::guidance::Guidance::waypoints_reached)): all
     /// of them, `waypoints.len() - 1`, once the final one is reached.
@@ -518,6 +530,44 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
             tau_z: h.tau,
         };
         self.last = out.command;
+
+        // The next operating point, ahead of its time (after the command: the tick's
+        // latency is unchanged).
+        out.telemetry.prepared_ahead = self.prepare_next_operating_point(m.t);
         out
+    }
+
+    /// The next change of the commanded speed after t, if it comes within
+    /// [`PREPARE_AHEAD_TICKS`] sample times: its model and Hessian factor are built a slice
+    /// per tick ([`FACTOR_ROWS_PER_TICK`] rows of Theta), so the tick of the change only
+    /// sets the QP up on a finished factor instead of computing it, the largest single cost
+    /// of a tick (two thirds of the re-linearization tick's instructions). Returns whether
+    /// this tick did any of that work.
+    fn prepare_next_operating_point(&mut self, t: T) -> bool {
+        let ts = self.config.ts;
+        let horizon = t + ts * T::of(PREPARE_AHEAD_TICKS as f64);
+        let next = self
+            .config
+            .speed
+            .iter()
+            .find(|s| s[0] > t && s[0] <= horizon)
+            .map(|s| s[1]);
+        let Some(u) = next.filter(|&u| u != self.operating_speed && self.failed_speed != Some(u)) else {
+            return false;
+        };
+        match self.heading.prepared() {
+            Some((p, true)) if p == u => false,
+            Some((p, false)) if p == u => {
+                self.heading.advance(FACTOR_ROWS_PER_TICK);
+                true
+            }
+            _ => {
+                let c = &self.config;
+                // A model that cannot be prepared is left to the change itself, which
+                // reports it (ReconfigureFailed).
+                let _ = self.heading.prepare(&self.vessel, u, c.ts, c.heading);
+                true
+            }
+        }
     }
 }

@@ -12,6 +12,8 @@ pub struct HeadingMpc<T, const NP: usize, const NU: usize> {
     mpc: IncrementalMpc<T, 3, NP, NU>,
     /// The surge speed the sway-yaw model is linearized at.
     u0: T,
+    /// The speed of the model being prepared ahead, if one is.
+    ahead_u0: Option<T>,
 }
 
 impl<T: Real, const NP: usize, const NU: usize> HeadingMpc<T, NP, NU> {
@@ -20,12 +22,32 @@ impl<T: Real, const NP: usize, const NU: usize> HeadingMpc<T, NP, NU> {
         HeadingMpc {
             mpc: IncrementalMpc::new(settings),
             u0: T::zero(),
+            ahead_u0: None,
         }
     }
 
     /// eq (13) linearized at (u0, 0, 0), eq (14) discretized exactly over Ts, eq (15)
-    /// augmented, eq (20) Hessian factored. Called again when the operating point changes.
+    /// augmented, eq (20) Hessian factored. Called again when the operating point changes;
+    /// if that point was [`prepare`](Self::prepare)d (and [`advance`](Self::advance)d), only
+    /// what is left is done now (the same bits either way).
     pub fn configure(&mut self, vessel: &Vessel<T>, u0: T, ts: T, tuning: MpcTuning<T>) -> QpStatus {
+        if self.ahead_u0 != Some(u0) {
+            let status = self.prepare(vessel, u0, ts, tuning);
+            if status != QpStatus::Optimal {
+                return status;
+            }
+        }
+        self.ahead_u0 = None;
+        self.u0 = u0;
+        self.mpc.adopt()
+    }
+
+    /// Starts preparing the model of operating point u0 beside the one in use (eqs (13),
+    /// (14) and the step response now; the factor of eq (20) with [`advance`](Self::advance)),
+    /// for a [`configure`](Self::configure) at u0 to come. The same `ts` and `tuning` as
+    /// that configure's.
+    pub fn prepare(&mut self, vessel: &Vessel<T>, u0: T, ts: T, tuning: MpcTuning<T>) -> QpStatus {
+        self.ahead_u0 = None;
         let (ac, bc) = vessel.sway_yaw_linearization(u0);
         let Some((ad, bd)) = zoh3(&ac, &bc, ts) else {
             return QpStatus::InvalidInput;
@@ -42,8 +64,19 @@ impl<T: Real, const NP: usize, const NU: usize> HeadingMpc<T, NP, NU> {
             e: [T::zero(); 3],
             angle_state: Some(2),
         };
-        self.u0 = u0;
-        self.mpc.configure(model, tuning)
+        self.mpc.prepare(model, tuning);
+        self.ahead_u0 = Some(u0);
+        QpStatus::Optimal
+    }
+
+    /// Folds up to `rows` more rows into the prepared factor; true once it is complete.
+    pub fn advance(&mut self, rows: usize) -> bool {
+        self.mpc.advance(rows)
+    }
+
+    /// The speed being prepared ahead and whether its factor is complete.
+    pub fn prepared(&self) -> Option<(T, bool)> {
+        self.ahead_u0.map(|u| (u, self.mpc.rows_left() == 0))
     }
 
     /// The operating point of the current model.

@@ -107,6 +107,21 @@ pub struct IncrementalMpc<T, const NS: usize, const NP: usize, const NU: usize> 
     f: [T; NU],
     tau_prev: T,
     plan: [T; NU],
+    /// The next operating point's model and Hessian factor, built ahead a slice at a time.
+    ahead: Ahead<T, NS, NP, NU>,
+}
+
+/// A model and its Hessian factor R, built ahead of their use: the step response at once,
+/// then the rows of Theta folded into R a slice at a time ([`IncrementalMpc::advance`]),
+/// so that the work of a change of operating point need not land on one tick.
+#[derive(Clone, Debug)]
+struct Ahead<T, const NS: usize, const NP: usize, const NU: usize> {
+    model: LinearModel<T, NS>,
+    tuning: MpcTuning<T>,
+    step_response: [T; NP],
+    r: [[T; NU]; NU],
+    /// Rows of Theta folded into `r` so far (NP: the factor is complete).
+    rows_done: usize,
 }
 
 impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<T, NS, NP, NU> {
@@ -138,18 +153,48 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
             f: [z; NU],
             tau_prev: z,
             plan: [z; NU],
+            ahead: Ahead {
+                model: LinearModel {
+                    ad: [[z; NS]; NS],
+                    bd: [z; NS],
+                    c: [z; NS],
+                    e: [z; NS],
+                    angle_state: None,
+                },
+                tuning: MpcTuning {
+                    q: T::one(),
+                    r: T::one(),
+                    tau_max: T::one(),
+                    dtau_max: T::one(),
+                },
+                step_response: [z; NP],
+                r: [[z; NU]; NU],
+                rows_done: 0,
+            },
         }
     }
 
     /// Sets the model and tuning, and builds and factors the Hessian S = Theta' Q Theta + R
     /// of eq (20). The disturbance estimate is kept (it carries over an operating-point
     /// change), and so is the QP's working set: the first solve after a re-linearization
-    /// starts from the last tick's active set (measured on the worst re-linearization tick of
-    /// the sweep: see the README's Performance section).
+    /// starts from the last tick's active set (see the README's Performance section).
+    ///
+    /// The same as [`prepare`](Self::prepare), [`advance`](Self::advance) to the end and
+    /// [`adopt`](Self::adopt), which is how it is done: a change prepared ahead over several
+    /// ticks and one made at once give the same bits.
     pub fn configure(&mut self, model: LinearModel<T, NS>, tuning: MpcTuning<T>) -> QpStatus {
-        self.model = model;
-        self.tuning = tuning;
-        self.configured = false;
+        self.prepare(model, tuning);
+        self.adopt()
+    }
+
+    /// Starts building the model and factor of another operating point beside the one in
+    /// use: the step response of `model` now (NP products with the NS x NS state matrix),
+    /// the factor's rows with [`advance`](Self::advance). The MPC keeps running on its
+    /// current model meanwhile.
+    pub fn prepare(&mut self, model: LinearModel<T, NS>, tuning: MpcTuning<T>) {
+        let a = &mut self.ahead;
+        a.model = model;
+        a.tuning = tuning;
         // s_m = c' sum_{i<=m} Ad^i Bd.
         let mut x = model.bd;
         let mut acc = [T::zero(); NS];
@@ -157,13 +202,38 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
             for i in 0..NS {
                 acc[i] += x[i];
             }
-            self.step_response[m] = dot(&model.c, &acc);
+            a.step_response[m] = dot(&model.c, &acc);
             x = model.propagate(&x, T::zero(), T::zero());
         }
-        let (step_response, tuning) = (&self.step_response, &self.tuning);
-        let status = self
-            .qp
-            .setup_factored_cumulative_warm(|r| hessian_factor(step_response, tuning, r));
+        hessian_factor_start(&a.tuning, &mut a.r);
+        a.rows_done = 0;
+    }
+
+    /// Folds up to `rows` more rows of Theta into the prepared factor (each row costs about
+    /// NU^2 multiply-adds); true once it is complete.
+    pub fn advance(&mut self, rows: usize) -> bool {
+        let a = &mut self.ahead;
+        let end = (a.rows_done + rows).min(NP);
+        hessian_factor_rows(&a.step_response, &a.tuning, a.rows_done..end, &mut a.r);
+        a.rows_done = end;
+        a.rows_done == NP
+    }
+
+    /// Rows of Theta still to fold into the prepared factor.
+    pub fn rows_left(&self) -> usize {
+        NP - self.ahead.rows_done
+    }
+
+    /// Switches to the prepared model (completing its factor first, if it is not), sets the
+    /// QP up on the factor, and keeps the working set (see [`configure`](Self::configure)).
+    pub fn adopt(&mut self) -> QpStatus {
+        self.advance(NP);
+        let a = &self.ahead;
+        self.model = a.model;
+        self.tuning = a.tuning;
+        self.step_response = a.step_response;
+        self.configured = false;
+        let status = self.qp.setup_factored_cumulative_warm(|r| *r = a.r);
         self.configured = status == QpStatus::Optimal;
         status
     }
@@ -365,14 +435,30 @@ pub fn hessian_factor<T: Real, const NP: usize, const NU: usize>(
     tuning: &MpcTuning<T>,
     r: &mut [[T; NU]; NU],
 ) {
+    hessian_factor_start(tuning, r);
+    hessian_factor_rows(step_response, tuning, 0..NP, r);
+}
+
+/// The start of [`hessian_factor`]: R = sqrt(r) I.
+fn hessian_factor_start<T: Real, const NU: usize>(tuning: &MpcTuning<T>, r: &mut [[T; NU]; NU]) {
     let sr = tuning.r.sqrt();
-    let sq = tuning.q.sqrt();
     for (i, row) in r.iter_mut().enumerate() {
         for (j, v) in row.iter_mut().enumerate() {
             *v = if i == j { sr } else { T::zero() };
         }
     }
-    for j in 0..NP {
+}
+
+/// Rows `rows` of sqrt(q) Theta folded into R (in order: the same rotations whether the
+/// rows come all at once or a slice at a time).
+fn hessian_factor_rows<T: Real, const NP: usize, const NU: usize>(
+    step_response: &[T; NP],
+    tuning: &MpcTuning<T>,
+    rows: core::ops::Range<usize>,
+    r: &mut [[T; NU]; NU],
+) {
+    let sq = tuning.q.sqrt();
+    for j in rows {
         // Row j of Theta: s_{j-i} for i <= j.
         let mut w = [T::zero(); NU];
         for (i, wi) in w.iter_mut().enumerate() {

@@ -284,3 +284,78 @@ fn a_lookahead_whose_square_underflows_is_refused() {
         Some(ConfigError::Guidance(GuidanceError::Parameter("delta")))
     );
 }
+
+/// The heading model and factor of a scheduled speed change are built ahead, a slice per
+/// tick over the ticks before it, and the change then only adopts them: the ticks that
+/// prepare are the ones just before the step, and the step's own tick re-linearizes.
+#[test]
+fn a_scheduled_speed_change_is_prepared_over_the_ticks_before_it() {
+    use controller::controller::{FACTOR_ROWS_PER_TICK, PAPER_NP, PREPARE_AHEAD_TICKS};
+    let mut c = PaperController::new(config(SurgeMethod::Mbd)).unwrap();
+    let (mut preparing, mut reconf_at) = (Vec::new(), None);
+    for k in 0..80 {
+        let o = c.step(&meas(k as f64 * 0.1), &mut NoClock);
+        if o.telemetry.prepared_ahead {
+            preparing.push(k);
+        }
+        if o.telemetry.reconfigured {
+            reconf_at = Some(k);
+        }
+    }
+    // The step at t = 5 s is tick 50.
+    assert_eq!(reconf_at, Some(50));
+    let slices = 1 + PAPER_NP.div_ceil(FACTOR_ROWS_PER_TICK);
+    assert_eq!(preparing.len(), slices, "{preparing:?}");
+    assert!(
+        preparing
+            .iter()
+            .all(|&k| (50 - PREPARE_AHEAD_TICKS..50).contains(&k)),
+        "{preparing:?}"
+    );
+}
+
+/// A model prepared ahead in slices and one configured at once are the same bits: the same
+/// factor, the same QP solution.
+#[test]
+fn preparing_ahead_gives_the_same_bits_as_configuring_at_once() {
+    use controller::heading::HeadingMpc;
+    use controller::{MpcTuning, QpSettings, Vessel};
+    let vessel = Vessel::new(VesselParams::<f64>::named(ParamSet::Cs2)).unwrap();
+    let tuning = MpcTuning {
+        q: 1.0,
+        r: 1.0,
+        tau_max: 1.0,
+        dtau_max: 0.5,
+    };
+    let fresh = || {
+        let mut h = HeadingMpc::<f64, 70, 30>::new(QpSettings::default());
+        assert_eq!(
+            h.configure(&vessel, 0.8, 0.1, tuning),
+            controller::QpStatus::Optimal
+        );
+        h
+    };
+    let (mut at_once, mut ahead) = (fresh(), fresh());
+    assert_eq!(
+        at_once.configure(&vessel, 0.6, 0.1, tuning),
+        controller::QpStatus::Optimal
+    );
+    ahead.prepare(&vessel, 0.6, 0.1, tuning);
+    while !ahead.advance(7) {
+        // Meanwhile the old model keeps running.
+        assert_eq!(ahead.operating_speed(), 0.8);
+    }
+    assert_eq!(
+        ahead.configure(&vessel, 0.6, 0.1, tuning),
+        controller::QpStatus::Optimal
+    );
+    let (mut r1, mut r2) = ([[0.0; 30]; 30], [[0.0; 30]; 30]);
+    at_once.mpc().hessian_factor_into(&mut r1);
+    ahead.mpc().hessian_factor_into(&mut r2);
+    assert_eq!(r1, r2);
+    let a = at_once.step(0.05, 0.02, 0.1, 0.9, 0.3);
+    let b = ahead.step(0.05, 0.02, 0.1, 0.9, 0.3);
+    assert_eq!(a.tau.to_bits(), b.tau.to_bits());
+    assert_eq!(at_once.mpc().plan(), ahead.mpc().plan());
+    assert!(a.qp.iterations > 0, "a constrained solve: {:?}", a.qp);
+}
