@@ -128,20 +128,23 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
     /// An MPC with no model yet; [`configure`](Self::configure) it before stepping.
     pub fn new(settings: QpSettings<T>) -> Self {
         let z = T::zero();
+        // No model yet: zeros, unit weights (replaced by the first configure).
+        let model = LinearModel {
+            ad: [[z; NS]; NS],
+            bd: [z; NS],
+            c: [z; NS],
+            e: [z; NS],
+            angle_state: None,
+        };
+        let tuning = MpcTuning {
+            q: T::one(),
+            r: T::one(),
+            tau_max: T::one(),
+            dtau_max: T::one(),
+        };
         IncrementalMpc {
-            model: LinearModel {
-                ad: [[z; NS]; NS],
-                bd: [z; NS],
-                c: [z; NS],
-                e: [z; NS],
-                angle_state: None,
-            },
-            tuning: MpcTuning {
-                q: T::one(),
-                r: T::one(),
-                tau_max: T::one(),
-                dtau_max: T::one(),
-            },
+            model,
+            tuning,
             step_response: [z; NP],
             qp: ActiveSetQp::new(settings),
             configured: false,
@@ -154,19 +157,8 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
             tau_prev: z,
             plan: [z; NU],
             ahead: Ahead {
-                model: LinearModel {
-                    ad: [[z; NS]; NS],
-                    bd: [z; NS],
-                    c: [z; NS],
-                    e: [z; NS],
-                    angle_state: None,
-                },
-                tuning: MpcTuning {
-                    q: T::one(),
-                    r: T::one(),
-                    tau_max: T::one(),
-                    dtau_max: T::one(),
-                },
+                model,
+                tuning,
                 step_response: [z; NP],
                 r: [[z; NU]; NU],
                 rows_done: 0,
