@@ -203,8 +203,9 @@ impl Clock for NoClock {
     }
 }
 
-/// What one tick computed, beside the command. Left at its default (zeros) on a tick that
-/// returned a safe command ([`StepStatus::InvalidMeasurement`], [`StepStatus::TimeJump`]).
+/// What one tick computed, beside the command. On a tick that returned a safe command
+/// ([`StepStatus::InvalidMeasurement`], [`StepStatus::TimeJump`]) only the current leg,
+/// the way-points reached and the commanded speed are filled in; the rest is zero.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Telemetry<T> {
     /// The guidance of this tick: desired heading psi_d (eq (12)), cross-track error y_e
@@ -456,8 +457,7 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
         self.last_t = Some(m.t);
 
         // Operating point: re-linearize when the commanded speed changes.
-        let u_d = self.commanded_speed(m.t);
-        out.telemetry.u_d = u_d;
+        let u_d = out.telemetry.u_d;
         let at_operating_point = u_d == self.heading.operating_speed() && u_d == self.surge.operating_speed();
         if !at_operating_point && self.failed_speed != Some(u_d) {
             if self.configure_models(u_d).is_ok() {
@@ -564,8 +564,10 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
             _ => {
                 let c = &self.config;
                 // A model that cannot be prepared is left to the change itself, which
-                // reports it (ReconfigureFailed).
-                let _ = self.heading.prepare(&self.vessel, u, c.ts, c.heading);
+                // reports it (ReconfigureFailed); it is not tried again every tick.
+                if self.heading.prepare(&self.vessel, u, c.ts, c.heading) != QpStatus::Optimal {
+                    self.failed_speed = Some(u);
+                }
                 true
             }
         }

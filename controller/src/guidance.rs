@@ -190,7 +190,8 @@ impl<T: Real> Guidance<T> {
         (x_e, y_e, gamma, length)
     }
 
-    /// One guidance tick at position (x, y) with body velocities (u, v).
+    /// One guidance tick at position (x, y) with body velocities (u, v): the leg switch, the
+    /// cross-track error of eq (7) and the LOS heading of eq (12).
     pub fn step(&mut self, x: T, y: T, u: T, v: T) -> GuidanceOutput<T> {
         let last_leg = self.waypoints.len() - 2;
         let (mut x_e, mut y_e, mut gamma, mut length) = self.leg_frame(self.leg, x, y);

@@ -38,7 +38,8 @@ pub struct LinearModel<T, const NS: usize> {
 }
 
 impl<T: Real, const NS: usize> LinearModel<T, NS> {
-    /// x_{k+1} = Ad x + Bd tau + e w.
+    /// x_{k+1} = Ad x + Bd tau + e w: the state update of eqs (14)/(15a) (heading), (21)
+    /// (SMPC) and (26a) (MBD, w = pc).
     pub fn propagate(&self, x: &[T; NS], tau: T, w: T) -> [T; NS] {
         let mut out = [T::zero(); NS];
         for (i, o) in out.iter_mut().enumerate() {
@@ -180,7 +181,8 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
     }
 
     /// Starts building the model and factor of another operating point beside the one in
-    /// use: the step response of `model` now (NP products with the NS x NS state matrix),
+    /// use: the step response of `model` now (the entries of Theta in eq (18), NP products
+    /// with the NS x NS state matrix),
     /// the factor's rows with [`advance`](Self::advance). The MPC keeps running on its
     /// current model meanwhile.
     pub fn prepare(&mut self, model: LinearModel<T, NS>, tuning: MpcTuning<T>) {
@@ -308,9 +310,10 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
         self.plan = [T::zero(); NU];
     }
 
-    /// One MPC step: x_k measured, tau_prev the input applied over the last interval, the
-    /// output reference y_ref held over the horizon, and the known input sequence (zeros
-    /// for none; entries past its end hold its last value).
+    /// One MPC step, eqs (18)-(20) (heading), (23)-(25) (SMPC), (27)-(29) (MBD): x_k
+    /// measured, tau_prev the input applied over the last interval, the output reference
+    /// y_ref held over the horizon, and the known input sequence (zeros for none; entries
+    /// past its end hold its last value).
     pub fn step(&mut self, x: &[T; NS], tau_prev: T, y_ref: T, known: &[T]) -> MpcStep<T> {
         let known_at = |j: usize| -> T {
             match known.get(j) {

@@ -17,11 +17,16 @@ use shm_bridge::clock::monotonic_ns;
 use shm_bridge::signals::StopFlag;
 use shm_bridge::{
     CommandMsg, ConfigMsg, IceoryxPlant, LinkError, Peer, PlantLink, StateMsg, WaitMode, COMMAND_READY,
-    COMMAND_REFUSED, STATE_END, STATE_RUN,
+    COMMAND_REFUSED, COMMAND_STEP, STATE_END, STATE_RUN,
 };
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
 use std::time::{Duration, Instant};
+
+/// `CommandMsg::status` of `StepStatus::QpFallback` and `StepStatus::InvalidMeasurement`.
+const STATUS_QP_FALLBACK: u32 = shm_bridge::messages::step_status_code(controller::StepStatus::QpFallback);
+const STATUS_INVALID_MEASUREMENT: u32 =
+    shm_bridge::messages::step_status_code(controller::StepStatus::InvalidMeasurement);
 
 /// The tick at which memory is first sampled (after warm-up).
 pub const MEMORY_WARMUP_TICKS: usize = 1000;
@@ -675,8 +680,15 @@ impl<'a, L: PlantLink> HilPort<'a, L> {
                 }
                 self.foreign += usize::from(c.run_id != self.run_id);
             }
-            if stop.requested().is_some() {
-                return Ok(());
+            if let Some(sig) = stop.requested() {
+                // Nothing ran: nothing of an earlier run in the output directory is touched.
+                return Err(PlantError::signal(
+                    sig,
+                    format!(
+                        "{} while waiting for the controller node: no run, nothing written",
+                        shm_bridge::signals::signal_name(sig)
+                    ),
+                ));
             }
             if Instant::now() >= until || self.child.exited() {
                 return Err(PlantError::run(format!(
@@ -716,10 +728,6 @@ impl<L: PlantLink> ControlPort for HilPort<'_, L> {
         let paced = self.opts.mode == HilMode::Paced;
         if paced {
             self.pacer.start_tick(k);
-        }
-        if k == MEMORY_WARMUP_TICKS {
-            self.memory.plant_rss_kib_start = rss_kib(std::process::id());
-            self.memory.node_rss_kib_start = self.child.pid().and_then(rss_kib);
         }
         if self.monitor.in_fault() {
             // A restarted node needs the configuration: keep offering it.
@@ -786,7 +794,10 @@ impl<L: PlantLink> ControlPort for HilPort<'_, L> {
                     while let Some(d) = self.link.recv_command(now, &stopped).map_err(link_error)? {
                         if d.run_id != self.run_id {
                             self.foreign += 1;
-                        } else if d.seq == k as u64 && d.kind != COMMAND_READY {
+                        } else if d.kind != COMMAND_STEP {
+                            // A (replacement) node's handshake: it is there.
+                            self.monitor.heard();
+                        } else if d.seq == k as u64 {
                             self.duplicates += 1;
                         } else {
                             self.stale += usize::from(d.seq < k as u64);
@@ -856,8 +867,8 @@ impl<L: PlantLink> ControlPort for HilPort<'_, L> {
                 self.step_ns_sum += c.step_ns as f64;
                 self.answered += 1;
                 self.precision_bits = c.precision_bits;
-                self.fallbacks += usize::from(c.status == 1);
-                self.refused += usize::from(c.status == 2 || c.status == 4);
+                self.fallbacks += usize::from(c.status == STATUS_QP_FALLBACK);
+                self.refused += usize::from(c.status == STATUS_INVALID_MEASUREMENT);
                 self.not_optimal += usize::from(c.status != 0);
                 self.waypoints_reached = c.waypoints_reached as usize;
                 self.last = Some(c);
@@ -898,6 +909,11 @@ impl<L: PlantLink> ControlPort for HilPort<'_, L> {
                 }
             }
         }
+        if k == MEMORY_WARMUP_TICKS {
+            // After the tick's command is in hand: two /proc reads must not cost a deadline.
+            self.memory.plant_rss_kib_start = rss_kib(std::process::id());
+            self.memory.node_rss_kib_start = self.child.pid().and_then(rss_kib);
+        }
         let command = self.limits.toward(self.previous, self.applied, self.precision());
         self.previous = command;
         let tele = self.last.unwrap_or_default();
@@ -925,7 +941,7 @@ pub fn run_hil(
     opts: &HilOptions,
     out: &Path,
     stop: &StopFlag,
-    progress: &indicatif::ProgressBar,
+    progress: &std::sync::Arc<std::sync::atomic::AtomicU64>,
 ) -> Result<HilResult, PlantError> {
     let service = opts.service.clone().unwrap_or_else(fresh_service_name);
     let config = scenario
@@ -983,6 +999,14 @@ pub fn run_hil(
             return Some(format!(
                 "the run ended in a controller fault (`{}` since tick {})",
                 f.kind, f.tick
+            ));
+        }
+        // As in simulate: the node measures the plant's exact state, so a measurement it
+        // refuses means the state left what the controller can handle.
+        if port.refused > 0 {
+            return Some(format!(
+                "the controller refused {} of {} measurements (beyond its plausibility limits) and returned its safe command",
+                port.refused, end.ticks
             ));
         }
         // A node too slow for every tick never controlled the vessel: the run held its

@@ -417,11 +417,12 @@ fn run(cli: Cli) -> Result<(), PlantError> {
                 out.unwrap_or_else(|| PathBuf::from(format!("out/{}-{}-hil", sc.name, controller.name())));
             let _lock = claim_dir(&out)?;
             let stop = stop_flag()?;
-            let progress = progress_bar(sc.ticks() as u64, "ticks");
+            let progress = Progress::start(progress_bar(sc.ticks() as u64, "ticks"));
             // run_hil clears the directory's earlier files only once the run owns its
             // service and has its node: a refused or unconnected run removes nothing.
-            let res = run_hil(&sc, &opts, &out, &stop, &progress)?;
-            progress.finish_and_clear();
+            let res = run_hil(&sc, &opts, &out, &stop, &progress.ticks);
+            drop(progress);
+            let res = res?;
             let mut summary = summarize(&sc, controller.name(), &res.precision, &res.sim, false);
             summary.ticks = res.ipc.ticks;
             summary.ipc = Some(res.ipc.clone());
@@ -532,21 +533,23 @@ fn simulate_to(
     stop: &StopFlag,
 ) -> Result<(Summary, SimResult), PlantError> {
     let _lock = claim_dir(out)?;
+    // A scenario the run's float type cannot hold is refused before anything is touched.
+    sc.check(precision)
+        .map_err(|e| PlantError::usage(format!("scenario {}: {e}", sc.name)))?;
     // What an earlier run left here is not this run's: its figures beside new data would
-    // pass for this run's.
-    let mut owned = vec!["trajectory.csv", "summary.json"];
+    // pass for this run's. Removed only once the run's arguments are known to be good.
+    let mut owned = vec!["trajectory.csv", "summary.json", plant::output::LOCK_FILE];
     owned.extend(FIGURES.iter().map(|f| f.file));
-    remove_owned(out, &owned)?;
-    // The export must not be one of the run's own files (it would interleave with the rows
-    // or be overwritten by the summary).
+    // The export must not be one of the run's own files (it would interleave with the rows,
+    // be overwritten by the summary or a figure, or clobber the lock).
     if let Some(p) = dump_qp {
-        let own = |f: &str| {
+        let own = |f: &&str| {
             let mine = out.join(f);
             p == mine
                 || (p.file_name() == mine.file_name()
                     && p.parent().and_then(|d| d.canonicalize().ok()) == out.canonicalize().ok())
         };
-        if ["trajectory.csv", "summary.json"].into_iter().any(own) {
+        if owned.iter().any(own) {
             return Err(PlantError::usage(format!(
                 "--dump-qp {} is one of the run's own files in {}",
                 p.display(),
@@ -560,6 +563,8 @@ fn simulate_to(
         })?)),
         None => None,
     };
+    owned.retain(|f| *f != plant::output::LOCK_FILE);
+    remove_owned(out, &owned)?;
     let trajectory = out.join("trajectory.csv");
     let result = simulate(
         sc,
@@ -697,6 +702,42 @@ fn progress_bar(len: u64, unit: &str) -> indicatif::ProgressBar {
         bar.set_style(style.progress_chars("=> "));
     }
     bar
+}
+
+/// A progress bar drawn by a thread of its own from a tick counter, so that no terminal
+/// write lands on a paced tick.
+struct Progress {
+    ticks: std::sync::Arc<std::sync::atomic::AtomicU64>,
+    done: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Progress {
+    fn start(bar: indicatif::ProgressBar) -> Self {
+        use std::sync::atomic::Ordering;
+        let ticks = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+        let done = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let thread = (!bar.is_hidden()).then(|| {
+            let (ticks, done) = (ticks.clone(), done.clone());
+            std::thread::spawn(move || {
+                while !done.load(Ordering::Relaxed) {
+                    bar.set_position(ticks.load(Ordering::Relaxed));
+                    std::thread::sleep(Duration::from_millis(200));
+                }
+                bar.finish_and_clear();
+            })
+        });
+        Progress { ticks, done, thread }
+    }
+}
+
+impl Drop for Progress {
+    fn drop(&mut self) {
+        self.done.store(true, std::sync::atomic::Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
 }
 
 /// SIGINT and SIGTERM stop a run at the next tick boundary from now on.

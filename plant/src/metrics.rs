@@ -11,7 +11,7 @@ pub const TURN_BEFORE: f64 = 2.0;
 pub const TURN_AFTER: f64 = 40.0;
 /// Samples within this long after a step down of u_d are left out of a turn's overshoot.
 pub const STEP_DOWN_EXCLUSION: f64 = 40.0;
-/// Slack of the constraint-violation count (design.md), for an f64 controller.
+/// Slack of the constraint-violation count (docs/metrics.md), for an f64 controller.
 pub const VIOLATION_SLACK: f64 = 1e-9;
 
 /// The violation slack at a limit for a controller in `precision`: 1e-9, or 8 ulps of the
@@ -71,7 +71,7 @@ pub struct Summary {
     /// Ticks on which a QP was not optimal and the fallback command was used.
     pub qp_fallbacks: usize,
     /// Ticks whose measurement the controller refused (non-finite or beyond its
-    /// plausibility limits) or took for a time jump: it returned the safe command.
+    /// plausibility limits): it returned the safe command. Any is a failure of the run.
     pub refused_measurements: usize,
     /// Why the run ended before its duration (its rows up to then were kept), if it did.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -201,7 +201,7 @@ pub fn summarize(
         .collect();
     for &ts in &turn_times {
         // A step down of u_d makes u > u_d for a while: that is left out of the overshoot
-        // only (design.md); the speed is above the command then, so it cannot fake a dip.
+        // only (docs/metrics.md); the speed is above the command then, so it cannot fake a dip.
         let dip = window(ts).map(|r| r.u_d - r.u).fold(0.0, f64::max);
         let over = window(ts)
             .filter(|r| !excluded(r.t))

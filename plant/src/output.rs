@@ -2,26 +2,9 @@
 
 use crate::error::PlantError;
 use crate::metrics::Summary;
-use crate::sim::{Row, TRAJECTORY_HEADER};
 use std::path::Path;
 
-/// Writes trajectory.csv: the header of design.md and one row per tick, shortest
-/// round-trip float formatting (the same run gives the same bytes).
-pub fn write_trajectory(path: &Path, rows: &[Row]) -> Result<(), PlantError> {
-    let err = |e: &dyn std::fmt::Display| PlantError::run(format!("cannot write {}: {e}", path.display()));
-    let mut w = csv::WriterBuilder::new()
-        .has_headers(false)
-        .from_path(path)
-        .map_err(|e| err(&e))?;
-    w.write_record(TRAJECTORY_HEADER.split(','))
-        .map_err(|e| err(&e))?;
-    for r in rows {
-        w.serialize(r).map_err(|e| err(&e))?;
-    }
-    w.flush().map_err(|e| err(&e))
-}
-
-/// Writes summary.json (pretty, keys in the order of design.md).
+/// Writes summary.json (pretty, keys in the order docs/formats.md lists them).
 pub fn write_summary(path: &Path, summary: &Summary) -> Result<(), PlantError> {
     let text = serde_json::to_string_pretty(summary)
         .map_err(|e| PlantError::run(format!("cannot encode the summary: {e}")))?;

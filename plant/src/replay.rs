@@ -142,6 +142,11 @@ pub fn replay(
     x0: VesselState<f64>,
     params: VesselParams<f64>,
 ) -> Result<Vec<(f64, VesselState<f64>)>, PlantError> {
+    if inputs.len() < 2 {
+        return Err(PlantError::usage(
+            "a replay needs at least 2 input rows (the last interval's length comes from the one before)",
+        ));
+    }
     let mut plant = Plant::new(params, x0)?;
     let mut out = Vec::with_capacity(inputs.len() + 1);
     for (i, row) in inputs.iter().enumerate() {

@@ -250,7 +250,7 @@ impl<T: Real> ControlPort for InProcess<'_, T> {
         self.tick_ns_sum += tick_ns as f64;
         match out.status {
             StepStatus::QpFallback => self.fallbacks += 1,
-            StepStatus::InvalidMeasurement | StepStatus::TimeJump => self.invalid += 1,
+            StepStatus::InvalidMeasurement => self.invalid += 1,
             _ => {}
         }
         if tm.heading_qp.status != QpStatus::Optimal || tm.surge_qp.status != QpStatus::Optimal {

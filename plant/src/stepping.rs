@@ -3,9 +3,10 @@
 //! behind [`ControlPort`]: the in-process port calls the controller; the hil port sends the
 //! state over a link and supervises the answer (pacing, deadlines, faults).
 //!
-//! Rows are streamed to trajectory.csv as the run goes (buffered by the csv writer), so a
-//! killed plant loses at most the last buffer; a SIGINT/SIGTERM stops the loop at the next
-//! tick boundary with every row so far.
+//! Rows are streamed to trajectory.csv as the run goes (by a writer thread, through a
+//! channel of up to 4096 rows and the csv writer's 8 KiB buffer: a killed plant loses what
+//! is in them, normally the last buffer's 40 to 80 rows, as the thread keeps up); a
+//! SIGINT/SIGTERM stops the loop at the next tick boundary with every row so far.
 
 use crate::error::PlantError;
 use crate::scenario::Scenario;
@@ -81,7 +82,8 @@ pub struct RowSink {
     writer: Option<RowWriter>,
     keep: bool,
     rows: Vec<Row>,
-    progress: Option<indicatif::ProgressBar>,
+    /// Rows so far, for a progress display that reads it from another thread.
+    progress: Option<std::sync::Arc<std::sync::atomic::AtomicU64>>,
 }
 
 /// The thread that writes trajectory.csv.
@@ -133,9 +135,10 @@ impl RowSink {
         })
     }
 
-    /// Advances `bar` by one per row (a progress bar on a terminal).
-    pub fn with_progress(mut self, bar: &indicatif::ProgressBar) -> Self {
-        self.progress = Some(bar.clone());
+    /// Counts the rows in `ticks` (a progress bar's thread reads it: no terminal write on
+    /// the tick).
+    pub fn with_progress(mut self, ticks: &std::sync::Arc<std::sync::atomic::AtomicU64>) -> Self {
+        self.progress = Some(ticks.clone());
         self
     }
 
@@ -154,8 +157,8 @@ impl RowSink {
         if self.keep {
             self.rows.push(r);
         }
-        if let Some(b) = &self.progress {
-            b.inc(1);
+        if let Some(n) = &self.progress {
+            n.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         }
         Ok(())
     }
@@ -211,9 +214,21 @@ pub fn run_loop(
         }
         let t = k as f64 * scenario.ts;
         let s = plant.state;
-        let ex = port.exchange(k, t, &s, stop)?;
+        // A port that fails (a link that broke) ends the run like any failure: the rows so
+        // far and the summary are written, exit 1.
+        let ex = match port.exchange(k, t, &s, stop) {
+            Ok(ex) => ex,
+            Err(e) if e.code == 1 => {
+                end.failure = Some(e.message);
+                break;
+            }
+            Err(e) => return Err(e),
+        };
         let Some((tau_x, tau_z)) = ex.command else {
-            end.stopped = Some(stopped(stop.requested().unwrap_or(0), k));
+            match stop.requested() {
+                Some(sig) => end.stopped = Some(stopped(sig, k)),
+                None => end.failure = Some(format!("no command for tick {k}")),
+            }
             break;
         };
         let tm = ex.telemetry;

@@ -41,7 +41,7 @@ pub struct StateMsg {
 }
 
 /// `CommandMsg::status` codes (the controller's `StepStatus`).
-pub fn step_status_code(s: StepStatus) -> u32 {
+pub const fn step_status_code(s: StepStatus) -> u32 {
     match s {
         StepStatus::Ok => 0,
         StepStatus::QpFallback => 1,

@@ -728,3 +728,112 @@ fn a_node_that_cannot_build_the_controller_is_reported_at_once() {
             || String::from_utf8_lossy(&n.stderr).contains("f32")
     );
 }
+
+/// A run that never starts leaves an earlier run's files alone: Ctrl-C while `hil` waits for
+/// its node (was: an empty trajectory over the old one), a `simulate` refused for a bad
+/// `--dump-qp` (was: the old files deleted first).
+#[test]
+fn a_run_that_never_starts_leaves_the_earlier_files_alone() {
+    let dir = scratch("hard-never-started");
+    let out = dir.join("out");
+    let o = run(&[
+        "simulate",
+        "--scenario",
+        "paper",
+        "--controller",
+        "mbd",
+        "--plot",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let before = std::fs::read(out.join("trajectory.csv")).unwrap();
+    let svc = service("never-started");
+    let plant = hil(&["--scenario", "paper", "--controller", "mbd", "--mode", "lockstep"])
+        .args(["--service", &svc, "--out"])
+        .arg(&out)
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(800));
+    signal(&plant, "INT");
+    let o = plant.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", text(&o));
+    for bad in ["summary.json", "path.png", "/no/such/dir/qp.jsonl"] {
+        let target = if bad.starts_with('/') {
+            bad.to_string()
+        } else {
+            out.join(bad).display().to_string()
+        };
+        let o = run(&[
+            "simulate",
+            "--scenario",
+            "paper",
+            "--controller",
+            "smpc",
+            "--dump-qp",
+            &target,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{bad}: {}", text(&o));
+    }
+    assert_eq!(std::fs::read(out.join("trajectory.csv")).unwrap(), before);
+    assert!(out.join("path.png").exists() && out.join("summary.json").exists());
+    assert_eq!(summary(&out)["controller"], "mbd");
+}
+
+/// A lockstep `hil` run whose controller refuses its measurements fails like `simulate`'s
+/// (was: simulate exit 1, hil exit 0 on the same bytes).
+#[test]
+fn hil_fails_where_simulate_fails_on_refused_measurements() {
+    let dir = scratch("hard-refused-measurements");
+    let f = dir.join("spin.toml");
+    let toml = String::from_utf8(
+        Command::new(plant_bin())
+            .args(["scenarios", "--show", "paper"])
+            .output()
+            .unwrap()
+            .stdout,
+    )
+    .unwrap()
+    .replace("duration = 400.0", "duration = 40.0");
+    std::fs::write(
+        &f,
+        format!("{toml}\n[disturbance]\nnoise_power = 0.0\nconstant = [0.0, 0.0, 3000.0]\n"),
+    )
+    .unwrap();
+    let sim = run(&[
+        "simulate",
+        "--scenario",
+        f.to_str().unwrap(),
+        "--controller",
+        "mbd",
+        "--out",
+        dir.join("sim").to_str().unwrap(),
+    ]);
+    assert_eq!(sim.status.code(), Some(1), "{}", text(&sim));
+    let o = run(&[
+        "hil",
+        "--scenario",
+        f.to_str().unwrap(),
+        "--controller",
+        "mbd",
+        "--mode",
+        "lockstep",
+        "--spawn-controller",
+        "--out",
+        dir.join("hil").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("refused"), "{}", text(&o));
+    assert!(same_file(
+        &dir.join("sim/trajectory.csv"),
+        &dir.join("hil/trajectory.csv")
+    ));
+    assert!(
+        summary(&dir.join("hil"))["refused_measurements"]
+            .as_u64()
+            .unwrap()
+            > 0
+    );
+}
