@@ -160,16 +160,20 @@ pub mod hil {
             .expect("start controller-node")
     }
 
+    /// A built-in scenario as the TOML file `plant scenarios --show` prints.
+    pub fn builtin_toml(name: &str) -> String {
+        let o = Command::new(plant_bin())
+            .args(["scenarios", "--show", name])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "plant scenarios --show {name}");
+        String::from_utf8(o.stdout).unwrap()
+    }
+
     /// A scenario file: the paper path, `duration` seconds.
     pub fn short_scenario(dir: &Path, duration: f64) -> PathBuf {
         let f = dir.join("short.toml");
-        let o = Command::new(plant_bin())
-            .args(["scenarios", "--show", "paper"])
-            .output()
-            .unwrap();
-        let toml = String::from_utf8(o.stdout)
-            .unwrap()
-            .replace("duration = 400.0", &format!("duration = {duration:.1}"));
+        let toml = builtin_toml("paper").replace("duration = 400.0", &format!("duration = {duration:.1}"));
         std::fs::write(&f, toml).unwrap();
         f
     }

@@ -6,7 +6,9 @@
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
-use tests::hil::{node_bin, rows, run, service, short_scenario, simulate, start_node, summary, text};
+use tests::hil::{
+    builtin_toml, node_bin, rows, run, service, short_scenario, simulate, start_node, summary, text,
+};
 use tests::{plant_bin, scratch};
 
 fn hil(args: &[&str]) -> Command {
@@ -331,16 +333,9 @@ fn options_beyond_their_ranges_are_refused_naming_the_option() {
 fn lockstep_at_a_ts_of_1e_4_is_byte_identical_to_simulate() {
     let dir = scratch("hard-tiny-ts");
     let f = dir.join("tiny.toml");
-    let toml = String::from_utf8(
-        Command::new(plant_bin())
-            .args(["scenarios", "--show", "paper"])
-            .output()
-            .unwrap()
-            .stdout,
-    )
-    .unwrap()
-    .replace("duration = 400.0", "duration = 2.0")
-    .replace("ts = 0.1\n", "ts = 0.0001\n");
+    let toml = builtin_toml("paper")
+        .replace("duration = 400.0", "duration = 2.0")
+        .replace("ts = 0.1\n", "ts = 0.0001\n");
     assert!(toml.contains("ts = 0.0001"));
     std::fs::write(&f, toml).unwrap();
     simulate(f.to_str().unwrap(), "mbd", &dir.join("sim"));
@@ -683,15 +678,7 @@ fn a_node_that_cannot_build_the_controller_is_reported_at_once() {
     let dir = scratch("hard-refused-config");
     let svc = service("refused-config");
     let f = dir.join("f32-unfit.toml");
-    let toml = String::from_utf8(
-        Command::new(plant_bin())
-            .args(["scenarios", "--show", "paper"])
-            .output()
-            .unwrap()
-            .stdout,
-    )
-    .unwrap()
-    .replace("beta_time_constant = 5.0", "beta_time_constant = 1e39");
+    let toml = builtin_toml("paper").replace("beta_time_constant = 5.0", "beta_time_constant = 1e39");
     assert!(toml.contains("1e39"));
     std::fs::write(&f, toml).unwrap();
     let node = Command::new(node_bin())
@@ -788,15 +775,7 @@ fn a_run_that_never_starts_leaves_the_earlier_files_alone() {
 fn hil_fails_where_simulate_fails_on_refused_measurements() {
     let dir = scratch("hard-refused-measurements");
     let f = dir.join("spin.toml");
-    let toml = String::from_utf8(
-        Command::new(plant_bin())
-            .args(["scenarios", "--show", "paper"])
-            .output()
-            .unwrap()
-            .stdout,
-    )
-    .unwrap()
-    .replace("duration = 400.0", "duration = 40.0");
+    let toml = builtin_toml("paper").replace("duration = 400.0", "duration = 40.0");
     std::fs::write(
         &f,
         format!("{toml}\n[disturbance]\nnoise_power = 0.0\nconstant = [0.0, 0.0, 3000.0]\n"),
