@@ -54,6 +54,8 @@ const GATE_GROWTH: f64 = 0.02;
 
 /// The record file, relative to the workspace root.
 const RECORD: &str = "benches/instructions.json";
+/// The key of the record that names the compiler the counts were taken with.
+const RUSTC_KEY: &str = "rustc";
 
 /// One counted tick: the scenario (a built-in name, or a TOML file), controller, tick.
 struct Case {
@@ -181,7 +183,25 @@ fn gate(exe: &Path, out_dir: &Path, record: bool) -> Result<(), String> {
         let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
         serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?
     };
+    let rustc = env!("BENCHES_RUSTC_VERSION");
+    if !record {
+        let was = recorded[RUSTC_KEY].as_str().unwrap_or("an unrecorded compiler");
+        if was != rustc {
+            // Instruction counts are a property of the binary: another compiler's code is a
+            // different binary, and the 2 % gate would measure the compiler, not our change.
+            let why = format!(
+                "{} was recorded with {was}, this is {rustc}: the counts are not comparable (.ci/run pins the toolchain; `-- --record` records for this one)",
+                path.display()
+            );
+            if std::env::var("CI").is_ok_and(|v| v == "true") {
+                return Err(why);
+            }
+            println!("skipped: instruction gate: {why}");
+            return Ok(());
+        }
+    }
     let mut counts = serde_json::Map::new();
+    counts.insert(RUSTC_KEY.to_string(), json!(rustc));
     let mut grown = Vec::new();
     for (i, (label, scenario, method, tick)) in GATED.iter().enumerate() {
         let c = Case {

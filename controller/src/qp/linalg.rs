@@ -36,6 +36,9 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
 /// The dot product of two slices (to the shorter length) in four partial sums: four
 /// independent chains of additions pipeline (and vectorize) where one chain waits on each
 /// addition's latency. Differs from the left-to-right sum by rounding only.
+// `as_chunks` (clippy's suggestion from 1.100 on) compiles to code that costs the speed-step
+// tick 6.8 % more instructions (the gate in benches/instructions.json caught it).
+#[allow(unknown_lints, clippy::chunks_exact_to_as_chunks)]
 #[inline(always)]
 pub(super) fn dot<T: Real>(a: &[T], b: &[T]) -> T {
     let n = a.len().min(b.len());
