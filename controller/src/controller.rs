@@ -169,7 +169,8 @@ pub enum StepStatus {
     /// Both QPs optimal.
     #[default]
     Ok,
-    /// A QP was not optimal; its increment came from the fallback (shifted plan, clamped).
+    /// A QP failed (neither optimal nor stopped by its budget); its increment came from the
+    /// fallback (the previous plan, shifted and clamped).
     QpFallback,
     /// The measurement held a NaN or infinite value, or one beyond the plausibility limits
     /// ([`MAX_POSITION`], [`MAX_SPEED`], [`MAX_YAW_RATE`], [`MAX_HEADING`]): a safe command
@@ -182,6 +183,10 @@ pub enum StepStatus {
     /// safe command was returned and the disturbance estimates were reset, so the next
     /// regular tick starts them afresh.
     TimeJump,
+    /// A QP used up its budget of working-set changes ([`QpSettings::max_iter`]): its
+    /// increment is the solver's last iterate made feasible, and the next tick resumes the
+    /// solve (see [`MpcStep::budget_exit`]). The command meets every limit.
+    BudgetExit,
 }
 
 /// A source of time for per-stage timing (a monotonic clock on the host, a cycle counter on
@@ -220,10 +225,14 @@ pub struct Telemetry<T> {
     pub heading_qp: QpInfo,
     /// What the surge QP (eq (24) / (28)) did.
     pub surge_qp: QpInfo,
-    /// The heading QP was not optimal: tau_z came from the previous plan, shifted and clamped.
+    /// The heading QP failed: tau_z came from the previous plan, shifted and clamped.
     pub heading_fallback: bool,
-    /// The surge QP was not optimal: tau_x came from the previous plan, shifted and clamped.
+    /// The surge QP failed: tau_x came from the previous plan, shifted and clamped.
     pub surge_fallback: bool,
+    /// The heading QP used up its budget: tau_z came from its last iterate made feasible.
+    pub heading_budget_exit: bool,
+    /// The surge QP used up its budget: tau_x came from its last iterate made feasible.
+    pub surge_budget_exit: bool,
     /// The MPC models were re-linearized at this tick (operating-point change).
     pub reconfigured: bool,
     /// This tick built part of the next operating point's model and factor ahead
@@ -487,6 +496,7 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
         let t1 = clock.now_ns();
         out.telemetry.heading_qp = h.qp;
         out.telemetry.heading_fallback = h.fallback;
+        out.telemetry.heading_budget_exit = h.budget_exit;
         out.telemetry.heading_solve_ns = t1.saturating_sub(t0);
 
         // MBD predictor, section 3.2 steps (1)-(3).
@@ -514,6 +524,7 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
         let t3 = clock.now_ns();
         out.telemetry.surge_qp = s.qp;
         out.telemetry.surge_fallback = s.fallback;
+        out.telemetry.surge_budget_exit = s.budget_exit;
         out.telemetry.surge_solve_ns = t3.saturating_sub(t2);
 
         if (h.fallback || s.fallback) && out.status == StepStatus::Ok {
@@ -524,6 +535,8 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
                 h.qp.status,
                 s.qp.status
             );
+        } else if (h.budget_exit || s.budget_exit) && out.status == StepStatus::Ok {
+            out.status = StepStatus::BudgetExit;
         }
         out.command = Command {
             tau_x: s.tau,

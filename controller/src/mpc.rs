@@ -85,8 +85,13 @@ pub struct MpcStep<T> {
     pub dtau: T,
     /// What the QP solve did (status, iterations, active set).
     pub qp: QpInfo,
-    /// True if the QP did not return an optimal plan and the increment was clamped instead.
+    /// True if the QP failed (neither optimal nor stopped by its budget) and the increment
+    /// came from the previous plan, shifted and clamped.
     pub fallback: bool,
+    /// True if the QP used up its budget of working-set changes
+    /// ([`QpSettings::max_iter`]): the increment came from the solver's last iterate made
+    /// feasible ([`feasible_plan`]), and the next tick's solve resumes from its working set.
+    pub budget_exit: bool,
 }
 
 /// The incremental MPC with prediction horizon NP and control horizon NU.
@@ -375,6 +380,16 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
             let dtau = self.plan[0].max(-t.dtau_max).min(t.dtau_max);
             let tau = (tau_prev + dtau).max(-t.tau_max).min(t.tau_max);
             out.dtau = tau - tau_prev;
+        } else if info.status == QpStatus::IterationLimit {
+            // The budget exit. The dual iterate meets its working set's constraints and
+            // is on its way to the optimum through constraints taken in by how much they
+            // were violated, the largest first: made feasible, it is a better plan than the
+            // last tick's, shifted, when the reference has just turned (the only ticks that
+            // need many changes). The working set and its factor stay, so the next tick's
+            // warm start resumes the interrupted solve.
+            self.plan = feasible_plan(self.qp.solution(), tau_prev, &self.tuning);
+            out.dtau = self.plan[0];
+            out.budget_exit = true;
         } else {
             // Fallback: the previous plan shifted by one tick, clamped to the limits.
             let candidate = if NU > 1 { self.plan[1] } else { T::zero() };
@@ -419,6 +434,25 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
             *o = xs;
         }
     }
+}
+
+/// A plan of increments that meets eq (17) / (25) exactly, from one that may not: each
+/// increment in turn clamped to |dtau| <= dtau_max, then to the input limit
+/// |tau_{k-1} + sum dtau| <= tau_max given the increments before it (a NaN increment is 0).
+/// Where tau_prev is within the input limit, clamping the sum moves the increment toward
+/// zero, so the increment limit still holds: the plan is feasible by construction.
+pub fn feasible_plan<T: Real, const NU: usize>(x: &[T; NU], tau_prev: T, t: &MpcTuning<T>) -> [T; NU] {
+    let mut plan = [T::zero(); NU];
+    let mut tau = tau_prev;
+    for (p, xi) in plan.iter_mut().zip(x.iter()) {
+        let d = if xi.isnan() { T::zero() } else { *xi };
+        let next = (tau + d.max(-t.dtau_max).min(t.dtau_max))
+            .max(-t.tau_max)
+            .min(t.tau_max);
+        *p = next - tau;
+        tau = next;
+    }
+    plan
 }
 
 /// The upper-triangular factor R of S = R'R (eq (20)), from the square root

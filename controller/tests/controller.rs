@@ -145,29 +145,40 @@ fn time_jumps_give_a_status_a_safe_command_and_a_restart() {
 }
 
 #[test]
-fn an_iteration_cap_of_one_falls_back_and_keeps_the_limits() {
+fn a_budget_of_one_change_per_tick_exits_within_the_limits_and_resumes_the_solve() {
     let mut cfg = config(SurgeMethod::Mbd);
     cfg.qp.max_iter = 1;
     let mut c = PaperController::new(cfg).unwrap();
-    let mut fallbacks = 0;
+    let (mut exits, mut optimal_after_exit) = (0, 0);
     let mut prev = controller::Command::<f64>::default();
     // A large heading error so the heading QP needs several active-set changes.
     for k in 0..50 {
         let mut m = meas(k as f64 * 0.1);
         m.psi = 2.5;
         let o = c.step(&m, &mut NoClock);
-        fallbacks += o.telemetry.heading_fallback as usize;
-        assert!(o.command.tau_z.abs() <= 1.0 && (o.command.tau_z - prev.tau_z).abs() <= 0.5 + 1e-12);
+        let tm = &o.telemetry;
+        assert!(tm.heading_qp.iterations <= 1, "tick {k}: within the budget");
+        assert!(
+            !tm.heading_fallback && !tm.surge_fallback,
+            "tick {k}: a budget exit is not a failure"
+        );
+        // The exit's command meets the limits exactly (no slack), like an optimal one.
+        assert!(o.command.tau_z.abs() <= 1.0 && (o.command.tau_z - prev.tau_z).abs() <= 0.5);
         assert!(o.command.tau_x.abs() <= 5.0);
-        if o.telemetry.heading_fallback {
-            assert_eq!(o.status, StepStatus::QpFallback);
+        if tm.heading_budget_exit {
+            exits += 1;
+            assert_eq!(o.status, StepStatus::BudgetExit);
+        } else if exits > 0 && tm.heading_qp.status == controller::QpStatus::Optimal {
+            optimal_after_exit += 1;
         }
         prev = o.command;
     }
     assert!(
-        fallbacks > 0,
-        "max_iter = 1 must hit the cap on a hard heading QP"
+        exits > 1,
+        "one change per tick must exit on a hard heading QP ({exits})"
     );
+    // The working set is kept over an exit: one change a tick reaches the optimum.
+    assert!(optimal_after_exit > 0, "the interrupted solve never completed");
 }
 
 #[test]

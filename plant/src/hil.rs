@@ -23,7 +23,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
-/// `CommandMsg::status` of `StepStatus::QpFallback` and `StepStatus::InvalidMeasurement`.
+/// `CommandMsg::status` of `StepStatus::QpFallback`, `StepStatus::BudgetExit` and
+/// `StepStatus::InvalidMeasurement`.
+const STATUS_BUDGET_EXIT: u32 = shm_bridge::messages::step_status_code(controller::StepStatus::BudgetExit);
 const STATUS_QP_FALLBACK: u32 = shm_bridge::messages::step_status_code(controller::StepStatus::QpFallback);
 const STATUS_INVALID_MEASUREMENT: u32 =
     shm_bridge::messages::step_status_code(controller::StepStatus::InvalidMeasurement);
@@ -604,6 +606,7 @@ pub struct HilPort<'a, L: PlantLink> {
     answered: usize,
     precision_bits: u32,
     fallbacks: usize,
+    budget_exits: usize,
     not_optimal: usize,
     waypoints_reached: usize,
     /// When the link was last asked about the node, and what it said.
@@ -639,6 +642,7 @@ impl<'a, L: PlantLink> HilPort<'a, L> {
             answered: 0,
             precision_bits: 64,
             fallbacks: 0,
+            budget_exits: 0,
             not_optimal: 0,
             waypoints_reached: 0,
             peer_checked: None,
@@ -868,6 +872,7 @@ impl<L: PlantLink> ControlPort for HilPort<'_, L> {
                 self.answered += 1;
                 self.precision_bits = c.precision_bits;
                 self.fallbacks += usize::from(c.status == STATUS_QP_FALLBACK);
+                self.budget_exits += usize::from(c.status == STATUS_BUDGET_EXIT);
                 self.refused += usize::from(c.status == STATUS_INVALID_MEASUREMENT);
                 self.not_optimal += usize::from(c.status != 0);
                 self.waypoints_reached = c.waypoints_reached as usize;
@@ -1063,6 +1068,7 @@ pub fn run_hil(
         final_state: end.final_state,
         rows,
         qp_fallbacks: port.fallbacks,
+        budget_exits: port.budget_exits,
         qp_not_optimal: port.not_optimal,
         invalid_measurements: port.refused,
         failure,

@@ -70,6 +70,9 @@ pub struct Summary {
     pub qp_iterations_max: QpIterationsMax,
     /// Ticks on which a QP was not optimal and the fallback command was used.
     pub qp_fallbacks: usize,
+    /// Ticks on which a QP used up its budget of working-set changes (the scenario's
+    /// `qp_budget`) and the command came from its last iterate made feasible.
+    pub budget_exits: usize,
     /// Ticks whose measurement the controller refused (non-finite or beyond its
     /// plausibility limits): it returned the safe command. Any is a failure of the run.
     pub refused_measurements: usize,
@@ -259,6 +262,7 @@ pub fn summarize(
         constraint_violations: violations,
         qp_iterations_max: qp_max,
         qp_fallbacks: result.qp_fallbacks,
+        budget_exits: result.budget_exits,
         refused_measurements: result.invalid_measurements,
         failure: result.failure.clone(),
         stopped: result.stopped.clone(),

@@ -52,7 +52,7 @@ pub fn path_verdict(s: &Summary) -> String {
 /// The comparison of the summaries `runs` (label, summary) of one scenario as Markdown.
 pub fn comparison_markdown(scenario: &str, runs: &[(&str, &Summary)]) -> String {
     type Getter = fn(&Summary) -> String;
-    let rows: [(&str, Getter); 16] = [
+    let rows: [(&str, Getter); 17] = [
         ("way-points reached", |s| {
             format!("{} of {}", s.waypoints_reached, s.waypoints_total)
         }),
@@ -78,6 +78,7 @@ pub fn comparison_markdown(scenario: &str, runs: &[(&str, &Summary)]) -> String 
             format!("{}/{}", s.qp_iterations_max.heading, s.qp_iterations_max.surge)
         }),
         ("QP fallbacks", |s| s.qp_fallbacks.to_string()),
+        ("QP budget exits", |s| s.budget_exits.to_string()),
         ("ended early", |s| {
             s.failure.clone().unwrap_or_else(|| "no".into())
         }),
@@ -124,6 +125,7 @@ pub fn comparison_csv(runs: &[(&str, &Summary)]) -> String {
             "qp_iterations_max_heading",
             "qp_iterations_max_surge",
             "qp_fallbacks",
+            "budget_exits",
         ]
         .map(String::from),
     );
@@ -150,6 +152,7 @@ pub fn comparison_csv(runs: &[(&str, &Summary)]) -> String {
             s.qp_iterations_max.heading.to_string(),
             s.qp_iterations_max.surge.to_string(),
             s.qp_fallbacks.to_string(),
+            s.budget_exits.to_string(),
         ]);
         csv += &(row.join(",") + "\n");
     }

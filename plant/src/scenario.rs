@@ -33,6 +33,11 @@ pub struct Scenario {
     /// Vessel parameter set: "cs2" (Iz = 1.76) or "cs2-table-literal" (Iz = 17.6).
     #[serde(default = "default_params", with = "serde_named")]
     pub params: ParamSet,
+    /// The budget of each QP solve, working-set changes (`QpSettings::max_iter`); the
+    /// default, [`MAX_QP_BUDGET`], is the solver's safety net. A solve that uses it up is a
+    /// budget exit.
+    #[serde(default = "default_qp_budget")]
+    pub qp_budget: u16,
     /// Way-points [x, y], NED, m.
     #[serde(deserialize_with = "exact_rows::<_, 2>")]
     pub waypoints: Vec<[f64; 2]>,
@@ -76,6 +81,9 @@ fn exact_rows<'de, D: serde::Deserializer<'de>, const N: usize>(d: D) -> Result<
 fn default_ts() -> f64 {
     0.1
 }
+fn default_qp_budget() -> u16 {
+    MAX_QP_BUDGET
+}
 fn default_params() -> ParamSet {
     ParamSet::Cs2
 }
@@ -90,6 +98,10 @@ pub const MAX_TICKS: usize = 10_000_000;
 pub const MIN_DELTA: f64 = 0.01;
 /// See [`MIN_DELTA`].
 pub const MAX_DELTA: f64 = 1.0e5;
+
+/// The largest `qp_budget`: the solver's default budget (a safety net the controller's
+/// problems do not reach), above which a budget bounds nothing the default does not.
+pub const MAX_QP_BUDGET: u16 = 400;
 
 /// The largest scenario file, bytes (a full file with 32 way-points is about 2 KiB).
 pub const MAX_FILE_BYTES: u64 = 1 << 20;
@@ -286,6 +298,7 @@ impl Scenario {
             duration: 400.0,
             ts: default_ts(),
             params: default_params(),
+            qp_budget: default_qp_budget(),
             waypoints: path.to_vec(),
             speed: vec![[0.0, 0.8], [200.0, 0.6]],
             initial: Initial {
@@ -641,6 +654,12 @@ impl Scenario {
             pos(&format!("{sec}.tau_max"), m.tau_max)?;
             pos(&format!("{sec}.dtau_max"), m.dtau_max)?;
         }
+        if !(1..=MAX_QP_BUDGET).contains(&self.qp_budget) {
+            return Err(format!(
+                "`qp_budget` must be 1 to {MAX_QP_BUDGET} working-set changes, got {}",
+                self.qp_budget
+            ));
+        }
         if self.heading.model.is_some() {
             return Err("`heading.model` is not a field (only `surge.model` is)".into());
         }
@@ -739,7 +758,10 @@ impl Scenario {
             heading: tuning("heading", &self.heading)?,
             surge: tuning("surge", &self.surge)?,
             surge_model: self.surge.model.unwrap_or(SurgeModelForm::Jacobian),
-            qp: QpSettings::default(),
+            qp: QpSettings {
+                max_iter: self.qp_budget,
+                ..QpSettings::default()
+            },
         })
     }
 }

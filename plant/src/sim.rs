@@ -87,6 +87,8 @@ pub struct SimResult {
     pub final_state: VesselState<f64>,
     pub waypoints_reached: usize,
     pub qp_fallbacks: usize,
+    /// Ticks on which a QP used up its budget (`StepStatus::BudgetExit`).
+    pub budget_exits: usize,
     pub qp_not_optimal: usize,
     pub invalid_measurements: usize,
     pub timing: Timing,
@@ -224,6 +226,7 @@ struct InProcess<'a, T: Real> {
     timing: Timing,
     tick_ns_sum: f64,
     fallbacks: usize,
+    budget_exits: usize,
     not_optimal: usize,
     invalid: usize,
     dump_qp: Option<&'a mut dyn Write>,
@@ -250,6 +253,7 @@ impl<T: Real> ControlPort for InProcess<'_, T> {
         self.tick_ns_sum += tick_ns as f64;
         match out.status {
             StepStatus::QpFallback => self.fallbacks += 1,
+            StepStatus::BudgetExit => self.budget_exits += 1,
             StepStatus::InvalidMeasurement => self.invalid += 1,
             _ => {}
         }
@@ -287,6 +291,7 @@ fn run<T: Real>(scenario: &Scenario, opts: SimOptions<'_>) -> Result<SimResult, 
         timing: Timing::default(),
         tick_ns_sum: 0.0,
         fallbacks: 0,
+        budget_exits: 0,
         not_optimal: 0,
         invalid: 0,
         dump_qp: opts.dump_qp,
@@ -317,6 +322,7 @@ fn run<T: Real>(scenario: &Scenario, opts: SimOptions<'_>) -> Result<SimResult, 
         final_state: end.final_state,
         waypoints_reached: port.ctl.guidance().waypoints_reached(),
         qp_fallbacks: port.fallbacks,
+        budget_exits: port.budget_exits,
         qp_not_optimal: port.not_optimal,
         invalid_measurements: port.invalid,
         timing,

@@ -48,6 +48,7 @@ pub const fn step_status_code(s: StepStatus) -> u32 {
         StepStatus::InvalidMeasurement => 2,
         StepStatus::ReconfigureFailed => 3,
         StepStatus::TimeJump => 4,
+        StepStatus::BudgetExit => 5,
     }
 }
 

@@ -32,6 +32,14 @@ fn scenario_files_with_bad_values() {
         .collect();
     let cases: Vec<(&str, String, &str)> = vec![
         ("zero-ts.toml", format!("{GOOD}ts = 0.0\n"), "ts"),
+        ("zero-budget.toml", format!("{GOOD}qp_budget = 0\n"), "qp_budget"),
+        ("big-budget.toml", format!("{GOOD}qp_budget = 401\n"), "qp_budget"),
+        ("neg-budget.toml", format!("{GOOD}qp_budget = -1\n"), "qp_budget"),
+        (
+            "huge-budget.toml",
+            format!("{GOOD}qp_budget = 1e300\n"),
+            "qp_budget",
+        ),
         ("neg-ts.toml", format!("{GOOD}ts = -0.1\n"), "ts"),
         (
             "neg-duration.toml",

@@ -301,3 +301,42 @@ fn a_run_replaces_what_an_earlier_run_left_in_its_directory() {
         "files the run does not write are left alone"
     );
 }
+
+#[test]
+fn a_qp_budget_bounds_every_solve_and_its_exits_are_counted_not_failed() {
+    let dir = scratch("qp-budget");
+    // The sharp turns' onsets need up to 22 working-set changes; 4 are allowed here.
+    let text = tests::hil::builtin_toml("sharp")
+        .replace("duration = 400.0", "duration = 60.0")
+        .replace("qp_budget = 400", "qp_budget = 4");
+    assert!(
+        text.contains("qp_budget = 4"),
+        "the scenario text names the budget"
+    );
+    let file = dir.join("sharp-budget.toml");
+    std::fs::write(&file, text).unwrap();
+    let out = dir.join("out");
+    let o = plant(&[
+        "simulate",
+        "--scenario",
+        file.to_str().unwrap(),
+        "--controller",
+        "mbd",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert!(
+        s["budget_exits"].as_u64().unwrap() > 0,
+        "the turn onset exits: {s}"
+    );
+    assert_eq!(s["qp_fallbacks"], 0, "an exit is not a failure");
+    assert_eq!(
+        s["constraint_violations"], 0,
+        "the exit's command meets the limits"
+    );
+    assert!(s["qp_iterations_max"]["heading"].as_u64().unwrap() <= 4);
+    assert!(s["waypoints_reached"].as_u64().unwrap() >= 1);
+}

@@ -192,13 +192,25 @@ fn a_killed_controller_is_replaced_by_a_restarted_one() {
     );
     let r = rows(&out);
     assert_eq!(r.len(), 1200, "the whole run is on disk");
-    for row in &r[fault_tick..resumed] {
-        assert_eq!(
-            (row[7], row[8]),
-            (0.0, 0.0),
-            "safe command while no controller answers"
+    // While no controller answers, the safe command (0, 0), approached at the rate limits
+    // (|dtau_x| <= 5 N, |dtau_z| <= 0.5 N per tick: a node killed in a turn leaves tau_z
+    // up to 1 N, two ticks from 0).
+    let mut prev = r[fault_tick.saturating_sub(1)][8];
+    for (k, row) in r.iter().enumerate().take(resumed).skip(fault_tick) {
+        let tau_z = row[8];
+        assert_eq!(row[7], 0.0, "tick {k}: tau_x safe while no controller answers");
+        assert!(
+            tau_z.abs() <= (prev.abs() - 0.5).max(0.0) + 1e-12,
+            "tick {k}: tau_z {tau_z} after {prev} moves toward 0 at the rate limit"
         );
+        prev = tau_z;
     }
+    assert!(resumed >= fault_tick + 2, "two ticks reach the safe command");
+    assert_eq!(
+        (r[resumed - 1][7], r[resumed - 1][8]),
+        (0.0, 0.0),
+        "the safe command itself by the time the controller is back"
+    );
     assert!(
         r[resumed + 5..].iter().all(|row| row[7] != 0.0),
         "the restarted controller drives tau_x again"

@@ -131,6 +131,7 @@ fn cross_track_overshoot_is_the_excursion_past_the_new_leg_not_the_jump_at_the_s
         final_state: Default::default(),
         waypoints_reached: 1,
         qp_fallbacks: 0,
+        budget_exits: 0,
         qp_not_optimal: 0,
         invalid_measurements: 0,
         timing: Default::default(),

@@ -49,6 +49,11 @@ struct Args {
     /// With --replay: the tick.
     #[arg(long, default_value_t = 0)]
     tick: usize,
+    /// The QP budget (working-set changes per solve, the scenarios' `qp_budget`, 1 to 400)
+    /// of every run. Below 400 each run is also made without a budget, untimed, and the
+    /// report says how often the budget exit triggered and what it did to the path.
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..=400))]
+    qp_budget: Option<u16>,
 }
 
 /// One timed tick.
@@ -63,6 +68,10 @@ struct Sample {
     reconfigured: bool,
     /// Both QPs optimal.
     optimal: bool,
+    /// A QP used up its budget.
+    budget_exit: bool,
+    /// Cross-track error of the tick, m.
+    y_e: f64,
 }
 
 struct Case {
@@ -139,6 +148,8 @@ impl Sample {
             s_iter: tm.surge_qp.iterations,
             reconfigured: tm.reconfigured,
             optimal: tm.heading_qp.status == QpStatus::Optimal && tm.surge_qp.status == QpStatus::Optimal,
+            budget_exit: tm.heading_budget_exit || tm.surge_budget_exit,
+            y_e: tm.guidance.y_e,
         }
     }
 }
@@ -274,10 +285,133 @@ fn main() {
     }
 }
 
+/// What a run's path looked like: cross-track RMS over t >= 10 s (as `cross_track_rmse` in
+/// summary.json), the largest |y_e|, way-points reached.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct PathQuality {
+    rms: f64,
+    max: f64,
+    waypoints: usize,
+}
+
+impl PathQuality {
+    fn of(y_e: impl Iterator<Item = f64>, ts: f64, waypoints: usize) -> Self {
+        let (mut sum, mut n, mut max) = (0.0, 0usize, 0.0f64);
+        for (k, y) in y_e.enumerate() {
+            max = max.max(y.abs());
+            if k as f64 * ts >= 10.0 {
+                sum += y * y;
+                n += 1;
+            }
+        }
+        PathQuality {
+            rms: if n > 0 { (sum / n as f64).sqrt() } else { 0.0 },
+            max,
+            waypoints,
+        }
+    }
+}
+
+/// The same case without a budget (the default, 400), untimed.
+fn unbudgeted(case: &Case) -> Result<PathQuality, String> {
+    let mut scenario = case.scenario.clone();
+    scenario.qp_budget = plant::scenario::MAX_QP_BUDGET;
+    let mut run = Run::new(&scenario, case.method)?;
+    let mut y_e = Vec::with_capacity(run.ticks);
+    while !run.done() {
+        y_e.push(run.tick_with(&mut controller::NoClock).telemetry.guidance.y_e);
+    }
+    let wp = run.ctl.guidance().waypoints_reached();
+    Ok(PathQuality::of(y_e.into_iter(), scenario.ts, wp))
+}
+
+/// How often the budget exit triggered and, for a budget below the default, what it did to
+/// each run's path against the same run without one: printed, and the report's `qp_budget`.
+fn budget_effect(
+    cases: &[Case],
+    samples: &[Vec<Sample>],
+    quality: &[PathQuality],
+    budget: u16,
+) -> Result<Value, String> {
+    let exits: Vec<usize> = samples
+        .iter()
+        .map(|v| v.iter().filter(|s| s.budget_exit).count())
+        .collect();
+    let ticks: usize = exits.iter().sum();
+    let runs = exits.iter().filter(|&&n| n > 0).count();
+    let most = exits.iter().copied().max().unwrap_or(0);
+    println!("qp budget {budget}: budget exits on {ticks} ticks of {runs} runs (at most {most} in one run)");
+    if budget >= plant::scenario::MAX_QP_BUDGET {
+        return Ok(json!({"budget": budget, "exit_ticks": ticks, "runs_with_exits": runs}));
+    }
+    // Against the same runs without a budget: the largest changes of the path metrics.
+    let (mut rms_up, mut rms_up_at) = (f64::NEG_INFINITY, 0usize);
+    let (mut max_up, mut max_up_at) = (f64::NEG_INFINITY, 0usize);
+    let mut rms_rel_sum = 0.0;
+    let mut waypoints_lost = 0usize;
+    let mut changed = Vec::new();
+    for (ci, case) in cases.iter().enumerate() {
+        let base = unbudgeted(case)?;
+        let q = quality[ci];
+        if q.rms - base.rms > rms_up {
+            rms_up = q.rms - base.rms;
+            rms_up_at = ci;
+        }
+        if q.max - base.max > max_up {
+            max_up = q.max - base.max;
+            max_up_at = ci;
+        }
+        if base.rms > 0.0 {
+            rms_rel_sum += q.rms / base.rms - 1.0;
+        }
+        if q.waypoints != base.waypoints {
+            waypoints_lost += usize::from(q.waypoints < base.waypoints);
+            changed.push(json!({
+                "run": format!("{} {}", case.scenario.name, method_name(case.method)),
+                "waypoints": q.waypoints,
+                "waypoints_without_budget": base.waypoints,
+                "budget_exits": exits[ci],
+                "first_exit_tick": samples[ci].iter().position(|s| s.budget_exit),
+            }));
+        }
+    }
+    for c in &changed {
+        println!("  way-points reached changed: {c}");
+    }
+    let name = |ci: usize| format!("{} {}", cases[ci].scenario.name, method_name(cases[ci].method));
+    let rms_rel_mean = rms_rel_sum / cases.len().max(1) as f64;
+    println!(
+        "  against no budget: cross-track RMS change mean {:+.3} %, largest increase {:+.4} m ({}); largest |y_e| increase {:+.4} m ({}); runs that reached fewer way-points: {waypoints_lost}",
+        100.0 * rms_rel_mean,
+        rms_up,
+        name(rms_up_at),
+        max_up,
+        name(max_up_at)
+    );
+    Ok(json!({
+        "budget": budget,
+        "exit_ticks": ticks,
+        "runs_with_exits": runs,
+        "exits_max_per_run": most,
+        "against_no_budget": {
+            "cross_track_rmse_change_mean_rel": rms_rel_mean,
+            "cross_track_rmse_increase_max_m": rms_up,
+            "cross_track_rmse_increase_max_at": name(rms_up_at),
+            "cross_track_max_increase_max_m": max_up,
+            "cross_track_max_increase_max_at": name(max_up_at),
+            "runs_with_fewer_waypoints": waypoints_lost,
+            "runs_with_other_waypoints": changed,
+        },
+    }))
+}
+
 fn sweep(args: &Args) -> Result<(), String> {
+    let budget = args.qp_budget.unwrap_or(plant::scenario::MAX_QP_BUDGET);
     let mut cases = Vec::new();
     for name in BUILTIN {
-        let scenario = Scenario::builtin(name).ok_or("built-in scenario")?;
+        let mut scenario = Scenario::builtin(name).ok_or("built-in scenario")?;
+        scenario.qp_budget = budget;
+        scenario.validate()?;
         for method in [SurgeMethod::Smpc, SurgeMethod::Mbd] {
             cases.push(Case {
                 scenario: scenario.clone(),
@@ -287,7 +421,8 @@ fn sweep(args: &Args) -> Result<(), String> {
         }
     }
     for i in 0..args.random {
-        let scenario = random::scenario(args.seed, i);
+        let mut scenario = random::scenario(args.seed, i);
+        scenario.qp_budget = budget;
         for method in [SurgeMethod::Smpc, SurgeMethod::Mbd] {
             cases.push(Case {
                 scenario: scenario.clone(),
@@ -302,13 +437,16 @@ fn sweep(args: &Args) -> Result<(), String> {
     let mut clock = WallClock::new();
     let mut samples: Vec<Vec<Sample>> = Vec::with_capacity(cases.len());
     let mut not_optimal = 0usize;
+    let mut quality = Vec::with_capacity(cases.len());
     for (ci, case) in cases.iter().enumerate() {
         let mut run = Run::new(&case.scenario, case.method)?;
         let mut v = Vec::with_capacity(run.ticks);
         while !run.done() {
             v.push(timed_step(&mut run, &mut clock));
         }
-        not_optimal += v.iter().filter(|s| !s.optimal).count();
+        not_optimal += v.iter().filter(|s| !s.optimal && !s.budget_exit).count();
+        let wp = run.ctl.guidance().waypoints_reached();
+        quality.push(PathQuality::of(v.iter().map(|s| s.y_e), case.scenario.ts, wp));
         samples.push(v);
         if (ci + 1) % 50 == 0 || ci + 1 == cases.len() {
             eprintln!(
@@ -321,6 +459,7 @@ fn sweep(args: &Args) -> Result<(), String> {
     }
     let sweep_s = started.elapsed().as_secs_f64();
     let ticks: usize = samples.iter().map(|v| v.len()).sum();
+    let budget_json = budget_effect(&cases, &samples, &quality, budget)?;
 
     // Per stage: order statistics, where the maximum and the iteration maximum are.
     struct StageReport {
@@ -460,7 +599,7 @@ fn sweep(args: &Args) -> Result<(), String> {
 
     // The table.
     println!(
-        "wcet: {} runs ({} built-in, {} random x 2 controllers), {} ticks, {:.1} s; {} ticks with a non-optimal QP",
+        "wcet: {} runs ({} built-in, {} random x 2 controllers), {} ticks, {:.1} s; {} ticks with a failed QP",
         cases.len(),
         BUILTIN.len() * 2,
         args.random,
@@ -549,6 +688,7 @@ fn sweep(args: &Args) -> Result<(), String> {
             "max_turn_deg": random::MAX_TURN_DEG,
             "ticks": ticks,
             "ticks_not_optimal": not_optimal,
+            "qp_budget": budget_json,
             "sweep_s": sweep_s,
             "replay_reps": args.reps,
             "stages": Value::Object(stages_json),

@@ -83,8 +83,9 @@ mod working_set;
 pub enum QpStatus {
     /// KKT conditions met to the tolerances.
     Optimal,
-    /// The iteration cap was reached; the returned x is the last primal iterate, which
-    /// may violate constraints.
+    /// The budget ([`QpSettings::max_iter`]) was used up; the returned x is the last primal
+    /// iterate, which may violate constraints, and the working set is kept for a warm
+    /// solve to resume from.
     IterationLimit,
     /// The constraints admit no point (lower above upper, or a dual ray).
     Infeasible,
@@ -109,7 +110,13 @@ pub enum RowStructure {
 /// Solver settings; tolerances are scaled from the float type's epsilon by default.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct QpSettings<T> {
-    /// Largest number of working-set changes per solve.
+    /// The budget of a solve: the most working-set changes it may make. A solve that uses
+    /// it up returns [`QpStatus::IterationLimit`] with the working set and factor of its last
+    /// iterate intact, so that the next (warm) solve resumes from there; the MPC then plans
+    /// from that iterate made feasible (the budget exit of `IncrementalMpc::step`). Since a
+    /// change costs at most a bounded amount of work, the budget bounds the solve's cost: it
+    /// is how a deployed controller states its worst tick (README, "A budget per tick").
+    /// The default, 400, is a safety net that the controller's problems do not reach.
     pub max_iter: u16,
     /// Largest accepted constraint violation, in the normalized (u-space) metric.
     pub primal_tol: T,
@@ -203,6 +210,9 @@ pub struct ActiveSetQp<T, const N: usize, const M: usize> {
     /// entries) unchanged, removing member p changes rows p.., new right-hand sides all.
     fwd: [T; N],
     fwd_len: usize,
+    /// Factor updates a warm re-setup made (members re-appended to the factor) that count
+    /// against the next solve's budget, so that a tick's updates stay within `max_iter`.
+    charged: u16,
     /// LDL' of the Gram matrix of the working set (unit lower L, diagonal D).
     ldl_l: [[T; N]; N],
     ldl_d: [T; N],
@@ -252,6 +262,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             w_rhs: [z; N],
             fwd: [z; N],
             fwd_len: 0,
+            charged: 0,
             ldl_l: [[z; N]; N],
             ldl_d: [z; N],
             tmp_g: [z; N],

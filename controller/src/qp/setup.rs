@@ -13,6 +13,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     pub fn setup(&mut self, h: &[[T; N]; N], a: &[[T; N]; M], structure: RowStructure) -> QpStatus {
         self.ready = false;
         self.nw = 0;
+        self.charged = 0;
         self.structure = structure;
         if structure == RowStructure::CumulativeSum && M > N {
             return QpStatus::InvalidInput;
@@ -37,6 +38,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     pub fn setup_factored(&mut self, r: &[[T; N]; N], a: &[[T; N]; M], structure: RowStructure) -> QpStatus {
         self.ready = false;
         self.nw = 0;
+        self.charged = 0;
         self.structure = structure;
         if let Err(status) = self.store_rows(a) {
             return status;
@@ -51,6 +53,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     pub fn setup_factored_cumulative(&mut self, fill: impl FnOnce(&mut [[T; N]; N])) -> QpStatus {
         self.ready = false;
         self.nw = 0;
+        self.charged = 0;
         self.structure = RowStructure::CumulativeSum;
         if M > N {
             return QpStatus::InvalidInput;
@@ -81,9 +84,15 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         if status != QpStatus::Optimal {
             return status;
         }
-        for k in 0..n {
+        // Re-appending a member costs what a working-set change does: at most the budget of
+        // them (the first taken in; a solve adds back any other it needs), and they count
+        // against the next solve's budget, so the re-linearization tick's factor updates
+        // stay within it too.
+        let keep = n.min(usize::from(self.settings.max_iter));
+        for k in 0..keep {
             self.try_append(ids[k], signs[k], T::zero());
         }
+        self.charged = keep as u16;
         self.fwd_len = 0;
         status
     }

@@ -20,6 +20,11 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         warm: bool,
     ) -> QpInfo {
         let mut info = QpInfo::default();
+        // What a warm re-setup spent of this solve's budget (see `setup_factored_cumulative_warm`).
+        let budget = self
+            .settings
+            .max_iter
+            .saturating_sub(core::mem::take(&mut self.charged));
         if !self.ready {
             info.status = QpStatus::NotSetUp;
             return info;
@@ -41,7 +46,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
 
         let mut degeneracy = Degeneracy::default();
         info.status = loop {
-            if info.iterations >= self.settings.max_iter {
+            if info.iterations >= budget {
                 break QpStatus::IterationLimit;
             }
             // The dual step toward lambda*, the multipliers of the working set taken as active:
