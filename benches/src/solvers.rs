@@ -2,7 +2,8 @@
 //! would run in the loop: H set up (factored) once per operating point, untimed; per QP only
 //! the linear term and the bounds change, and each solver warm-starts where it can.
 //!
-//! - ours: `controller::qp::ActiveSetQp`, warm from the previous working set and its factor;
+//! - ours: `controller::qp::ActiveSetQp`, warm from the previous working set and its factor
+//!   (or, with [`ours_cold`], from the empty set every QP);
 //! - clarabel: the interior-point solver with its data-update API (`update_q`, `update_b`),
 //!   so the KKT pattern and equilibration are kept; interior-point methods do not warm-start;
 //! - OSQP (module `osqp_solver`, feature `osqp`): ADMM with `update_lin_cost`/`update_bounds` (no refactorization), warm-started from
@@ -47,10 +48,21 @@ pub fn ours(n: usize) -> Option<Box<dyn SequenceSolver>> {
     }
 }
 
+/// Like [`ours`], but every QP solved from the empty working set (no warm start).
+pub fn ours_cold(n: usize) -> Option<Box<dyn SequenceSolver>> {
+    match n {
+        30 => Some(Box::new(Ours::<30>::cold())),
+        5 => Some(Box::new(Ours::<5>::cold())),
+        _ => None,
+    }
+}
+
 /// This project's solver with default settings (those of the controller).
 pub struct Ours<const N: usize> {
     qp: Box<ActiveSetQp<f64, N, N>>,
     ok: bool,
+    /// Start from the previous QP's working set (as in the loop); else from the empty set.
+    warm: bool,
 }
 
 impl<const N: usize> Ours<N> {
@@ -58,6 +70,15 @@ impl<const N: usize> Ours<N> {
         Ours {
             qp: Box::new(ActiveSetQp::new(QpSettings::default())),
             ok: false,
+            warm: true,
+        }
+    }
+
+    /// Every solve from the empty working set.
+    pub fn cold() -> Self {
+        Ours {
+            warm: false,
+            ..Self::new()
         }
     }
 }
@@ -100,7 +121,7 @@ impl<const N: usize> SequenceSolver for Ours<N> {
         let t0 = Instant::now();
         let info = self
             .qp
-            .solve(std::hint::black_box(&f), &lb, &ub, &lba, &uba, true);
+            .solve(std::hint::black_box(&f), &lb, &ub, &lba, &uba, self.warm);
         let ns = t0.elapsed().as_nanos() as u64;
         Outcome {
             x: self.qp.solution().to_vec(),
