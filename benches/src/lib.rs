@@ -2,7 +2,10 @@
 //! sequences recorded from closed-loop runs (`solver-compare`), the worst-case timing sweep
 //! over the built-in and randomized scenarios (`wcet`), criterion benches (`cargo bench`) and
 //! instruction counts on callgrind (`cargo bench --bench instructions`), plus the raw
-//! iceoryx2 round trip (`ipc-baseline`).
+//! iceoryx2 round trip (`ipc-baseline`), and per-QP times of our solver on a QP export
+//! (`qp-times`) for `scripts/daqp-compare.py`, which runs DAQP's Python package against it on
+//! the same QPs (`python3 benches/scripts/daqp-compare.py`; README, "The heading QP against
+//! DAQP").
 //!
 //! The library holds what those share: a closed loop that can be stopped at any tick
 //! ([`closed_loop::Run`], the loop of `plant simulate` step by step), the QP records of the
