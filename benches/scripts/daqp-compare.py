@@ -33,6 +33,8 @@ solver per repetition, a QP's time its minimum over the repetitions):
   separately. The Python interpreter runs between DAQP's solves (ours runs in a tight
   loop), which may evict some of DAQP's data. The summary also gives the ratios against
   DAQP's solve alone (its update left out), a lower bound of DAQP's time.
+- Each round of repetitions starts with one untimed pass over the sequence, on both sides
+  (a fresh process's first touch of its memory is not the solver's work).
 - `--cold`: also both from the empty working set every QP (ours: `solve(.., warm=false)`;
   DAQP: `update(..., sense=zeros)`, which resets the workspace and activates nothing).
 
@@ -256,10 +258,12 @@ def daqp_pass(daqp, np, seq, cold):
 
 
 def time_daqp(daqp, np, seq, reps, cold, best):
-    """Adds `reps` repetitions to best = {update, solve, first} (per-QP minima)."""
+    """Adds `reps` repetitions to best = {update, solve, first} (per-QP minima), after one
+    untimed pass (as qp-times does)."""
     gc_was = gc.isenabled()
     gc.disable()
     try:
+        daqp_pass(daqp, np, seq, cold)
         for _ in range(reps):
             r = daqp_pass(daqp, np, seq, cold)
             if best["first"] is None:

@@ -6,7 +6,8 @@
 //! `benches::solvers`): set up once per Hessian, untimed (a setup clears the working set);
 //! per QP the timed work is the solve for the new linear term and bounds, warm-started from
 //! the previous QP's working set, its factor and multipliers. The sequence runs `--reps`
-//! times from a fresh solver; a QP's time is its minimum over the repetitions. With `--cold`
+//! times from a fresh solver, after one untimed pass (the process's first touch of its
+//! memory is not the solver's work); a QP's time is its minimum over the repetitions. With `--cold`
 //! each repetition also solves the sequence from the empty working set every QP.
 //!
 //! The JSON written (`--json`): `{file, reps, cold, heading: [...], surge: [...]}`, one entry
@@ -98,6 +99,12 @@ fn run() -> Result<(), String> {
         let mut cold_best = vec![u64::MAX; seq.len()];
         let mut warm_first = Vec::new();
         let mut cold_first = Vec::new();
+        // One untimed pass first: the process's first touch of its pages and of the code
+        // (page faults, cold caches and predictors) is not the solver's work.
+        pass(&seq, &fresh, false)?;
+        if args.cold {
+            pass(&seq, &fresh, true)?;
+        }
         for rep in 0..reps {
             let w = pass(&seq, &fresh, false)?;
             for (b, o) in warm_best.iter_mut().zip(&w) {
