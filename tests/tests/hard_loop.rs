@@ -193,34 +193,6 @@ fn sigstop_and_sigcont_leave_a_lockstep_run_byte_identical() {
     }
 }
 
-/// A paused plant (SIGSTOP for 1 s of a paced 100 Hz run) misses the ticks of its pause: the
-/// deadlines passed while it was stopped.
-#[test]
-fn a_paused_paced_plant_counts_its_pause_as_deadline_misses() {
-    let dir = scratch("hard-paced-pause");
-    let out = dir.join("run");
-    let plant = hil(&["--scenario", "paper", "--controller", "mbd", "--mode", "paced"])
-        .args(["--rate-scale", "10", "--spawn-controller", "--out"])
-        .arg(&out)
-        .spawn()
-        .unwrap();
-    std::thread::sleep(Duration::from_millis(1500));
-    signal(&plant, "STOP");
-    std::thread::sleep(Duration::from_secs(1));
-    signal(&plant, "CONT");
-    let o = plant.wait_with_output().unwrap();
-    assert!(o.status.success(), "{}", text(&o));
-    let ipc = &summary(&out)["ipc"];
-    let misses = ipc["deadline_misses"].as_u64().unwrap();
-    assert!((95..=200).contains(&misses), "a 1 s pause at 100 Hz: {ipc}");
-    assert!(ipc["plant_overruns"].as_u64().unwrap() >= 95, "{ipc}");
-    assert_eq!(
-        ipc["faults"].as_array().unwrap().len(),
-        0,
-        "a paused plant is not a faulty node"
-    );
-}
-
 /// Every option of both binaries just beyond its range is refused with exit 2 naming it
 /// (was: panics, exit 101, from Duration::from_secs_f64), and at its limits it is accepted.
 #[test]

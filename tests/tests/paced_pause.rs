@@ -1,0 +1,58 @@
+//! A paused paced plant counts its pause as deadline misses. Its own test binary: the count
+//! is a wall-clock figure, and cargo runs test binaries one after another, so no sibling test
+//! loads the machine's cores while it runs (in hard_loop.rs, beside 16 tests with their own
+//! processes on a 2-core machine, it counted 375 misses for a 100-tick pause once).
+
+use std::process::{Child, Command, Stdio};
+use std::time::Duration;
+use tests::hil::{node_bin, summary, text};
+use tests::{plant_bin, scratch};
+
+fn signal(child: &Child, sig: &str) {
+    let ok = Command::new("kill")
+        .args([&format!("-{sig}"), &child.id().to_string()])
+        .status()
+        .unwrap()
+        .success();
+    assert!(ok, "kill -{sig}");
+}
+
+/// A paused plant (SIGSTOP for 1 s of a paced 100 Hz run) misses the ticks of its pause: the
+/// deadlines passed while it was stopped.
+#[test]
+fn a_paused_paced_plant_counts_its_pause_as_deadline_misses() {
+    let dir = scratch("hard-paced-pause");
+    let out = dir.join("run");
+    node_bin();
+    let plant = Command::new(plant_bin())
+        .args([
+            "hil",
+            "--scenario",
+            "paper",
+            "--controller",
+            "mbd",
+            "--mode",
+            "paced",
+        ])
+        .args(["--rate-scale", "10", "--spawn-controller", "--out"])
+        .arg(&out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    signal(&plant, "STOP");
+    std::thread::sleep(Duration::from_secs(1));
+    signal(&plant, "CONT");
+    let o = plant.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let ipc = &summary(&out)["ipc"];
+    let misses = ipc["deadline_misses"].as_u64().unwrap();
+    assert!((95..=200).contains(&misses), "a 1 s pause at 100 Hz: {ipc}");
+    assert!(ipc["plant_overruns"].as_u64().unwrap() >= 95, "{ipc}");
+    assert_eq!(
+        ipc["faults"].as_array().unwrap().len(),
+        0,
+        "a paused plant is not a faulty node"
+    );
+}
