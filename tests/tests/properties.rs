@@ -358,7 +358,7 @@ fn step_on_arbitrary_measurements_never_panics_and_stays_in_limits() {
     let mut prev = ctl.last_command();
     let mut t = 0.0;
     let specials = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e300, -1e300, 0.0];
-    let (mut statuses, mut restarts) = ([0usize; 5], 0);
+    let (mut statuses, mut restarts) = ([0usize; 6], 0);
     let mut qp_why = std::collections::BTreeMap::new();
     for k in 0..n {
         if rng.random_bool(0.001) {
@@ -390,7 +390,8 @@ fn step_on_arbitrary_measurements_never_panics_and_stays_in_limits() {
         };
         let o = ctl.step(&m, &mut NoClock);
         statuses[o.status as usize] += 1;
-        if o.telemetry.heading_fallback || o.telemetry.surge_fallback {
+        let tm = &o.telemetry;
+        if tm.heading_fallback || tm.surge_fallback || tm.heading_budget_exit || tm.surge_budget_exit {
             let key = format!(
                 "{:?}/{:?}",
                 o.telemetry.heading_qp.status, o.telemetry.surge_qp.status
@@ -412,7 +413,7 @@ fn step_on_arbitrary_measurements_never_panics_and_stays_in_limits() {
         );
         prev = c;
     }
-    eprintln!("step: {n} cases, {restarts} restarts, statuses [ok, fallback, invalid, reconfigure, time jump] = {statuses:?}; fallbacks (heading/surge QP status): {qp_why:?}");
+    eprintln!("step: {n} cases, {restarts} restarts, statuses [ok, fallback, invalid, reconfigure, time jump, budget exit] = {statuses:?}; fallbacks and budget exits (heading/surge QP status): {qp_why:?}");
     assert!(
         statuses[0] > n / 4 && statuses[2] > 0 && statuses[4] > 0,
         "{statuses:?}"
