@@ -499,9 +499,19 @@ fn lockstep_with_an_f32_node_is_byte_identical_to_an_f32_simulate() {
 fn a_second_run_into_a_busy_output_directory_is_refused() {
     let dir = scratch("hard-busy-out");
     let out = dir.join("same");
-    // A paced run takes its wall-clock time: it is surely still running below.
+    // A paced run takes its wall-clock time: it is surely still running below. It waits out
+    // a fault (a loaded machine can deschedule its node past a deadline; what is tested here
+    // is the directory, not the pacing).
     let first = hil(&["--scenario", "paper", "--controller", "mbd", "--mode", "paced"])
-        .args(["--rate-scale", "20", "--spawn-controller", "--out"])
+        .args([
+            "--rate-scale",
+            "20",
+            "--on-fault",
+            "wait",
+            "--reconnect-timeout",
+            "30",
+        ])
+        .args(["--spawn-controller", "--out"])
         .arg(&out)
         .spawn()
         .unwrap();
