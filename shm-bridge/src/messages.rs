@@ -8,10 +8,7 @@
 
 use controller::controller::MAX_SPEED_STEPS;
 use controller::guidance::MAX_WAYPOINTS;
-use controller::{
-    BetaMode, ControllerConfig, GuidanceConfig, MpcTuning, ParamSet, QpSettings, Real, StepOutput,
-    StepStatus, SurgeMethod, SurgeModelForm, VesselParams,
-};
+use controller::{ControllerConfig, ParamSet, Real, StepOutput, StepStatus};
 use iceoryx2::prelude::ZeroCopySend;
 
 /// `StateMsg::status`: a state to answer.
@@ -40,15 +37,9 @@ pub struct StateMsg {
     pub _reserved: u32,
 }
 
-/// `CommandMsg::status` codes (the controller's `StepStatus`).
+/// `CommandMsg::status` codes (the controller's `StepStatus`; the byte link's codes too).
 pub const fn step_status_code(s: StepStatus) -> u32 {
-    match s {
-        StepStatus::Ok => 0,
-        StepStatus::QpFallback => 1,
-        StepStatus::InvalidMeasurement => 2,
-        StepStatus::ReconfigureFailed => 3,
-        StepStatus::TimeJump => 4,
-    }
+    wire::step_status_code(s)
 }
 
 /// `CommandMsg::kind`: the command answering state `seq`.
@@ -183,27 +174,48 @@ pub struct ConfigMsg {
     pub _reserved: u32,
 }
 
-fn tuning_array<T: Real>(t: &MpcTuning<T>) -> [f64; 4] {
-    [
-        t.q.as_f64(),
-        t.r.as_f64(),
-        t.tau_max.as_f64(),
-        t.dtau_max.as_f64(),
-    ]
-}
+impl ConfigMsg {
+    /// Encodes a controller configuration whose vessel parameters are the named set `set`
+    /// (through [`wire::Config::encode`]: one encoding for every link).
+    pub fn encode(run_id: u64, set: ParamSet, c: &ControllerConfig<f64>) -> Self {
+        ConfigMsg::from(&wire::Config::encode(run_id, std::process::id(), set, c))
+    }
 
-fn tuning_of<T: Real>(a: &[f64; 4]) -> MpcTuning<T> {
-    MpcTuning {
-        q: T::of(a[0]),
-        r: T::of(a[1]),
-        tau_max: T::of(a[2]),
-        dtau_max: T::of(a[3]),
+    /// Decodes into a controller configuration in float type T; the error names the field
+    /// (through [`wire::Config::decode`]: every node builds its controller the same way).
+    pub fn decode<T: Real>(&self) -> Result<ControllerConfig<T>, &'static str> {
+        self.to_wire()?.decode::<T>()
+    }
+
+    /// The configuration as a byte link carries it; the error names a bad count.
+    pub fn to_wire(&self) -> Result<wire::Config, &'static str> {
+        let n_w = self.n_waypoints as usize;
+        let n_s = self.n_speed as usize;
+        let waypoints = self.waypoints.get(..n_w).ok_or("n_waypoints")?;
+        let speed = self.speed.get(..n_s).ok_or("n_speed")?;
+        Ok(wire::Config {
+            run_id: self.run_id,
+            plant_pid: self.plant_pid,
+            ts: self.ts,
+            method: self.method,
+            param_set: self.param_set,
+            waypoints: heapless::Vec::from_slice(waypoints).map_err(|_| "n_waypoints")?,
+            speed: heapless::Vec::from_slice(speed).map_err(|_| "n_speed")?,
+            delta: self.delta,
+            switch_distance: self.switch_distance,
+            beta_time_constant: self.beta_time_constant,
+            adaptive_gain: self.adaptive_gain,
+            beta_mode: self.beta_mode,
+            surge_model: self.surge_model,
+            heading: self.heading,
+            surge: self.surge,
+            qp_max_iter: self.qp_max_iter,
+        })
     }
 }
 
-impl ConfigMsg {
-    /// Encodes a controller configuration whose vessel parameters are the named set `set`.
-    pub fn encode(run_id: u64, set: ParamSet, c: &ControllerConfig<f64>) -> Self {
+impl From<&wire::Config> for ConfigMsg {
+    fn from(c: &wire::Config) -> Self {
         let mut waypoints = [[0.0; 2]; MAX_WAYPOINTS];
         for (d, s) in waypoints.iter_mut().zip(c.waypoints.iter()) {
             *d = *s;
@@ -213,102 +225,69 @@ impl ConfigMsg {
             *d = *s;
         }
         ConfigMsg {
-            run_id,
-            plant_pid: std::process::id(),
+            run_id: c.run_id,
+            plant_pid: c.plant_pid,
             _reserved0: 0,
             ts: c.ts,
-            method: match c.method {
-                SurgeMethod::Smpc => 0,
-                SurgeMethod::Mbd => 1,
-            },
-            param_set: match set {
-                ParamSet::Cs2 => 0,
-                ParamSet::Cs2TableLiteral => 1,
-            },
+            method: c.method,
+            param_set: c.param_set,
             n_waypoints: c.waypoints.len() as u32,
             n_speed: c.speed.len() as u32,
             waypoints,
             speed,
-            delta: c.guidance.delta,
-            switch_distance: c.guidance.switch_distance,
-            beta_time_constant: c.guidance.beta_time_constant,
-            adaptive_gain: c.guidance.adaptive_gain,
-            beta_mode: match c.guidance.beta_mode {
-                BetaMode::Measured => 0,
-                BetaMode::Filtered => 1,
-                BetaMode::Zero => 2,
-                BetaMode::Adaptive => 3,
-            },
-            surge_model: match c.surge_model {
-                SurgeModelForm::Jacobian => 0,
-                SurgeModelForm::Literal => 1,
-            },
-            heading: tuning_array(&c.heading),
-            surge: tuning_array(&c.surge),
-            qp_max_iter: c.qp.max_iter as u32,
+            delta: c.delta,
+            switch_distance: c.switch_distance,
+            beta_time_constant: c.beta_time_constant,
+            adaptive_gain: c.adaptive_gain,
+            beta_mode: c.beta_mode,
+            surge_model: c.surge_model,
+            heading: c.heading,
+            surge: c.surge,
+            qp_max_iter: c.qp_max_iter,
             _reserved: 0,
         }
     }
+}
 
-    /// Decodes into a controller configuration in float type T; the error names the field.
-    pub fn decode<T: Real>(&self) -> Result<ControllerConfig<T>, &'static str> {
-        let set = match self.param_set {
-            0 => ParamSet::Cs2,
-            1 => ParamSet::Cs2TableLiteral,
-            _ => return Err("param_set"),
-        };
-        let mut waypoints = heapless::Vec::new();
-        for w in self.waypoints.iter().take(self.n_waypoints as usize) {
-            waypoints
-                .push([T::of(w[0]), T::of(w[1])])
-                .map_err(|_| "n_waypoints")?;
+impl StateMsg {
+    /// The state as a byte link carries it (without `sent_ns`).
+    pub fn to_wire(&self) -> wire::State {
+        wire::State {
+            run_id: self.run_id,
+            seq: self.seq,
+            t: self.t,
+            state: self.state,
+            status: self.status,
         }
-        if waypoints.len() != self.n_waypoints as usize {
-            return Err("n_waypoints");
+    }
+}
+
+impl CommandMsg {
+    /// A command received over a byte link; `node_pid` and `sent_ns` are the host end's
+    /// (the process behind the link, the receipt time).
+    pub fn from_wire(c: &wire::Command, node_pid: u32, sent_ns: u64) -> Self {
+        CommandMsg {
+            run_id: c.run_id,
+            seq: c.seq,
+            t: c.t,
+            tau_x: c.tau_x,
+            tau_z: c.tau_z,
+            psi_d: c.psi_d,
+            u_d: c.u_d,
+            y_e: c.y_e,
+            pc: c.pc,
+            leg: c.leg,
+            waypoints_reached: c.waypoints_reached,
+            qp_iter_heading: c.qp_iter_heading,
+            qp_iter_surge: c.qp_iter_surge,
+            status: c.status,
+            precision_bits: c.precision_bits,
+            kind: c.kind,
+            step_ns: c.step_ns,
+            sent_ns,
+            node_pid,
+            _reserved: 0,
         }
-        let mut speed = heapless::Vec::new();
-        for s in self.speed.iter().take(self.n_speed as usize) {
-            speed.push([T::of(s[0]), T::of(s[1])]).map_err(|_| "n_speed")?;
-        }
-        if speed.len() != self.n_speed as usize {
-            return Err("n_speed");
-        }
-        let qp = QpSettings {
-            max_iter: u16::try_from(self.qp_max_iter).map_err(|_| "qp_max_iter")?,
-            ..QpSettings::default()
-        };
-        Ok(ControllerConfig {
-            params: VesselParams::<f64>::named(set).cast(),
-            ts: T::of(self.ts),
-            method: match self.method {
-                0 => SurgeMethod::Smpc,
-                1 => SurgeMethod::Mbd,
-                _ => return Err("method"),
-            },
-            waypoints,
-            speed,
-            guidance: GuidanceConfig {
-                delta: T::of(self.delta),
-                switch_distance: T::of(self.switch_distance),
-                beta_mode: match self.beta_mode {
-                    0 => BetaMode::Measured,
-                    1 => BetaMode::Filtered,
-                    2 => BetaMode::Zero,
-                    3 => BetaMode::Adaptive,
-                    _ => return Err("beta_mode"),
-                },
-                beta_time_constant: T::of(self.beta_time_constant),
-                adaptive_gain: T::of(self.adaptive_gain),
-            },
-            heading: tuning_of(&self.heading),
-            surge: tuning_of(&self.surge),
-            surge_model: match self.surge_model {
-                0 => SurgeModelForm::Jacobian,
-                1 => SurgeModelForm::Literal,
-                _ => return Err("surge_model"),
-            },
-            qp,
-        })
     }
 }
 
