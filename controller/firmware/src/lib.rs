@@ -1,0 +1,8 @@
+//! What the firmware binaries share: the UART of QEMU's mps2-an386 ([`uart`]) and the
+//! per-tick cost meter ([`cost`]).
+#![no_std]
+#![deny(unsafe_code)]
+#![deny(missing_docs)]
+
+pub mod cost;
+pub mod uart;
