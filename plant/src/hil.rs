@@ -16,8 +16,9 @@ use serde::Serialize;
 use shm_bridge::clock::monotonic_ns;
 use shm_bridge::signals::StopFlag;
 use shm_bridge::{
-    CommandMsg, ConfigMsg, IceoryxPlant, LinkError, Peer, PlantLink, StateMsg, WaitMode, COMMAND_READY,
-    COMMAND_REFUSED, COMMAND_STEP, STATE_END, STATE_RUN,
+    BitFlipper, ByteStream, CommandMsg, ConfigMsg, FrameCounts, IceoryxPlant, LinkError, Peer, PlantLink,
+    QemuNode, SerialPlant, StateMsg, TargetCost, WaitMode, COMMAND_READY, COMMAND_REFUSED, COMMAND_STEP,
+    STATE_END, STATE_RUN,
 };
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
@@ -75,9 +76,22 @@ pub enum OnFault {
     Wait,
 }
 
+/// The link to the controller node.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum LinkSpec {
+    /// iceoryx2 shared memory to a `controller-node` process.
+    Iceoryx,
+    /// The node firmware (this ELF) under QEMU's mps2-an386, its UART on a unix socket.
+    Qemu { firmware: PathBuf },
+}
+
 /// Options of a hil run (ranges are checked by the command line; see `plant hil --help`).
 #[derive(Clone, Debug)]
 pub struct HilOptions {
+    /// The link to the node.
+    pub link: LinkSpec,
+    /// Fault injection for tests (byte links): a bit flipped in every n-th frame each way.
+    pub inject_bit_flips: Option<u64>,
     pub method: SurgeMethod,
     pub mode: HilMode,
     /// Paced: the 10 Hz loop runs at rate-scale times real time.
@@ -437,6 +451,58 @@ pub struct IpcSummary {
     /// Resident memory of both processes after warm-up and at the end.
     pub memory: MemorySample,
     pub faults: Vec<Fault>,
+    /// The controller tick's cost measured on the target, when the link reports it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub target_cost: Option<TargetCostSummary>,
+    /// A byte link's framing: frames received, dropped broken, NAKed by the node, resent.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub frames: Option<FrameCounts>,
+}
+
+/// `ipc.target_cost` of summary.json.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct TargetCostSummary {
+    /// `"instructions"` or `"cycles"`.
+    pub unit: String,
+    /// Over the ticks whose command was applied (histogram lower edges, as round_trip_ns).
+    pub p50: u64,
+    pub p99: u64,
+    /// Exact.
+    pub max: u64,
+    /// The tick of the maximum.
+    pub max_tick: usize,
+}
+
+/// The target's per-tick costs of a run.
+#[derive(Debug, Default)]
+struct TargetCosts {
+    unit: Option<&'static str>,
+    hist: Histogram,
+    max: u64,
+    max_tick: usize,
+}
+
+impl TargetCosts {
+    fn record(&mut self, k: usize, c: TargetCost) {
+        self.unit = Some(c.unit);
+        self.hist.record(c.count);
+        if c.count > self.max || self.hist.n == 1 {
+            self.max = c.count;
+            self.max_tick = k;
+        }
+    }
+
+    fn summary(&self) -> Option<TargetCostSummary> {
+        let unit = self.unit?;
+        let p = self.hist.percentiles();
+        Some(TargetCostSummary {
+            unit: unit.into(),
+            p50: p.p50,
+            p99: p.p99,
+            max: self.max,
+            max_tick: self.max_tick,
+        })
+    }
 }
 
 /// What a hil run produced; a run whose `sim.failure` is set exits 1 after its files are
@@ -611,6 +677,7 @@ pub struct HilPort<'a, L: PlantLink> {
     node_pids: Vec<u32>,
     /// Commands whose status says the node refused the measurement (or saw a time jump).
     refused: usize,
+    target: TargetCosts,
 }
 
 impl<'a, L: PlantLink> HilPort<'a, L> {
@@ -644,6 +711,7 @@ impl<'a, L: PlantLink> HilPort<'a, L> {
             peer_checked: None,
             node_pids: Vec::new(),
             refused: 0,
+            target: TargetCosts::default(),
         }
     }
 
@@ -864,6 +932,9 @@ impl<L: PlantLink> ControlPort for HilPort<'_, L> {
                         }
                     }
                 }
+                if let Some(tc) = self.link.target_cost(c.seq) {
+                    self.target.record(k, tc);
+                }
                 self.step_ns_sum += c.step_ns as f64;
                 self.answered += 1;
                 self.precision_bits = c.precision_bits;
@@ -943,14 +1014,56 @@ pub fn run_hil(
     stop: &StopFlag,
     progress: &std::sync::Arc<std::sync::atomic::AtomicU64>,
 ) -> Result<HilResult, PlantError> {
-    let service = opts.service.clone().unwrap_or_else(fresh_service_name);
     let config = scenario
         .controller_config::<f64>(opts.method)
         .map_err(PlantError::usage)?;
     let run_id: u64 = rand::random();
     let cfg_msg = ConfigMsg::encode(run_id, scenario.param_set(), &config);
-    let link = IceoryxPlant::open(&service, opts.wait, &cfg_msg).map_err(link_error)?;
+    let run = Run {
+        scenario,
+        opts,
+        out,
+        stop,
+        progress,
+        run_id,
+    };
+    match &opts.link {
+        LinkSpec::Iceoryx => run_iceoryx(run, &cfg_msg),
+        LinkSpec::Qemu { firmware } => {
+            let node = QemuNode::start(firmware, opts.connect_timeout).map_err(link_error)?;
+            let service = node.socket().display().to_string();
+            match opts.inject_bit_flips {
+                Some(n) => serial(run, BitFlipper::new(node, n), &cfg_msg, service),
+                None => serial(run, node, &cfg_msg, service),
+            }
+        }
+    }
+}
 
+/// What a run is, whatever its link.
+struct Run<'a> {
+    scenario: &'a Scenario,
+    opts: &'a HilOptions,
+    out: &'a Path,
+    stop: &'a StopFlag,
+    progress: &'a std::sync::Arc<std::sync::atomic::AtomicU64>,
+    run_id: u64,
+}
+
+fn serial<S: ByteStream>(
+    run: Run<'_>,
+    stream: S,
+    cfg_msg: &ConfigMsg,
+    service: String,
+) -> Result<HilResult, PlantError> {
+    let link = SerialPlant::new(stream, cfg_msg).map_err(link_error)?;
+    drive(run, link, ChildGuard(None), service)
+}
+
+fn run_iceoryx(run: Run<'_>, cfg_msg: &ConfigMsg) -> Result<HilResult, PlantError> {
+    let opts = run.opts;
+    let service = opts.service.clone().unwrap_or_else(fresh_service_name);
+    let link = IceoryxPlant::open(&service, opts.wait, cfg_msg).map_err(link_error)?;
     let mut child = ChildGuard(None);
     if opts.spawn {
         let exe = controller_node_exe()?;
@@ -974,6 +1087,25 @@ pub fn run_hil(
     } else {
         eprintln!("plant: waiting for `controller-node --service {service}`");
     }
+    drive(run, link, child, service)
+}
+
+/// The run over `link` (`child`: the spawned node process, if any), from the handshake to
+/// the end message.
+fn drive<L: PlantLink>(
+    run: Run<'_>,
+    link: L,
+    child: ChildGuard,
+    service: String,
+) -> Result<HilResult, PlantError> {
+    let Run {
+        scenario,
+        opts,
+        out,
+        stop,
+        progress,
+        run_id,
+    } = run;
     let mut port = HilPort::new(link, opts, scenario, run_id, child);
     port.connect(stop)?;
     // The run owns its service and has its node: now the files of an earlier run in `out`
@@ -1056,6 +1188,8 @@ pub fn run_hil(
         ticks_per_second: end.ticks as f64 / wall.max(1e-9),
         memory: port.memory,
         faults: std::mem::take(&mut port.monitor.faults),
+        target_cost: port.target.summary(),
+        frames: port.link.frame_counts(),
     };
     let precision = port.precision().to_string();
     let sim = SimResult {
@@ -1142,6 +1276,8 @@ mod tests {
 
     fn options(rate_scale: f64) -> HilOptions {
         HilOptions {
+            link: LinkSpec::Iceoryx,
+            inject_bit_flips: None,
             method: SurgeMethod::Mbd,
             mode: HilMode::Paced,
             rate_scale,

@@ -3,7 +3,7 @@
 use clap::{Parser, Subcommand, ValueEnum};
 use controller::{ParamSet, SurgeMethod, VesselParams, VesselState};
 use plant::figures::{write_figures, Track, FIGURES};
-use plant::hil::{run_hil, HilMode, HilOptions, OnFault, LOCKSTEP_DEADLINE};
+use plant::hil::{run_hil, HilMode, HilOptions, LinkSpec, OnFault, LOCKSTEP_DEADLINE};
 use plant::metrics::{summarize, Summary};
 use plant::names::value_parser as named;
 use plant::output::{claim_dir, remove_owned, write_summary};
@@ -99,7 +99,8 @@ enum Command {
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
     },
-    /// The plant process driving a controller-node process over iceoryx2 shared memory.
+    /// The plant process driving a controller node: a controller-node process over iceoryx2
+    /// shared memory, or the node firmware under QEMU (`--link qemu`).
     ///
     /// One plant and one controller node own a service: a second of either is refused (exit
     /// 2, naming the pid that owns it). SIGINT/SIGTERM stop the run at the next tick with
@@ -119,8 +120,25 @@ enum Command {
         /// period of at least 10 us).
         #[arg(long, default_value_t = 1.0)]
         rate_scale: f64,
+        /// The link to the controller node: iceoryx2 (shared memory to a controller-node
+        /// process; the default) or qemu (the node firmware, f32, under qemu-system-arm's
+        /// mps2-an386, its UART on a unix socket; started and stopped by the plant).
+        #[arg(long, value_name = "iceoryx2|qemu")]
+        link: Option<String>,
+        /// --link qemu: the node firmware's ELF [default:
+        /// controller/firmware/target/thumbv7em-none-eabihf/release/node of this source tree;
+        /// build it: cd controller/firmware && cargo build --release].
+        #[arg(long, value_name = "FILE")]
+        firmware: Option<PathBuf>,
+        /// Fault injection for tests (--link qemu): flip a bit in every N-th frame each way.
+        #[arg(long, hide = true, value_name = "N")]
+        inject_bit_flips: Option<u64>,
         /// Start controller-node as a child process (always reaped).
-        #[arg(long, conflicts_with = "service", required_unless_present = "service")]
+        #[arg(
+            long,
+            conflicts_with = "service",
+            required_unless_present_any = ["service", "link"]
+        )]
         spawn_controller: bool,
         /// Connect to a controller node started by hand: `controller-node --service NAME`
         /// (printable ASCII, at most 112 bytes).
@@ -313,6 +331,9 @@ fn run(cli: Cli) -> Result<(), PlantError> {
         Command::Hil {
             scenario,
             controller,
+            link,
+            firmware,
+            inject_bit_flips,
             mode,
             rate_scale,
             spawn_controller,
@@ -329,7 +350,21 @@ fn run(cli: Cli) -> Result<(), PlantError> {
             no_trajectory,
             out,
         } => {
-            if precision.is_some() && !spawn_controller {
+            let link = hil_link(
+                link.as_deref(),
+                firmware,
+                inject_bit_flips,
+                spawn_controller,
+                &service,
+            )?;
+            let qemu = link != LinkSpec::Iceoryx;
+            if qemu && precision.is_some_and(|p| p != Precision::F32) {
+                return Err(PlantError::usage(
+                    "--link qemu: the node firmware's controller is f32 (--precision f32 or none)",
+                ));
+            }
+            let precision = if qemu { Some(Precision::F32) } else { precision };
+            if !qemu && precision.is_some() && !spawn_controller {
                 return Err(PlantError::usage(
                     "--precision sets the float type of the node --spawn-controller starts; with \
                      --service the node's own `controller-node --precision` decides",
@@ -388,6 +423,8 @@ fn run(cli: Cli) -> Result<(), PlantError> {
                 shm_bridge::iceoryx::validate_service(s).map_err(|e| PlantError::usage(e.to_string()))?;
             }
             let opts = HilOptions {
+                link,
+                inject_bit_flips,
                 method: controller,
                 mode: match mode {
                     ModeArg::Lockstep => HilMode::Lockstep,
@@ -767,5 +804,58 @@ fn ended(summary: &Summary, out: &Path) -> Result<(), PlantError> {
             out.display()
         ))),
         None => Ok(()),
+    }
+}
+
+/// Where the node firmware's ELF is by default: the firmware's own target directory in
+/// this source tree (`cd controller/firmware && cargo build --release` puts it there).
+fn default_firmware() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../controller/firmware/target/thumbv7em-none-eabihf/release/node")
+}
+
+/// The link of `plant hil` from its options; every bad combination is a usage error.
+fn hil_link(
+    link: Option<&str>,
+    firmware: Option<PathBuf>,
+    inject_bit_flips: Option<u64>,
+    spawn_controller: bool,
+    service: &Option<String>,
+) -> Result<LinkSpec, PlantError> {
+    match link {
+        None | Some("iceoryx2") => {
+            if firmware.is_some() || inject_bit_flips.is_some() {
+                return Err(PlantError::usage(
+                    "--firmware and --inject-bit-flips go with --link qemu",
+                ));
+            }
+            if !spawn_controller && service.is_none() {
+                return Err(PlantError::usage(
+                    "--link iceoryx2 needs --spawn-controller or --service NAME",
+                ));
+            }
+            Ok(LinkSpec::Iceoryx)
+        }
+        Some("qemu") => {
+            if spawn_controller || service.is_some() {
+                return Err(PlantError::usage(
+                    "--link qemu starts the node firmware itself: no --spawn-controller or --service",
+                ));
+            }
+            if inject_bit_flips.is_some_and(|n| n < 2) {
+                return Err(PlantError::usage("--inject-bit-flips must be at least 2"));
+            }
+            let elf = firmware.unwrap_or_else(default_firmware);
+            if !elf.is_file() {
+                return Err(PlantError::usage(format!(
+                    "--link qemu: the node firmware {} is not there (build it: cd controller/firmware && cargo build --release)",
+                    elf.display()
+                )));
+            }
+            Ok(LinkSpec::Qemu { firmware: elf })
+        }
+        Some(other) => Err(PlantError::usage(format!(
+            "--link must be iceoryx2 or qemu, got {other:?}"
+        ))),
     }
 }

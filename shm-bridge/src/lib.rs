@@ -10,10 +10,12 @@ pub mod clock;
 pub mod iceoryx;
 pub mod link;
 pub mod messages;
+pub mod serial;
 pub mod signals;
 
 pub use iceoryx::{IceoryxNode, IceoryxPlant, Observer};
-pub use link::{LinkError, NodeLink, Peer, PlantLink, WaitMode};
+pub use link::{FrameCounts, LinkError, NodeLink, Peer, PlantLink, TargetCost, WaitMode};
 pub use messages::{
     CommandMsg, ConfigMsg, StateMsg, COMMAND_READY, COMMAND_REFUSED, COMMAND_STEP, STATE_END, STATE_RUN,
 };
+pub use serial::{BitFlipper, ByteStream, QemuNode, SerialPlant};

@@ -81,6 +81,39 @@ pub trait PlantLink {
     fn node(&mut self) -> Peer;
     /// Where the link goes, for messages and summary.json.
     fn name(&self) -> String;
+    /// The cost of the controller tick that answered state `seq`, as the target measured
+    /// it, if the link carries one (a byte link to a microcontroller does; shared memory
+    /// does not).
+    fn target_cost(&mut self, seq: u64) -> Option<TargetCost> {
+        let _ = seq;
+        None
+    }
+    /// What the link's framing saw go wrong, if it frames (a byte link).
+    fn frame_counts(&self) -> Option<FrameCounts> {
+        None
+    }
+}
+
+/// A controller tick's cost measured on the target.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TargetCost {
+    /// `"instructions"` or `"cycles"`.
+    pub unit: &'static str,
+    /// The count.
+    pub count: u64,
+}
+
+/// The framing's counters of a byte link.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct FrameCounts {
+    /// Frames received whole.
+    pub received: u64,
+    /// Frames received broken (CRC, framing, too long): dropped; the plant asked again.
+    pub dropped: u64,
+    /// NAKs from the node: a frame of the plant's arrived broken there.
+    pub naks: u64,
+    /// Frames the plant sent again (after a broken frame or a NAK).
+    pub resent: u64,
 }
 
 /// A controller node's end of a link.

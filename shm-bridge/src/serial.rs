@@ -1,0 +1,517 @@
+//! The plant's end of a byte link ([`SerialPlant`]): the frames of the `wire` crate over a
+//! byte stream ([`ByteStream`]) to a node on a microcontroller, emulated ([`QemuNode`]: QEMU's
+//! mps2-an386 with its UART on a unix socket) or real (a serial device).
+//!
+//! Retries: a frame that arrives broken is dropped and counted, and the plant sends its last
+//! frame again (the node answers a repeated state with the command it computed already); a
+//! NAK from the node (a frame of the plant's arrived broken there) makes the plant send its
+//! last frame again too. So a flipped bit costs a round trip, not a tick.
+
+use crate::clock::monotonic_ns;
+use crate::link::{FrameCounts, LinkError, Peer, PlantLink, TargetCost};
+use crate::messages::{CommandMsg, ConfigMsg, StateMsg};
+use std::collections::VecDeque;
+use std::io::{ErrorKind, Read, Write};
+use std::os::unix::net::UnixStream;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+use wire::{CostUnit, Decoder, Message, COMMAND_READY, COMMAND_STEP, MAX_FRAME};
+
+/// The longest a read waits before the stop flag and the deadline are looked at again.
+const READ_SLICE: Duration = Duration::from_millis(20);
+/// While no READY came: how often the configuration is sent again.
+const CONFIG_REPEAT: Duration = Duration::from_secs(1);
+
+/// A byte stream to a node.
+pub trait ByteStream {
+    /// Reads what is there into `buf`, waiting `timeout` at most: `Ok(0)` when nothing came,
+    /// `Err` with [`ErrorKind::UnexpectedEof`] when the other end closed.
+    fn read_timeout(&mut self, buf: &mut [u8], timeout: Duration) -> std::io::Result<usize>;
+    /// Writes all of `bytes`.
+    fn write_all(&mut self, bytes: &[u8]) -> std::io::Result<()>;
+    /// What is known of the node's process or device.
+    fn peer(&mut self) -> Peer;
+    /// The node's process id, if it is a process of this machine (QEMU's), else 0.
+    fn pid(&self) -> u32;
+    /// Where it goes, for messages and summary.json.
+    fn name(&self) -> String;
+}
+
+/// The plant's end of a byte link to a node.
+pub struct SerialPlant<S: ByteStream> {
+    stream: S,
+    config: Vec<u8>,
+    run_id: u64,
+    config_sent: Option<Instant>,
+    ready: bool,
+    last_sent: Vec<u8>,
+    decoder: Box<Decoder<MAX_FRAME>>,
+    pending: VecDeque<CommandMsg>,
+    /// The cost of the last command received, by its seq.
+    cost: Option<(u64, TargetCost)>,
+    counts: FrameCounts,
+    /// The stream ended or failed: the node is gone.
+    gone: bool,
+}
+
+fn failed(what: &str, e: std::io::Error) -> LinkError {
+    LinkError::Failed(format!("{what}: {e}"))
+}
+
+impl<S: ByteStream> SerialPlant<S> {
+    /// A link over `stream` serving the run of configuration `cfg`.
+    pub fn new(stream: S, cfg: &ConfigMsg) -> Result<Self, LinkError> {
+        let wire_cfg = cfg
+            .to_wire()
+            .map_err(|f| LinkError::Invalid(format!("bad configuration field `{f}`")))?;
+        let mut buf = vec![0u8; MAX_FRAME];
+        let config = wire::encode(&Message::Config(wire_cfg), &mut buf)
+            .map_err(|_| LinkError::Invalid("the configuration does not fit a frame".into()))?
+            .to_vec();
+        Ok(SerialPlant {
+            stream,
+            config,
+            run_id: cfg.run_id,
+            config_sent: None,
+            ready: false,
+            last_sent: Vec::new(),
+            decoder: Box::new(Decoder::new()),
+            pending: VecDeque::new(),
+            cost: None,
+            counts: FrameCounts::default(),
+            gone: false,
+        })
+    }
+
+    /// The stream (for a test's look at it).
+    pub fn stream(&mut self) -> &mut S {
+        &mut self.stream
+    }
+
+    fn send(&mut self, frame: Vec<u8>) -> Result<(), LinkError> {
+        self.last_sent = frame;
+        self.write_last()
+    }
+
+    fn write_last(&mut self) -> Result<(), LinkError> {
+        if self.gone {
+            // The node is gone: the tick finds no answer and the plant's fault monitor
+            // asks `node()`, which says so.
+            return Ok(());
+        }
+        match self.stream.write_all(&self.last_sent) {
+            Ok(()) => Ok(()),
+            Err(e) if is_gone(&e) => {
+                self.gone = true;
+                Ok(())
+            }
+            Err(e) => Err(failed(&format!("write to {}", self.stream.name()), e)),
+        }
+    }
+
+    fn resend(&mut self) -> Result<(), LinkError> {
+        if self.last_sent.is_empty() {
+            return Ok(());
+        }
+        self.counts.resent += 1;
+        self.write_last()
+    }
+
+    fn take(&mut self, m: Message) -> Result<(), LinkError> {
+        match m {
+            Message::Command(c) => {
+                self.counts.received += 1;
+                if c.run_id == self.run_id && c.kind == COMMAND_READY {
+                    self.ready = true;
+                }
+                if c.kind == COMMAND_STEP {
+                    let unit = match c.cost_unit {
+                        CostUnit::Instructions => Some("instructions"),
+                        CostUnit::Cycles => Some("cycles"),
+                        CostUnit::None => None,
+                    };
+                    self.cost = unit.map(|unit| {
+                        (
+                            c.seq,
+                            TargetCost {
+                                unit,
+                                count: c.cost as u64,
+                            },
+                        )
+                    });
+                }
+                self.pending
+                    .push_back(CommandMsg::from_wire(&c, self.stream.pid(), monotonic_ns()));
+            }
+            Message::Nak => {
+                self.counts.received += 1;
+                self.counts.naks += 1;
+                self.resend()?;
+            }
+            // Not for the plant: a node never sends these.
+            Message::Config(_) | Message::State(_) => self.counts.received += 1,
+        }
+        Ok(())
+    }
+}
+
+fn is_gone(e: &std::io::Error) -> bool {
+    matches!(
+        e.kind(),
+        ErrorKind::UnexpectedEof | ErrorKind::BrokenPipe | ErrorKind::ConnectionReset
+    )
+}
+
+impl<S: ByteStream> PlantLink for SerialPlant<S> {
+    fn offer_config(&mut self) -> Result<(), LinkError> {
+        // Not every millisecond as on shared memory: the frame is 900 bytes of a serial
+        // line. Once, and again every second until the node's READY.
+        let due = match self.config_sent {
+            None => true,
+            Some(at) => !self.ready && at.elapsed() >= CONFIG_REPEAT,
+        };
+        if due {
+            self.config_sent = Some(Instant::now());
+            self.send(self.config.clone())?;
+        }
+        Ok(())
+    }
+
+    fn send_state(&mut self, s: &StateMsg) -> Result<(), LinkError> {
+        let mut buf = [0u8; MAX_FRAME];
+        let frame = wire::encode(&Message::State(s.to_wire()), &mut buf)
+            .map_err(|_| LinkError::Failed("a state does not fit a frame".into()))?
+            .to_vec();
+        self.send(frame)
+    }
+
+    fn recv_command(
+        &mut self,
+        deadline: Instant,
+        stop: &dyn Fn() -> bool,
+    ) -> Result<Option<CommandMsg>, LinkError> {
+        let mut buf = [0u8; 512];
+        loop {
+            if let Some(c) = self.pending.pop_front() {
+                return Ok(Some(c));
+            }
+            if self.gone || stop() {
+                return Ok(None);
+            }
+            let now = Instant::now();
+            let wait = deadline.saturating_duration_since(now).min(READ_SLICE);
+            match self.stream.read_timeout(&mut buf, wait) {
+                Ok(n) => {
+                    for &b in &buf[..n] {
+                        match self.decoder.feed(b) {
+                            None => {}
+                            Some(Ok(m)) => self.take(m)?,
+                            Some(Err(e)) => {
+                                self.counts.dropped += 1;
+                                log::debug!("plant: a broken frame from the node ({e:?}); asking again");
+                                self.resend()?;
+                            }
+                        }
+                    }
+                }
+                Err(e) if is_gone(&e) => self.gone = true,
+                Err(e) => return Err(failed(&format!("read from {}", self.stream.name()), e)),
+            }
+            if self.pending.is_empty() && Instant::now() >= deadline {
+                return Ok(None);
+            }
+        }
+    }
+
+    fn node(&mut self) -> Peer {
+        match self.stream.peer() {
+            Peer::Gone => Peer::Gone,
+            _ if self.gone => Peer::Gone,
+            p => p,
+        }
+    }
+
+    fn name(&self) -> String {
+        self.stream.name()
+    }
+
+    fn target_cost(&mut self, seq: u64) -> Option<TargetCost> {
+        self.cost.filter(|(s, _)| *s == seq).map(|(_, c)| c)
+    }
+
+    fn frame_counts(&self) -> Option<FrameCounts> {
+        Some(self.counts)
+    }
+}
+
+/// The node firmware under QEMU (`qemu-system-arm -machine mps2-an386`, deterministic
+/// `-icount shift=0`), its UART0 on a unix socket of its own (a fresh path per run: two
+/// runs at once never meet). QEMU is killed when this is dropped (the end of a run, a
+/// fault, an error, a stop on a signal).
+pub struct QemuNode {
+    child: Child,
+    stream: UnixStream,
+    socket: PathBuf,
+    log: PathBuf,
+    elf: PathBuf,
+}
+
+/// The QEMU binary.
+pub const QEMU: &str = "qemu-system-arm";
+
+impl QemuNode {
+    /// Starts QEMU on the node ELF `elf` and connects to its UART within `timeout`.
+    pub fn start(elf: &Path, timeout: Duration) -> Result<Self, LinkError> {
+        let dir = std::env::temp_dir();
+        let tag = format!("mbd-qemu-{}-{:08x}", std::process::id(), rand::random::<u32>());
+        let socket = dir.join(format!("{tag}.sock"));
+        let log = dir.join(format!("{tag}.log"));
+        let log_file =
+            std::fs::File::create(&log).map_err(|e| failed(&format!("create {}", log.display()), e))?;
+        let log_err = log_file
+            .try_clone()
+            .map_err(|e| failed(&format!("open {}", log.display()), e))?;
+        let mut cmd = Command::new(QEMU);
+        cmd.args([
+            "-machine",
+            "mps2-an386",
+            "-cpu",
+            "cortex-m4",
+            "-display",
+            "none",
+            "-monitor",
+            "none",
+            "-semihosting-config",
+            "enable=on,target=native",
+            "-icount",
+            "shift=0",
+            "-kernel",
+        ])
+        .arg(elf)
+        .arg("-serial")
+        .arg(format!("unix:{},server=on,wait=on", socket.display()))
+        .stdin(Stdio::null())
+        .stdout(log_file)
+        .stderr(log_err);
+        // Its own process group: a Ctrl-C at the terminal reaches the plant only, which ends
+        // the run at a tick boundary and kills QEMU itself.
+        std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
+        let child = cmd.spawn().map_err(|e| {
+            let _ = std::fs::remove_file(&log);
+            if e.kind() == ErrorKind::NotFound {
+                LinkError::Invalid(format!(
+                    "{QEMU} not found (install it: apt-get install qemu-system-arm)"
+                ))
+            } else {
+                failed(&format!("cannot start {QEMU}"), e)
+            }
+        })?;
+        let mut guard = Starting {
+            child: Some(child),
+            socket: socket.clone(),
+            log: log.clone(),
+        };
+        let until = Instant::now() + timeout;
+        let stream = loop {
+            if let Ok(s) = UnixStream::connect(&socket) {
+                break s;
+            }
+            let exited = guard.child.as_mut().and_then(|c| c.try_wait().ok().flatten());
+            if let Some(status) = exited {
+                let text = std::fs::read_to_string(&log).unwrap_or_default();
+                return Err(LinkError::Failed(format!(
+                    "{QEMU} exited ({status}) before its UART was up: {}",
+                    text.trim()
+                )));
+            }
+            if Instant::now() >= until {
+                return Err(LinkError::Failed(format!(
+                    "{QEMU} did not open its UART socket {} within {:.1} s",
+                    socket.display(),
+                    timeout.as_secs_f64()
+                )));
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        };
+        let child = guard
+            .child
+            .take()
+            .ok_or_else(|| LinkError::Failed("qemu".into()))?;
+        Ok(QemuNode {
+            child,
+            stream,
+            socket,
+            log,
+            elf: elf.to_path_buf(),
+        })
+    }
+
+    /// The unix socket of its UART.
+    pub fn socket(&self) -> &Path {
+        &self.socket
+    }
+
+    /// QEMU's semihosting output so far (the node's log lines).
+    pub fn log(&self) -> String {
+        std::fs::read_to_string(&self.log).unwrap_or_default()
+    }
+}
+
+/// QEMU while it starts: killed if the start fails.
+struct Starting {
+    child: Option<Child>,
+    socket: PathBuf,
+    log: PathBuf,
+}
+
+impl Drop for Starting {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+            let _ = std::fs::remove_file(&self.socket);
+            let _ = std::fs::remove_file(&self.log);
+        }
+    }
+}
+
+impl Drop for QemuNode {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+        let _ = std::fs::remove_file(&self.socket);
+        let _ = std::fs::remove_file(&self.log);
+    }
+}
+
+impl ByteStream for QemuNode {
+    fn read_timeout(&mut self, buf: &mut [u8], timeout: Duration) -> std::io::Result<usize> {
+        // A zero timeout means "block" to set_read_timeout: poll without blocking instead.
+        if timeout.is_zero() {
+            self.stream.set_nonblocking(true)?;
+            let r = self.stream.read(buf);
+            self.stream.set_nonblocking(false)?;
+            return match r {
+                Ok(0) => Err(ErrorKind::UnexpectedEof.into()),
+                Ok(n) => Ok(n),
+                Err(e) if e.kind() == ErrorKind::WouldBlock => Ok(0),
+                Err(e) => Err(e),
+            };
+        }
+        self.stream.set_read_timeout(Some(timeout))?;
+        match self.stream.read(buf) {
+            Ok(0) => Err(ErrorKind::UnexpectedEof.into()),
+            Ok(n) => Ok(n),
+            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => Ok(0),
+            Err(e) if e.kind() == ErrorKind::Interrupted => Ok(0),
+            Err(e) => Err(e),
+        }
+    }
+
+    fn write_all(&mut self, bytes: &[u8]) -> std::io::Result<()> {
+        Write::write_all(&mut self.stream, bytes)
+    }
+
+    fn peer(&mut self) -> Peer {
+        match self.child.try_wait() {
+            Ok(Some(_)) => Peer::Gone,
+            Ok(None) => Peer::Alive,
+            Err(_) => Peer::Unknown,
+        }
+    }
+
+    fn pid(&self) -> u32 {
+        self.child.id()
+    }
+
+    fn name(&self) -> String {
+        format!(
+            "qemu mps2-an386 {} (UART0 on {})",
+            self.elf.display(),
+            self.socket.display()
+        )
+    }
+}
+
+/// Fault injection for tests: flips one bit of every `every`-th frame the plant receives
+/// and of every `every`-th frame it sends (the first at frame `every / 2` of each way), as
+/// a noisy line would.
+pub struct BitFlipper<S: ByteStream> {
+    inner: S,
+    every: u64,
+    rx_frames: u64,
+    rx_at: usize,
+    tx_frames: u64,
+}
+
+impl<S: ByteStream> BitFlipper<S> {
+    /// Wraps `inner`; `every` at least 2.
+    pub fn new(inner: S, every: u64) -> Self {
+        BitFlipper {
+            inner,
+            every: every.max(2),
+            rx_frames: 0,
+            rx_at: 0,
+            tx_frames: 0,
+        }
+    }
+
+    fn hit(&self, frame: u64) -> bool {
+        frame % self.every == self.every / 2
+    }
+}
+
+/// One bit of `b` flipped, never making it the frame delimiter 0.
+fn flip(b: u8) -> u8 {
+    if b ^ 0x10 == 0 {
+        b ^ 0x20
+    } else {
+        b ^ 0x10
+    }
+}
+
+impl<S: ByteStream> ByteStream for BitFlipper<S> {
+    fn read_timeout(&mut self, buf: &mut [u8], timeout: Duration) -> std::io::Result<usize> {
+        let n = self.inner.read_timeout(buf, timeout)?;
+        for b in &mut buf[..n] {
+            if *b == 0 {
+                self.rx_frames += 1;
+                self.rx_at = 0;
+                continue;
+            }
+            self.rx_at += 1;
+            // The fifth byte of the frame (a payload byte: every frame is longer).
+            if self.rx_at == 5 && self.hit(self.rx_frames) {
+                *b = flip(*b);
+            }
+        }
+        Ok(n)
+    }
+
+    fn write_all(&mut self, bytes: &[u8]) -> std::io::Result<()> {
+        self.tx_frames += 1;
+        if self.hit(self.tx_frames) && bytes.len() > 6 {
+            let mut v = bytes.to_vec();
+            v[5] = flip(v[5]);
+            return self.inner.write_all(&v);
+        }
+        self.inner.write_all(bytes)
+    }
+
+    fn peer(&mut self) -> Peer {
+        self.inner.peer()
+    }
+
+    fn pid(&self) -> u32 {
+        self.inner.pid()
+    }
+
+    fn name(&self) -> String {
+        format!(
+            "{} (a bit flipped in every {}th frame each way)",
+            self.inner.name(),
+            self.every
+        )
+    }
+}
