@@ -285,7 +285,7 @@ impl QemuNode {
             "-semihosting-config",
             "enable=on,target=native",
             "-icount",
-            "shift=0",
+            "shift=0,sleep=off",
             "-kernel",
         ])
         .arg(elf)

@@ -20,19 +20,38 @@ const BASE: usize = 0x4000_4000;
 const DATA: usize = 0x00;
 const STATE: usize = 0x04;
 const CTRL: usize = 0x08;
+const INTCLEAR: usize = 0x0C;
 const BAUDDIV: usize = 0x10;
 const STATE_TX_FULL: u32 = 1 << 0;
 const STATE_RX_FULL: u32 = 1 << 1;
 const STATE_RX_OVERRUN: u32 = 1 << 3;
 const CTRL_TX_EN: u32 = 1 << 0;
 const CTRL_RX_EN: u32 = 1 << 1;
+const CTRL_RX_INT_EN: u32 = 1 << 3;
+const INT_RX: u32 = 1 << 1;
+/// UART0's receive interrupt on the mps2-an386 (QEMU hw/arm/mps2.c: RX 0, TX 1).
+const UART0_RX_IRQ: u32 = 0;
+/// NVIC set-enable and clear-pending registers of IRQs 0-31.
+const NVIC_ISER0: usize = 0xE000_E100;
+const NVIC_ICPR0: usize = 0xE000_E280;
 
 /// The APB clock of the mps2-an386 (25 MHz), which BAUDDIV divides.
 pub const PCLK_HZ: u32 = 25_000_000;
 
-/// The only unsafe code of the driver: volatile accesses to UART0's four registers.
+/// The only unsafe code of the driver: volatile accesses to UART0's registers and to the
+/// NVIC's enable and pending bits of its receive interrupt.
 #[allow(unsafe_code)]
 mod mmio {
+    /// Enables (`ISER0`) or clears the pending state (`ICPR0`) of IRQ `irq` < 32.
+    pub(super) fn nvic(reg: usize, irq: u32) {
+        debug_assert!(reg == super::NVIC_ISER0 || reg == super::NVIC_ICPR0);
+        // SAFETY: ISER0 and ICPR0 are write-1-to-act registers of the NVIC, always mapped;
+        // the only interrupt touched is UART0's receive interrupt, which is never taken
+        // (PRIMASK stays set: it only wakes WFI), so no handler runs and no critical
+        // section is broken.
+        unsafe { core::ptr::write_volatile(reg as *mut u32, 1 << irq) }
+    }
+
     /// Reads the register at `offset` (one of the constants above) of UART0.
     pub(super) fn read(offset: usize) -> u32 {
         debug_assert!(offset <= super::BAUDDIV && offset.is_multiple_of(4));
@@ -67,8 +86,28 @@ impl Uart0 {
         mmio::write(CTRL, 0);
         mmio::write(BAUDDIV, div);
         mmio::write(STATE, STATE_RX_OVERRUN | (1 << 2));
-        mmio::write(CTRL, CTRL_TX_EN | CTRL_RX_EN);
+        mmio::write(CTRL, CTRL_TX_EN | CTRL_RX_EN | CTRL_RX_INT_EN);
+        // The receive interrupt wakes the core from WFI while it waits for a byte (see
+        // `wait_rx`); interrupts stay masked, so it is never taken.
+        cortex_m::interrupt::disable();
+        mmio::nvic(NVIC_ICPR0, UART0_RX_IRQ);
+        mmio::nvic(NVIC_ISER0, UART0_RX_IRQ);
         Some(Uart0 { overruns: 0 })
+    }
+
+    /// Sleeps (WFI) until a byte is there. Under QEMU this hands the host thread that
+    /// delivers the socket's bytes the time a polling loop would take from it (a state
+    /// frame then arrives several times faster); on silicon it saves power.
+    fn wait_rx(&mut self) {
+        loop {
+            mmio::write(INTCLEAR, INT_RX);
+            mmio::nvic(NVIC_ICPR0, UART0_RX_IRQ);
+            // A byte that comes after this look pends the interrupt, and WFI returns.
+            if mmio::read(STATE) & STATE_RX_FULL != 0 {
+                return;
+            }
+            cortex_m::asm::wfi();
+        }
     }
 
     /// A received byte, if one is there.
@@ -107,6 +146,7 @@ impl embedded_io::Read for Uart0 {
         }
         let mut n = 0;
         while n == 0 {
+            self.wait_rx();
             while let Some(b) = self.try_read_byte() {
                 buf[n] = b;
                 n += 1;
