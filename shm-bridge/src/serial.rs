@@ -36,6 +36,10 @@ pub trait ByteStream {
     fn pid(&self) -> u32;
     /// Where it goes, for messages and summary.json.
     fn name(&self) -> String;
+    /// What is known of why the other end went (for an error message).
+    fn why_gone(&mut self) -> String {
+        String::new()
+    }
 }
 
 /// The plant's end of a byte link to a node.
@@ -195,6 +199,14 @@ impl<S: ByteStream> PlantLink for SerialPlant<S> {
         loop {
             if let Some(c) = self.pending.pop_front() {
                 return Ok(Some(c));
+            }
+            if self.gone && !self.ready {
+                // Gone before its handshake: no run to fault, a node that never was.
+                return Err(LinkError::Failed(format!(
+                    "{} is gone before the node's handshake{}",
+                    self.stream.name(),
+                    self.stream.why_gone()
+                )));
             }
             if self.gone || stop() {
                 return Ok(None);
@@ -423,6 +435,27 @@ impl ByteStream for QemuNode {
 
     fn pid(&self) -> u32 {
         self.child.id()
+    }
+
+    fn why_gone(&mut self) -> String {
+        // Give QEMU a moment to exit after closing the socket.
+        let until = Instant::now() + Duration::from_millis(500);
+        let status = loop {
+            match self.child.try_wait() {
+                Ok(Some(s)) => break Some(s),
+                _ if Instant::now() >= until => break None,
+                _ => std::thread::sleep(Duration::from_millis(5)),
+            }
+        };
+        let log = self.log();
+        let tail: Vec<&str> = log.lines().rev().take(3).collect();
+        let tail: Vec<&str> = tail.into_iter().rev().collect();
+        format!(
+            " ({QEMU} {}; its output: {:?}; is {} the node firmware?)",
+            status.map_or("still running".to_string(), |s| s.to_string()),
+            tail.join(" | "),
+            self.elf.display()
+        )
     }
 
     fn name(&self) -> String {

@@ -1,0 +1,323 @@
+//! The controller on the microcontroller, in the loop: `plant hil --link qemu` drives the
+//! node firmware (controller/firmware, `--bin node`) under qemu-system-arm's mps2-an386 over
+//! its UART. Lockstep runs are byte-identical to `plant simulate --precision f32`; QEMU
+//! killed mid-run is `died`; broken frames are dropped, counted and asked again.
+//!
+//! Needs `rustup target add thumbv7em-none-eabihf` and qemu-system-arm (`.ci/run` installs
+//! both); without them each test says on one line that it skipped (a failure under
+//! `CI=true`). The firmware is built here with cargo, as tests/tests/firmware.rs does.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+use tests::hil::{builtin_toml, summary, text};
+use tests::{plant_bin, scratch};
+
+/// The node firmware's ELF, built once per test process; `None` (after one `skipped:` line)
+/// when the target or QEMU is missing.
+fn node_elf(check: &str) -> Option<PathBuf> {
+    let missing = tests::all_missing([
+        tests::target_missing("thumbv7em-none-eabihf"),
+        tests::tool_missing("qemu-system-arm", "apt-get install qemu-system-arm"),
+    ]);
+    if !tests::can_run(check, missing) {
+        return None;
+    }
+    static BUILT: OnceLock<PathBuf> = OnceLock::new();
+    let elf = BUILT.get_or_init(|| {
+        let fw = Path::new(env!("CARGO_MANIFEST_DIR")).join("../controller/firmware");
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let out = Command::new(&cargo)
+            .args(["build", "--release", "--quiet"])
+            .current_dir(&fw)
+            .env_remove("CARGO_TARGET_DIR")
+            .output()
+            .expect("cargo build the firmware");
+        assert!(
+            out.status.success(),
+            "cd controller/firmware && cargo build --release: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let elf = fw.join("target/thumbv7em-none-eabihf/release/node");
+        assert!(elf.is_file(), "{} after the build", elf.display());
+        elf
+    });
+    Some(elf.clone())
+}
+
+/// A built-in scenario cut to `duration` seconds, as a file in `dir`.
+fn scenario(dir: &Path, name: &str, duration: f64) -> PathBuf {
+    let f = dir.join(format!("{name}-{duration}.toml"));
+    let toml = builtin_toml(name);
+    let line = toml
+        .lines()
+        .find(|l| l.starts_with("duration = "))
+        .expect("a duration line");
+    let toml = toml.replace(line, &format!("duration = {duration:.1}"));
+    std::fs::write(&f, toml).unwrap();
+    f
+}
+
+fn plant(args: &[&str]) -> Output {
+    Command::new(plant_bin()).args(args).output().expect("run plant")
+}
+
+fn simulate_f32(sc: &Path, controller: &str, out: &Path) {
+    let o = plant(&[
+        "simulate",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--controller",
+        controller,
+        "--precision",
+        "f32",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+}
+
+fn hil_qemu(sc: &Path, controller: &str, out: &Path, extra: &[&str]) -> Command {
+    let mut c = Command::new(plant_bin());
+    c.args(["hil", "--link", "qemu", "--mode", "lockstep", "--scenario"])
+        .arg(sc)
+        .args(["--controller", controller, "--out"])
+        .arg(out)
+        .args(extra)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    c
+}
+
+fn alive(pid: u32) -> bool {
+    // A zombie is dead too: the plant reaps QEMU, so only a running process counts.
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .is_ok_and(|s| !s.rsplit(')').next().unwrap_or("").trim_start().starts_with('Z'))
+}
+
+/// The QEMU child of a running plant, waiting for it to be there.
+fn qemu_child(plant: u32) -> u32 {
+    let until = Instant::now() + Duration::from_secs(20);
+    loop {
+        let kids =
+            std::fs::read_to_string(format!("/proc/{plant}/task/{plant}/children")).unwrap_or_default();
+        if let Some(p) = kids.split_whitespace().next() {
+            return p.parse().unwrap();
+        }
+        assert!(Instant::now() < until, "no QEMU child of the plant");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Waits until trajectory.csv in `dir` has at least `rows` rows.
+fn wait_rows(dir: &Path, rows: usize) {
+    let until = Instant::now() + Duration::from_secs(60);
+    while std::fs::read_to_string(dir.join("trajectory.csv")).map_or(0, |t| t.lines().count()) <= rows {
+        assert!(Instant::now() < until, "the run did not get to {rows} rows");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn kill(pid: u32, sig: &str) {
+    let ok = Command::new("kill")
+        .args([&format!("-{sig}"), &pid.to_string()])
+        .status()
+        .unwrap()
+        .success();
+    assert!(ok, "kill -{sig} {pid}");
+}
+
+/// The worst-tick budget of the built-in scenarios on the MCU (the worst-tick issue).
+const TICK_BUDGET_INSTRUCTIONS: u64 = 300_000;
+
+#[test]
+fn qemu_lockstep_is_byte_identical_to_an_f32_simulate_with_the_targets_tick_cost() {
+    let Some(elf) = node_elf("QEMU lockstep against simulate --precision f32") else {
+        return;
+    };
+    let dir = scratch("mcu-lockstep");
+    // Past the speed step at 200 s (its re-linearization, prepared from 198.4 s, is the
+    // worst tick of paper).
+    for (name, duration) in [("paper", 205.0), ("sharp", 60.0)] {
+        let sc = scenario(&dir, name, duration);
+        for controller in ["mbd", "smpc"] {
+            let sim = dir.join(format!("{name}-{controller}-sim"));
+            let hil = dir.join(format!("{name}-{controller}-qemu"));
+            simulate_f32(&sc, controller, &sim);
+            let o = hil_qemu(&sc, controller, &hil, &["--firmware", elf.to_str().unwrap()])
+                .output()
+                .unwrap();
+            assert!(o.status.success(), "{name} {controller}: {}", text(&o));
+            assert_eq!(
+                std::fs::read(sim.join("trajectory.csv")).unwrap(),
+                std::fs::read(hil.join("trajectory.csv")).unwrap(),
+                "{name} {controller}: the QEMU run's trajectory.csv differs from simulate --precision f32"
+            );
+            let s = summary(&hil);
+            assert_eq!(s["precision"], "f32");
+            let ipc = &s["ipc"];
+            assert_eq!(ipc["deadline_misses"], 0);
+            assert!(ipc["link"].as_str().unwrap().starts_with("qemu mps2-an386"));
+            let tc = &ipc["target_cost"];
+            assert_eq!(tc["unit"], "instructions", "{ipc}");
+            let (p50, p99, max) = (
+                tc["p50"].as_u64().unwrap(),
+                tc["p99"].as_u64().unwrap(),
+                tc["max"].as_u64().unwrap(),
+            );
+            assert!(0 < p50 && p50 <= p99 && p99 <= max, "{tc}");
+            assert!(
+                max <= TICK_BUDGET_INSTRUCTIONS,
+                "{name} {controller}: worst tick {max} instructions beyond the budget"
+            );
+            assert!(tc["max_tick"].as_u64().unwrap() < (duration * 10.0) as u64);
+            let frames = &ipc["frames"];
+            assert_eq!(frames["dropped"], 0);
+            assert_eq!(frames["naks"], 0);
+        }
+    }
+}
+
+#[test]
+fn qemu_killed_mid_run_is_died_within_3_ticks_with_the_files_written() {
+    let Some(elf) = node_elf("QEMU killed mid-run") else {
+        return;
+    };
+    let dir = scratch("mcu-kill");
+    let out = dir.join("run");
+    let sc = scenario(&dir, "paper", 400.0);
+    let child = hil_qemu(&sc, "mbd", &out, &["--firmware", elf.to_str().unwrap()])
+        .spawn()
+        .unwrap();
+    let qemu = qemu_child(child.id());
+    wait_rows(&out, 200);
+    kill(qemu, "KILL");
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("died"), "{}", text(&o));
+    let s = summary(&out);
+    let faults = s["ipc"]["faults"].as_array().unwrap();
+    assert_eq!(faults.len(), 1, "{faults:?}");
+    assert_eq!(faults[0]["kind"], "died");
+    let after = faults[0]["detected_after_ticks"].as_u64().unwrap();
+    assert!((1..=3).contains(&after), "detected after {after} ticks");
+    let ticks = s["ipc"]["ticks"].as_u64().unwrap() as usize;
+    let rows = std::fs::read_to_string(out.join("trajectory.csv"))
+        .unwrap()
+        .lines()
+        .count()
+        - 1;
+    assert_eq!(rows, ticks, "every tick run has its row");
+    assert!(!alive(qemu));
+}
+
+#[test]
+fn a_stopped_or_failed_qemu_run_leaves_no_qemu_behind() {
+    let Some(elf) = node_elf("no QEMU left after Ctrl-C or an error") else {
+        return;
+    };
+    let dir = scratch("mcu-orphans");
+    // Ctrl-C (SIGINT to the plant; QEMU is in its own process group, as at a terminal).
+    let out = dir.join("sigint");
+    let sc = scenario(&dir, "paper", 400.0);
+    let child = hil_qemu(&sc, "mbd", &out, &["--firmware", elf.to_str().unwrap()])
+        .spawn()
+        .unwrap();
+    let qemu = qemu_child(child.id());
+    wait_rows(&out, 100);
+    kill(child.id(), "INT");
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", text(&o));
+    assert!(out.join("summary.json").is_file());
+    assert!(!alive(qemu), "QEMU outlived a stopped run");
+    // An ELF that is no node (the self-test: it runs and exits, never answering).
+    let selftest = elf.with_file_name("firmware");
+    let o = hil_qemu(
+        &sc,
+        "mbd",
+        &dir.join("selftest"),
+        &["--firmware", selftest.to_str().unwrap()],
+    )
+    .output()
+    .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("before the node's handshake"), "{}", text(&o));
+    // A missing ELF: exit 2 naming the build command, nothing started, nothing written.
+    let out = dir.join("timeout");
+    let child = hil_qemu(&sc, "mbd", &out, &["--firmware", "/dev/null/not-here"])
+        .output()
+        .unwrap();
+    assert_eq!(child.status.code(), Some(2), "{}", text(&child));
+    assert!(text(&child).contains("cd controller/firmware && cargo build --release"));
+    assert!(!out.join("summary.json").exists());
+}
+
+#[test]
+fn bad_link_options_are_usage_errors() {
+    let dir = scratch("mcu-usage");
+    let out = dir.join("out");
+    let o = out.to_str().unwrap();
+    let base = [
+        "hil",
+        "--scenario",
+        "paper",
+        "--controller",
+        "mbd",
+        "--mode",
+        "lockstep",
+        "--out",
+        o,
+    ];
+    let cases: [(&[&str], &str); 5] = [
+        (&["--link", "uart"], "--link must be iceoryx2 or qemu"),
+        (
+            &["--link", "qemu", "--firmware", "/no/such.elf"],
+            "cargo build --release",
+        ),
+        (&["--link", "qemu", "--precision", "f64"], "f32"),
+        (&["--link", "qemu", "--spawn-controller"], "no --spawn-controller"),
+        (&["--link", "iceoryx2"], "needs --spawn-controller or --service"),
+    ];
+    for (extra, says) in cases {
+        let r = plant(&[&base[..], extra].concat());
+        assert_eq!(r.status.code(), Some(2), "{extra:?}: {}", text(&r));
+        assert!(text(&r).contains(says), "{extra:?}: {}", text(&r));
+    }
+    assert!(!out.join("summary.json").exists());
+}
+
+#[test]
+fn broken_frames_are_dropped_counted_and_asked_again_and_the_run_goes_on() {
+    let Some(elf) = node_elf("QEMU with broken frames") else {
+        return;
+    };
+    let dir = scratch("mcu-bit-flips");
+    let sc = scenario(&dir, "paper", 30.0);
+    let sim = dir.join("sim");
+    let hil = dir.join("qemu");
+    simulate_f32(&sc, "mbd", &sim);
+    let o = hil_qemu(
+        &sc,
+        "mbd",
+        &hil,
+        &["--firmware", elf.to_str().unwrap(), "--inject-bit-flips", "20"],
+    )
+    .output()
+    .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let s = summary(&hil);
+    let frames = &s["ipc"]["frames"];
+    // 300 states and their commands, a flipped bit in every 20th frame each way.
+    let dropped = frames["dropped"].as_u64().unwrap();
+    let naks = frames["naks"].as_u64().unwrap();
+    assert!(dropped >= 10, "commands broken on the way to the plant: {frames}");
+    assert!(naks >= 10, "states broken on the way to the node: {frames}");
+    assert_eq!(frames["resent"].as_u64().unwrap(), dropped + naks, "{frames}");
+    assert_eq!(s["ipc"]["faults"].as_array().unwrap().len(), 0);
+    assert_eq!(
+        std::fs::read(sim.join("trajectory.csv")).unwrap(),
+        std::fs::read(hil.join("trajectory.csv")).unwrap(),
+        "a retried frame changes nothing of the run"
+    );
+}
