@@ -17,8 +17,8 @@ use shm_bridge::clock::monotonic_ns;
 use shm_bridge::signals::StopFlag;
 use shm_bridge::{
     BitFlipper, ByteStream, CommandMsg, ConfigMsg, FrameCounts, IceoryxPlant, LinkError, Peer, PlantLink,
-    QemuNode, SerialPlant, StateMsg, TargetCost, WaitMode, COMMAND_READY, COMMAND_REFUSED, COMMAND_STEP,
-    STATE_END, STATE_RUN,
+    QemuNode, SerialDevice, SerialPlant, StateMsg, TargetCost, WaitMode, COMMAND_READY, COMMAND_REFUSED,
+    COMMAND_STEP, STATE_END, STATE_RUN,
 };
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
@@ -83,6 +83,54 @@ pub enum LinkSpec {
     Iceoryx,
     /// The node firmware (this ELF) under QEMU's mps2-an386, its UART on a unix socket.
     Qemu { firmware: PathBuf },
+    /// The node firmware on a board at the end of a serial device.
+    Serial { path: String, baud: u32 },
+}
+
+impl LinkSpec {
+    /// The default baud rate of `--link serial:PATH`.
+    pub const DEFAULT_BAUD: u32 = 115_200;
+
+    /// Parses `--link`: `iceoryx2`, `qemu` or `serial:PATH[,BAUD]` (`firmware`: the ELF
+    /// for qemu).
+    pub fn parse(spec: &str, firmware: PathBuf) -> Result<Self, String> {
+        match spec {
+            "iceoryx2" => Ok(LinkSpec::Iceoryx),
+            "qemu" => Ok(LinkSpec::Qemu { firmware }),
+            _ => {
+                let Some(rest) = spec.strip_prefix("serial:") else {
+                    return Err(format!(
+                        "--link must be iceoryx2, qemu or serial:PATH[,BAUD], got {spec:?}"
+                    ));
+                };
+                let (path, baud) = match rest.rsplit_once(',') {
+                    Some((p, b)) => {
+                        let baud = b
+                            .parse::<u32>()
+                            .ok()
+                            .filter(|b| (300..=4_000_000).contains(b))
+                            .ok_or_else(|| {
+                                format!("--link serial:PATH,BAUD: the baud rate must be an integer in [300, 4000000], got {b:?}")
+                            })?;
+                        (p, baud)
+                    }
+                    None => (rest, Self::DEFAULT_BAUD),
+                };
+                if path.is_empty() {
+                    return Err("--link serial:PATH[,BAUD]: no device path".into());
+                }
+                Ok(LinkSpec::Serial {
+                    path: path.to_string(),
+                    baud,
+                })
+            }
+        }
+    }
+
+    /// Whether the node is the firmware (f32, started or reached by the plant itself).
+    pub fn is_firmware(&self) -> bool {
+        !matches!(self, LinkSpec::Iceoryx)
+    }
 }
 
 /// Options of a hil run (ranges are checked by the command line; see `plant hil --help`).
@@ -1035,6 +1083,13 @@ pub fn run_hil(
             match opts.inject_bit_flips {
                 Some(n) => serial(run, BitFlipper::new(node, n), &cfg_msg, service),
                 None => serial(run, node, &cfg_msg, service),
+            }
+        }
+        LinkSpec::Serial { path, baud } => {
+            let dev = SerialDevice::open(path, *baud).map_err(link_error)?;
+            match opts.inject_bit_flips {
+                Some(n) => serial(run, BitFlipper::new(dev, n), &cfg_msg, path.clone()),
+                None => serial(run, dev, &cfg_msg, path.clone()),
             }
         }
     }

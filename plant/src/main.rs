@@ -121,16 +121,19 @@ enum Command {
         #[arg(long, default_value_t = 1.0)]
         rate_scale: f64,
         /// The link to the controller node: iceoryx2 (shared memory to a controller-node
-        /// process; the default) or qemu (the node firmware, f32, under qemu-system-arm's
-        /// mps2-an386, its UART on a unix socket; started and stopped by the plant).
-        #[arg(long, value_name = "iceoryx2|qemu")]
+        /// process; the default), qemu (the node firmware, f32, under qemu-system-arm's
+        /// mps2-an386, its UART on a unix socket; started and stopped by the plant) or
+        /// serial:PATH[,BAUD] (the node firmware on a board at serial device PATH, 8N1,
+        /// default 115200 baud).
+        #[arg(long, value_name = "iceoryx2|qemu|serial:PATH[,BAUD]")]
         link: Option<String>,
         /// --link qemu: the node firmware's ELF [default:
         /// controller/firmware/target/thumbv7em-none-eabihf/release/node of this source tree;
         /// build it: cd controller/firmware && cargo build --release].
         #[arg(long, value_name = "FILE")]
         firmware: Option<PathBuf>,
-        /// Fault injection for tests (--link qemu): flip a bit in every N-th frame each way.
+        /// Fault injection for tests (--link qemu or serial): flip a bit in every N-th frame
+        /// each way.
         #[arg(long, hide = true, value_name = "N")]
         inject_bit_flips: Option<u64>,
         /// Start controller-node as a child process (always reaped).
@@ -357,10 +360,10 @@ fn run(cli: Cli) -> Result<(), PlantError> {
                 spawn_controller,
                 &service,
             )?;
-            let qemu = link != LinkSpec::Iceoryx;
+            let qemu = link.is_firmware();
             if qemu && precision.is_some_and(|p| p != Precision::F32) {
                 return Err(PlantError::usage(
-                    "--link qemu: the node firmware's controller is f32 (--precision f32 or none)",
+                    "--link qemu / serial: the node firmware's controller is f32 (--precision f32 or none)",
                 ));
             }
             let precision = if qemu { Some(Precision::F32) } else { precision };
@@ -822,11 +825,17 @@ fn hil_link(
     spawn_controller: bool,
     service: &Option<String>,
 ) -> Result<LinkSpec, PlantError> {
-    match link {
-        None | Some("iceoryx2") => {
-            if firmware.is_some() || inject_bit_flips.is_some() {
+    let qemu_elf = firmware.is_some();
+    let spec = LinkSpec::parse(
+        link.unwrap_or("iceoryx2"),
+        firmware.unwrap_or_else(default_firmware),
+    )
+    .map_err(PlantError::usage)?;
+    match &spec {
+        LinkSpec::Iceoryx => {
+            if qemu_elf || inject_bit_flips.is_some() {
                 return Err(PlantError::usage(
-                    "--firmware and --inject-bit-flips go with --link qemu",
+                    "--firmware and --inject-bit-flips go with --link qemu (or serial:PATH)",
                 ));
             }
             if !spawn_controller && service.is_none() {
@@ -834,28 +843,32 @@ fn hil_link(
                     "--link iceoryx2 needs --spawn-controller or --service NAME",
                 ));
             }
-            Ok(LinkSpec::Iceoryx)
         }
-        Some("qemu") => {
-            if spawn_controller || service.is_some() {
-                return Err(PlantError::usage(
-                    "--link qemu starts the node firmware itself: no --spawn-controller or --service",
-                ));
-            }
-            if inject_bit_flips.is_some_and(|n| n < 2) {
-                return Err(PlantError::usage("--inject-bit-flips must be at least 2"));
-            }
-            let elf = firmware.unwrap_or_else(default_firmware);
-            if !elf.is_file() {
+        LinkSpec::Qemu { firmware } => {
+            if !firmware.is_file() {
                 return Err(PlantError::usage(format!(
                     "--link qemu: the node firmware {} is not there (build it: cd controller/firmware && cargo build --release)",
-                    elf.display()
+                    firmware.display()
                 )));
             }
-            Ok(LinkSpec::Qemu { firmware: elf })
         }
-        Some(other) => Err(PlantError::usage(format!(
-            "--link must be iceoryx2 or qemu, got {other:?}"
-        ))),
+        LinkSpec::Serial { .. } => {
+            if qemu_elf {
+                return Err(PlantError::usage(
+                    "--firmware goes with --link qemu: a board runs what was flashed on it",
+                ));
+            }
+        }
     }
+    if spec.is_firmware() {
+        if spawn_controller || service.is_some() {
+            return Err(PlantError::usage(
+                "--link qemu and serial:PATH reach the node firmware: no --spawn-controller or --service",
+            ));
+        }
+        if inject_bit_flips.is_some_and(|n| n < 2) {
+            return Err(PlantError::usage("--inject-bit-flips must be at least 2"));
+        }
+    }
+    Ok(spec)
 }

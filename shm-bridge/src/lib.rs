@@ -18,4 +18,4 @@ pub use link::{FrameCounts, LinkError, NodeLink, Peer, PlantLink, TargetCost, Wa
 pub use messages::{
     CommandMsg, ConfigMsg, StateMsg, COMMAND_READY, COMMAND_REFUSED, COMMAND_STEP, STATE_END, STATE_RUN,
 };
-pub use serial::{BitFlipper, ByteStream, QemuNode, SerialPlant};
+pub use serial::{BitFlipper, ByteStream, QemuNode, SerialDevice, SerialPlant};

@@ -269,8 +269,17 @@ fn bad_link_options_are_usage_errors() {
         "--out",
         o,
     ];
-    let cases: [(&[&str], &str); 5] = [
-        (&["--link", "uart"], "--link must be iceoryx2 or qemu"),
+    let cases: [(&[&str], &str); 8] = [
+        (
+            &["--link", "serial:/dev/no-such-tty"],
+            "--link serial:/dev/no-such-tty",
+        ),
+        (&["--link", "serial:/dev/ttyS0,fast"], "baud rate"),
+        (&["--link", "serial:"], "no device path"),
+        (
+            &["--link", "uart"],
+            "--link must be iceoryx2, qemu or serial:PATH[,BAUD]",
+        ),
         (
             &["--link", "qemu", "--firmware", "/no/such.elf"],
             "cargo build --release",
@@ -320,4 +329,87 @@ fn broken_frames_are_dropped_counted_and_asked_again_and_the_run_goes_on() {
         std::fs::read(hil.join("trajectory.csv")).unwrap(),
         "a retried frame changes nothing of the run"
     );
+}
+
+/// QEMU started by hand, its UART on a pseudo-terminal: what a board on a USB-serial cable
+/// looks like to the plant (`--link serial:PATH,BAUD`, the serialport crate).
+struct PtyQemu(std::process::Child);
+
+impl Drop for PtyQemu {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+#[test]
+fn the_serial_link_to_a_board_is_byte_identical_too() {
+    let Some(elf) = node_elf("--link serial against QEMU's UART on a pty") else {
+        return;
+    };
+    let dir = scratch("mcu-serial");
+    let log = dir.join("qemu.out");
+    let qemu = Command::new("qemu-system-arm")
+        .args([
+            "-machine",
+            "mps2-an386",
+            "-cpu",
+            "cortex-m4",
+            "-display",
+            "none",
+            "-monitor",
+            "none",
+        ])
+        .args([
+            "-semihosting-config",
+            "enable=on,target=native",
+            "-icount",
+            "shift=0,sleep=off",
+        ])
+        .arg("-kernel")
+        .arg(&elf)
+        .args(["-serial", "pty"])
+        .stdin(Stdio::null())
+        .stdout(std::fs::File::create(&log).unwrap())
+        .stderr(std::fs::File::create(dir.join("qemu.err")).unwrap())
+        .spawn()
+        .unwrap();
+    let _qemu = PtyQemu(qemu);
+    // "char device redirected to /dev/pts/N (label serial0)"
+    let until = Instant::now() + Duration::from_secs(20);
+    let pts = loop {
+        let t = std::fs::read_to_string(&log).unwrap_or_default()
+            + &std::fs::read_to_string(dir.join("qemu.err")).unwrap_or_default();
+        if let Some(p) = t.split_whitespace().find(|w| w.starts_with("/dev/pts/")) {
+            break p.to_string();
+        }
+        assert!(Instant::now() < until, "QEMU names no pty: {t}");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let sc = scenario(&dir, "paper", 30.0);
+    let sim = dir.join("sim");
+    let hil = dir.join("serial");
+    simulate_f32(&sc, "mbd", &sim);
+    let o = Command::new(plant_bin())
+        .args([
+            "hil",
+            "--link",
+            &format!("serial:{pts},921600"),
+            "--mode",
+            "lockstep",
+        ])
+        .arg("--scenario")
+        .arg(&sc)
+        .args(["--controller", "mbd", "--out"])
+        .arg(&hil)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(
+        std::fs::read(sim.join("trajectory.csv")).unwrap(),
+        std::fs::read(hil.join("trajectory.csv")).unwrap()
+    );
+    let s = summary(&hil);
+    assert_eq!(s["ipc"]["link"], format!("serial {pts} at 921600 baud"));
+    assert_eq!(s["ipc"]["target_cost"]["unit"], "instructions");
 }
