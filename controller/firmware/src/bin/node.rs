@@ -20,12 +20,19 @@ use controller::{Measurement, NoClock, PaperController, Real, StepOutput};
 use cortex_m_rt::entry;
 use cortex_m_semihosting::hprintln;
 use embedded_io::{Read, Write};
-use firmware::cost::{CostMeter, SysTickMeter};
+use firmware::cost::CostMeter;
+#[cfg(not(feature = "dwt"))]
+use firmware::cost::SysTickMeter;
 use firmware::uart::Uart0;
 use wire::{Command, Decoder, Message, State, MAX_FRAME, STATE_END};
 
 /// The UART's baud rate (QEMU's socket ignores it; a board's cable does not).
 const BAUD: u32 = 115_200;
+
+/// The core clock with feature `dwt` (cycles to ns for `step_ns`): a porter sets the
+/// board's (here an STM32F407 at 168 MHz).
+#[cfg(feature = "dwt")]
+const CORE_HZ: u32 = 168_000_000;
 
 /// The answer last sent, to send again when the plant asks (a NAK, a repeated state).
 struct LastFrame {
@@ -59,7 +66,10 @@ fn main() -> ! {
     let Some(mut cp) = cortex_m::Peripherals::take() else {
         halt("no core peripherals")
     };
+    #[cfg(not(feature = "dwt"))]
     let mut meter = SysTickMeter::start(&mut cp.SYST);
+    #[cfg(feature = "dwt")]
+    let mut meter = firmware::cost::DwtMeter::start(&mut cp.DCB, &mut cp.DWT, CORE_HZ);
     let Some(mut uart) = Uart0::take(BAUD) else {
         halt("UART0 taken")
     };
@@ -67,10 +77,13 @@ fn main() -> ! {
     let Some(slot) = cortex_m::singleton!(: Option<PaperController<f32>> = None) else {
         halt("controller slot taken")
     };
+    #[cfg(not(feature = "dwt"))]
     hprintln!(
         "mbd node: f32 controller on UART0 ({} instructions per SysTick count); waiting for a configuration",
         meter.per_count()
     );
+    #[cfg(feature = "dwt")]
+    hprintln!("mbd node: f32 controller on UART0 (DWT cycles); waiting for a configuration");
     let mut decoder = Decoder::<MAX_FRAME>::new();
     let mut last = LastFrame {
         buf: [0; 128],
