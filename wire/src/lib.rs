@@ -563,6 +563,16 @@ mod tests {
     }
 
     #[test]
+    fn papers_configuration_is_one_short_frame_and_decodes_as_it_was() {
+        let c = controller::selftest::paper_config::<f64>(SurgeMethod::Mbd);
+        let cfg = Config::encode(u64::MAX, u32::MAX, ParamSet::Cs2, &c);
+        assert_eq!(frame(&Message::Config(cfg.clone())).len(), 246);
+        let back: ControllerConfig<f64> = cfg.decode().unwrap();
+        assert_eq!(back.waypoints, c.waypoints);
+        assert_eq!(back.speed, c.speed);
+    }
+
+    #[test]
     fn a_flipped_bit_anywhere_is_rejected() {
         let good = frame(&command());
         for i in 0..good.len() - 1 {
