@@ -639,3 +639,200 @@ impl ByteStream for SerialDevice {
         format!("serial {} at {} baud", self.path, self.baud)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::messages::STATE_RUN;
+    use controller::{ParamSet, SurgeMethod};
+
+    /// A node in memory: answers a configuration with READY and a state with its command,
+    /// as the firmware does, with faults on order.
+    #[derive(Default)]
+    struct MockNode {
+        decoder: Decoder<MAX_FRAME>,
+        rx: VecDeque<u8>,
+        last: Vec<u8>,
+        /// Flip a bit of the next answer.
+        corrupt_next: bool,
+        /// Answer the next frame with a NAK.
+        nak_next: bool,
+        /// Close the stream after this many answers.
+        close_after: Option<usize>,
+        answers: usize,
+        states_seen: usize,
+    }
+
+    impl MockNode {
+        fn answer(&mut self, m: &Message) {
+            let mut buf = [0u8; MAX_FRAME];
+            let mut f = wire::encode(m, &mut buf).unwrap().to_vec();
+            self.last = f.clone();
+            if std::mem::take(&mut self.corrupt_next) {
+                f[4] ^= 0x10;
+            }
+            self.rx.extend(f);
+            self.answers += 1;
+        }
+    }
+
+    impl ByteStream for MockNode {
+        fn read_timeout(&mut self, buf: &mut [u8], _: Duration) -> std::io::Result<usize> {
+            if self.rx.is_empty() && self.close_after.is_some_and(|n| self.answers >= n) {
+                return Err(ErrorKind::UnexpectedEof.into());
+            }
+            let n = buf.len().min(self.rx.len());
+            for b in buf.iter_mut().take(n) {
+                *b = self.rx.pop_front().unwrap();
+            }
+            Ok(n)
+        }
+
+        fn write_all(&mut self, bytes: &[u8]) -> std::io::Result<()> {
+            for &b in bytes {
+                let Some(r) = self.decoder.feed(b) else { continue };
+                if std::mem::take(&mut self.nak_next) {
+                    self.answer(&Message::Nak);
+                    continue;
+                }
+                match r {
+                    Err(_) => self.answer(&Message::Nak),
+                    Ok(Message::Config(c)) => {
+                        self.answer(&Message::Command(wire::Command::ready(c.run_id, 32)))
+                    }
+                    Ok(Message::State(s)) => {
+                        self.states_seen += 1;
+                        self.answer(&Message::Command(wire::Command {
+                            run_id: s.run_id,
+                            seq: s.seq,
+                            t: s.t,
+                            tau_x: s.t,
+                            cost: 1000 + s.seq as u32,
+                            cost_unit: CostUnit::Instructions,
+                            ..wire::Command::default()
+                        }))
+                    }
+                    Ok(Message::Nak) => {
+                        let last = self.last.clone();
+                        self.rx.extend(last);
+                    }
+                    Ok(Message::Command(_)) => {}
+                }
+            }
+            Ok(())
+        }
+
+        fn peer(&mut self) -> Peer {
+            Peer::Unknown
+        }
+
+        fn pid(&self) -> u32 {
+            4242
+        }
+
+        fn name(&self) -> String {
+            "mock".into()
+        }
+    }
+
+    fn link(node: MockNode) -> SerialPlant<MockNode> {
+        let c = controller::selftest::paper_config::<f64>(SurgeMethod::Mbd);
+        SerialPlant::new(node, &ConfigMsg::encode(7, ParamSet::Cs2, &c)).unwrap()
+    }
+
+    fn soon() -> Instant {
+        Instant::now() + Duration::from_millis(50)
+    }
+
+    fn state(seq: u64) -> StateMsg {
+        StateMsg {
+            run_id: 7,
+            seq,
+            t: seq as f64 / 10.0,
+            status: STATE_RUN,
+            ..StateMsg::default()
+        }
+    }
+
+    fn handshake(l: &mut SerialPlant<MockNode>) {
+        l.offer_config().unwrap();
+        let c = l.recv_command(soon(), &|| false).unwrap().unwrap();
+        assert_eq!(
+            (c.run_id, c.kind, c.precision_bits, c.node_pid),
+            (7, COMMAND_READY, 32, 4242)
+        );
+        // Offered again after READY: nothing is sent.
+        l.offer_config().unwrap();
+        assert_eq!(l.recv_command(soon(), &|| false).unwrap(), None);
+    }
+
+    #[test]
+    fn a_tick_carries_its_command_and_the_targets_cost() {
+        let mut l = link(MockNode::default());
+        handshake(&mut l);
+        l.send_state(&state(3)).unwrap();
+        let c = l.recv_command(soon(), &|| false).unwrap().unwrap();
+        assert_eq!((c.seq, c.tau_x, c.kind), (3, 0.3, COMMAND_STEP));
+        assert_eq!(
+            l.target_cost(3),
+            Some(TargetCost {
+                unit: "instructions",
+                count: 1003
+            })
+        );
+        assert_eq!(l.target_cost(2), None, "only for the state it answered");
+        assert_eq!(l.frame_counts().unwrap().dropped, 0);
+    }
+
+    #[test]
+    fn a_broken_command_is_dropped_and_the_state_sent_again() {
+        let mut l = link(MockNode::default());
+        handshake(&mut l);
+        l.stream().corrupt_next = true;
+        l.send_state(&state(1)).unwrap();
+        let c = l.recv_command(soon(), &|| false).unwrap().unwrap();
+        assert_eq!(c.seq, 1);
+        let n = l.frame_counts().unwrap();
+        assert_eq!((n.dropped, n.resent, n.naks), (1, 1, 0));
+        assert_eq!(l.stream().states_seen, 2, "the state went twice");
+    }
+
+    #[test]
+    fn a_nak_makes_the_plant_send_its_last_frame_again() {
+        let mut l = link(MockNode::default());
+        handshake(&mut l);
+        l.stream().nak_next = true;
+        l.send_state(&state(5)).unwrap();
+        let c = l.recv_command(soon(), &|| false).unwrap().unwrap();
+        assert_eq!(c.seq, 5);
+        let n = l.frame_counts().unwrap();
+        assert_eq!((n.dropped, n.resent, n.naks), (0, 1, 1));
+    }
+
+    #[test]
+    fn a_node_gone_before_its_handshake_is_an_error_after_it_a_dead_peer() {
+        let mut l = link(MockNode {
+            close_after: Some(0),
+            ..MockNode::default()
+        });
+        // The configuration goes out; the READY is lost with the stream.
+        l.offer_config().unwrap();
+        l.stream().rx.clear();
+        let e = l.recv_command(soon(), &|| false).unwrap_err();
+        assert!(e.to_string().contains("gone before the node's handshake"), "{e}");
+
+        let mut l = link(MockNode {
+            close_after: Some(2),
+            ..MockNode::default()
+        });
+        handshake(&mut l);
+        l.send_state(&state(0)).unwrap();
+        assert!(l.recv_command(soon(), &|| false).unwrap().is_some());
+        l.send_state(&state(1)).unwrap();
+        l.stream().rx.clear(); // its answer is lost with the stream
+        assert_eq!(l.recv_command(soon(), &|| false).unwrap(), None);
+        assert_eq!(l.node(), Peer::Gone);
+        // Sending to a gone node is no error: the tick finds no answer, the monitor `died`.
+        l.send_state(&state(2)).unwrap();
+    }
+}

@@ -213,6 +213,34 @@ fn qemu_killed_mid_run_is_died_within_3_ticks_with_the_files_written() {
 }
 
 #[test]
+fn a_stopped_qemu_is_stalled_after_the_deadline_and_killed() {
+    let Some(elf) = node_elf("QEMU stopped mid-run") else {
+        return;
+    };
+    let dir = scratch("mcu-sigstop");
+    let out = dir.join("run");
+    let sc = scenario(&dir, "paper", 400.0);
+    let child = hil_qemu(
+        &sc,
+        "mbd",
+        &out,
+        &["--firmware", elf.to_str().unwrap(), "--deadline-ms", "300"],
+    )
+    .spawn()
+    .unwrap();
+    let qemu = qemu_child(child.id());
+    wait_rows(&out, 100);
+    kill(qemu, "STOP");
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    let s = summary(&out);
+    let faults = s["ipc"]["faults"].as_array().unwrap();
+    assert_eq!(faults[0]["kind"], "stalled", "{faults:?}");
+    assert_eq!(faults[0]["detected_after_ticks"], 1);
+    assert!(!alive(qemu), "a stopped QEMU is killed at the end of the run");
+}
+
+#[test]
 fn a_stopped_or_failed_qemu_run_leaves_no_qemu_behind() {
     let Some(elf) = node_elf("no QEMU left after Ctrl-C or an error") else {
         return;
