@@ -140,6 +140,9 @@ pub struct HilOptions {
     pub link: LinkSpec,
     /// Fault injection for tests (byte links): a bit flipped in every n-th frame each way.
     pub inject_bit_flips: Option<u64>,
+    /// Paced, node firmware: the MCU keeps the period itself (SysTick) instead of answering
+    /// each state when it comes.
+    pub mcu_clock: bool,
     pub method: SurgeMethod,
     pub mode: HilMode,
     /// Paced: the 10 Hz loop runs at rate-scale times real time.
@@ -1078,7 +1081,7 @@ pub fn run_hil(
     match &opts.link {
         LinkSpec::Iceoryx => run_iceoryx(run, &cfg_msg),
         LinkSpec::Qemu { firmware } => {
-            let node = QemuNode::start(firmware, opts.connect_timeout).map_err(link_error)?;
+            let node = QemuNode::start(firmware, opts.connect_timeout, opts.mcu_clock).map_err(link_error)?;
             let service = node.socket().display().to_string();
             match opts.inject_bit_flips {
                 Some(n) => serial(run, BitFlipper::new(node, n), &cfg_msg, service),
@@ -1111,7 +1114,11 @@ fn serial<S: ByteStream>(
     cfg_msg: &ConfigMsg,
     service: String,
 ) -> Result<HilResult, PlantError> {
-    let link = SerialPlant::new(stream, cfg_msg).map_err(link_error)?;
+    // --mcu-clock: the firmware keeps the period itself (SysTick), the plant its own;
+    // otherwise the firmware answers each state at once.
+    let period = (run.opts.mode == HilMode::Paced && run.opts.mcu_clock)
+        .then(|| Duration::from_secs_f64(run.scenario.ts / run.opts.rate_scale));
+    let link = SerialPlant::new(stream, cfg_msg, period).map_err(link_error)?;
     drive(run, link, ChildGuard(None), service)
 }
 
@@ -1333,6 +1340,7 @@ mod tests {
         HilOptions {
             link: LinkSpec::Iceoryx,
             inject_bit_flips: None,
+            mcu_clock: false,
             method: SurgeMethod::Mbd,
             mode: HilMode::Paced,
             rate_scale,

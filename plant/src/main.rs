@@ -132,6 +132,12 @@ enum Command {
         /// build it: cd controller/firmware && cargo build --release].
         #[arg(long, value_name = "FILE")]
         firmware: Option<PathBuf>,
+        /// Paced, --link qemu or serial: the MCU keeps the period itself (SysTick: it steps
+        /// half a period after each state is due, on the newest state it has) instead of
+        /// answering each state when it comes. Under QEMU its clock is the emulated one,
+        /// which drifts from the wall clock (missed deadlines show it).
+        #[arg(long)]
+        mcu_clock: bool,
         /// Fault injection for tests (--link qemu or serial): flip a bit in every N-th frame
         /// each way.
         #[arg(long, hide = true, value_name = "N")]
@@ -337,6 +343,7 @@ fn run(cli: Cli) -> Result<(), PlantError> {
             link,
             firmware,
             inject_bit_flips,
+            mcu_clock,
             mode,
             rate_scale,
             spawn_controller,
@@ -400,6 +407,17 @@ fn run(cli: Cli) -> Result<(), PlantError> {
                     "--rate-scale must be in [0.001, 10000], got {rate_scale:?}"
                 )));
             }
+            if mcu_clock && !(qemu && matches!(mode, ModeArg::Paced)) {
+                return Err(PlantError::usage(
+                    "--mcu-clock goes with --mode paced and --link qemu or serial:PATH",
+                ));
+            }
+            let period = sc.ts / rate_scale;
+            if mcu_clock && !(1e-3..=1.3).contains(&period) {
+                return Err(PlantError::usage(format!(
+                    "--mcu-clock: the firmware keeps a period of 1 ms to 1.3 s (SysTick), and ts / --rate-scale is {period:.3e} s"
+                )));
+            }
             if sc.ts / rate_scale < 1e-5 {
                 return Err(PlantError::usage(format!(
                     "--rate-scale {rate_scale} makes a period of {:.3e} s: at least 10 us",
@@ -428,6 +446,7 @@ fn run(cli: Cli) -> Result<(), PlantError> {
             let opts = HilOptions {
                 link,
                 inject_bit_flips,
+                mcu_clock,
                 method: controller,
                 mode: match mode {
                     ModeArg::Lockstep => HilMode::Lockstep,

@@ -210,6 +210,7 @@ impl ConfigMsg {
             heading: self.heading,
             surge: self.surge,
             qp_max_iter: self.qp_max_iter,
+            period_ns: 0,
         })
     }
 }

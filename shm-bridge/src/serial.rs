@@ -64,11 +64,13 @@ fn failed(what: &str, e: std::io::Error) -> LinkError {
 }
 
 impl<S: ByteStream> SerialPlant<S> {
-    /// A link over `stream` serving the run of configuration `cfg`.
-    pub fn new(stream: S, cfg: &ConfigMsg) -> Result<Self, LinkError> {
-        let wire_cfg = cfg
+    /// A link over `stream` serving the run of configuration `cfg`; `period`: the node
+    /// keeps this period itself (a paced run), else it answers each state at once.
+    pub fn new(stream: S, cfg: &ConfigMsg, period: Option<Duration>) -> Result<Self, LinkError> {
+        let mut wire_cfg = cfg
             .to_wire()
             .map_err(|f| LinkError::Invalid(format!("bad configuration field `{f}`")))?;
+        wire_cfg.period_ns = period.map_or(0, |p| p.as_nanos().clamp(1, u64::MAX as u128) as u64);
         let mut buf = vec![0u8; MAX_FRAME];
         let config = wire::encode(&Message::Config(wire_cfg), &mut buf)
             .map_err(|_| LinkError::Invalid("the configuration does not fit a frame".into()))?
@@ -274,7 +276,11 @@ pub const QEMU: &str = "qemu-system-arm";
 
 impl QemuNode {
     /// Starts QEMU on the node ELF `elf` and connects to its UART within `timeout`.
-    pub fn start(elf: &Path, timeout: Duration) -> Result<Self, LinkError> {
+    /// `realtime`: the guest's clock follows the wall clock while it sleeps (`-icount
+    /// shift=0`, for a node that keeps a period); else it runs only with the instructions
+    /// (`shift=0,sleep=off`: lockstep, as fast as QEMU goes). Instructions are counted
+    /// exactly either way.
+    pub fn start(elf: &Path, timeout: Duration, realtime: bool) -> Result<Self, LinkError> {
         let dir = std::env::temp_dir();
         let tag = format!("mbd-qemu-{}-{:08x}", std::process::id(), rand::random::<u32>());
         let socket = dir.join(format!("{tag}.sock"));
@@ -297,7 +303,7 @@ impl QemuNode {
             "-semihosting-config",
             "enable=on,target=native",
             "-icount",
-            "shift=0,sleep=off",
+            if realtime { "shift=0" } else { "shift=0,sleep=off" },
             "-kernel",
         ])
         .arg(elf)
@@ -737,7 +743,7 @@ mod tests {
 
     fn link(node: MockNode) -> SerialPlant<MockNode> {
         let c = controller::selftest::paper_config::<f64>(SurgeMethod::Mbd);
-        SerialPlant::new(node, &ConfigMsg::encode(7, ParamSet::Cs2, &c)).unwrap()
+        SerialPlant::new(node, &ConfigMsg::encode(7, ParamSet::Cs2, &c), None).unwrap()
     }
 
     fn soon() -> Instant {

@@ -441,3 +441,48 @@ fn the_serial_link_to_a_board_is_byte_identical_too() {
     assert_eq!(s["ipc"]["link"], format!("serial {pts} at 921600 baud"));
     assert_eq!(s["ipc"]["target_cost"]["unit"], "instructions");
 }
+
+#[test]
+fn paced_runs_with_the_plants_clock_or_the_mcus() {
+    let Some(elf) = node_elf("QEMU paced") else {
+        return;
+    };
+    let dir = scratch("mcu-paced");
+    let sc = scenario(&dir, "paper", 8.0);
+    for (extra, name) in [(&[][..], "plant-clock"), (&["--mcu-clock"][..], "mcu-clock")] {
+        let out = dir.join(name);
+        let mut c = Command::new(plant_bin());
+        c.args([
+            "hil",
+            "--link",
+            "qemu",
+            "--mode",
+            "paced",
+            "--rate-scale",
+            "2",
+            "--scenario",
+        ])
+        .arg(&sc)
+        .args([
+            "--controller",
+            "mbd",
+            "--firmware",
+            elf.to_str().unwrap(),
+            "--out",
+        ])
+        .arg(&out)
+        .args(extra);
+        let o = c.output().unwrap();
+        assert!(o.status.success(), "{name}: {}", text(&o));
+        let s = summary(&out);
+        let ipc = &s["ipc"];
+        assert_eq!(ipc["mode"], "paced");
+        assert_eq!(ipc["ticks"], 80);
+        assert_eq!(ipc["faults"].as_array().unwrap().len(), 0, "{name}: {ipc}");
+        // Deadline misses are what paced runs measure (load, and under --mcu-clock the
+        // emulated clock's drift); most ticks get their command.
+        let misses = ipc["deadline_misses"].as_u64().unwrap();
+        assert!(misses < 40, "{name}: {misses} of 80 ticks missed");
+        assert_eq!(ipc["target_cost"]["unit"], "instructions", "{name}");
+    }
+}

@@ -228,6 +228,11 @@ pub struct Config {
     pub surge: [f64; 4],
     /// The QP's iteration limit.
     pub qp_max_iter: u32,
+    /// 0: lockstep, the node answers each state when it comes. Otherwise the node keeps
+    /// this period itself (its timer): half a period after the first state, and every
+    /// period from then on, it steps the controller on the newest state received and sends
+    /// the command (a byte link's field; `ConfigMsg` has none).
+    pub period_ns: u64,
 }
 
 fn tuning_array<T: Real>(t: &MpcTuning<T>) -> [f64; 4] {
@@ -282,6 +287,7 @@ impl Config {
             heading: tuning_array(&c.heading),
             surge: tuning_array(&c.surge),
             qp_max_iter: c.qp.max_iter as u32,
+            period_ns: 0,
         }
     }
 
@@ -513,6 +519,7 @@ mod tests {
             heading: [1.0, 2.0, 1.0, 0.5],
             surge: [3.0, 4.0, 5.0, 0.5],
             qp_max_iter: u32::MAX,
+            period_ns: u64::MAX,
         })
     }
 
@@ -566,7 +573,7 @@ mod tests {
     fn papers_configuration_is_one_short_frame_and_decodes_as_it_was() {
         let c = controller::selftest::paper_config::<f64>(SurgeMethod::Mbd);
         let cfg = Config::encode(u64::MAX, u32::MAX, ParamSet::Cs2, &c);
-        assert_eq!(frame(&Message::Config(cfg.clone())).len(), 246);
+        assert_eq!(frame(&Message::Config(cfg.clone())).len(), 247);
         let back: ControllerConfig<f64> = cfg.decode().unwrap();
         assert_eq!(back.waypoints, c.waypoints);
         assert_eq!(back.speed, c.speed);

@@ -18,11 +18,16 @@ pub trait CostMeter {
     /// The cost in ns of the target's clock (under QEMU -icount shift=0 an instruction is
     /// a virtual ns).
     fn to_ns(&self, cost: u32) -> u64;
+    /// SysTick's reload value changed (a meter that counts on SysTick must know it).
+    fn systick_reload(&mut self, reload: u32) {
+        let _ = reload;
+    }
 }
 
 /// SysTick as a free-running 24-bit down-counter at the core clock.
 pub struct SysTickMeter {
     per_count: u32,
+    reload: u32,
 }
 
 impl SysTickMeter {
@@ -35,6 +40,7 @@ impl SysTickMeter {
         syst.enable_counter();
         SysTickMeter {
             per_count: calibrate(),
+            reload: 0x00FF_FFFF,
         }
     }
 
@@ -51,13 +57,24 @@ impl CostMeter for SysTickMeter {
         let t0 = SYST::get_current();
         let r = f();
         let t1 = SYST::get_current();
-        // A tick is far below 2^24 counts (0.67 s at 25 MHz): one wrap at most.
-        let counts = t0.wrapping_sub(t1) & 0x00FF_FFFF;
+        // One wrap at most: a tick is far below the reload (at least 12,500 counts, 500,000
+        // instructions, in a paced run; 2^24 otherwise).
+        let counts = if t1 <= t0 {
+            t0 - t1
+        } else {
+            t0 + (self.reload + 1) - t1
+        };
         (r, counts.saturating_mul(self.per_count))
     }
 
     fn to_ns(&self, cost: u32) -> u64 {
         cost as u64
+    }
+
+    /// The node's paced mode sets the reload to half its period; a measured stretch must
+    /// be shorter than reload + 1 counts.
+    fn systick_reload(&mut self, reload: u32) {
+        self.reload = reload.clamp(1, 0x00FF_FFFF);
     }
 }
 

@@ -95,17 +95,20 @@ impl Uart0 {
         Some(Uart0 { overruns: 0 })
     }
 
+    /// Makes the next byte's arrival wake WFI (clears the receive interrupt's pending state)
+    /// and says whether a byte is there already; call it last before WFI.
+    pub fn arm_wakeup(&mut self) -> bool {
+        mmio::write(INTCLEAR, INT_RX);
+        mmio::nvic(NVIC_ICPR0, UART0_RX_IRQ);
+        mmio::read(STATE) & STATE_RX_FULL != 0
+    }
+
     /// Sleeps (WFI) until a byte is there. Under QEMU this hands the host thread that
     /// delivers the socket's bytes the time a polling loop would take from it (a state
     /// frame then arrives several times faster); on silicon it saves power.
     fn wait_rx(&mut self) {
-        loop {
-            mmio::write(INTCLEAR, INT_RX);
-            mmio::nvic(NVIC_ICPR0, UART0_RX_IRQ);
-            // A byte that comes after this look pends the interrupt, and WFI returns.
-            if mmio::read(STATE) & STATE_RX_FULL != 0 {
-                return;
-            }
+        // A byte that comes after the look pends the interrupt, and WFI returns.
+        while !self.arm_wakeup() {
             cortex_m::asm::wfi();
         }
     }

@@ -3,36 +3,53 @@
 //!
 //! It waits for a run's configuration, builds the f32 `Controller` from it exactly as the
 //! host's `controller-node --precision f32` does (`wire::Config::decode`, then
-//! `PaperController::new`), answers READY, then answers each state with the command and the
-//! tick's cost measured here (instructions under QEMU `-icount shift=0`, via SysTick; cycles
-//! with the `dwt` feature on silicon). Lockstep: it answers what it is sent, when it is
-//! sent; the plant keeps the time.
+//! `PaperController::new`), answers READY, then serves the run:
+//! - lockstep (`period_ns` 0): each state is answered when it comes, with the command and the
+//!   tick's cost measured here (instructions under QEMU `-icount shift=0`, via SysTick;
+//!   cycles with the `dwt` feature on silicon);
+//! - paced (`period_ns` > 0): the MCU keeps the period itself, as a deployed controller
+//!   would. SysTick wraps every half period from the first state of the run on; at every
+//!   second wrap (half a period after each state is due, every period) the controller steps
+//!   on the newest state received and the command goes out. A state that has not come by
+//!   then is not waited for: that tick has no command (the plant counts the miss).
 //!
 //! Broken frames (CRC, framing) are answered with a NAK, on which the plant repeats its
 //! last frame; a repeated state (the plant's retry after a broken command) is answered with
 //! the same command again, not stepped twice. At the end of a run it waits for the next
-//! configuration.
+//! configuration. Between events the core sleeps in WFI (UART0's receive interrupt and
+//! SysTick's wake it; both stay masked, no handler runs).
 #![no_std]
 #![no_main]
 #![deny(unsafe_code)]
 
 use controller::{Measurement, NoClock, PaperController, Real, StepOutput};
+use cortex_m::peripheral::syst::SystClkSource;
+use cortex_m::peripheral::{SCB, SYST};
 use cortex_m_rt::entry;
 use cortex_m_semihosting::hprintln;
-use embedded_io::{Read, Write};
+use embedded_io::Write;
 use firmware::cost::CostMeter;
 #[cfg(not(feature = "dwt"))]
 use firmware::cost::SysTickMeter;
 use firmware::uart::Uart0;
-use wire::{Command, Decoder, Message, State, MAX_FRAME, STATE_END};
+use wire::{Command, Config, Decoder, Message, State, MAX_FRAME, STATE_END};
 
 /// The UART's baud rate (QEMU's socket ignores it; a board's cable does not).
 const BAUD: u32 = 115_200;
 
-/// The core clock with feature `dwt` (cycles to ns for `step_ns`): a porter sets the
-/// board's (here an STM32F407 at 168 MHz).
+/// The core clock with feature `dwt` (cycles to ns for `step_ns`, SysTick's rate for the
+/// paced mode): a porter sets the board's (here an STM32F407 at 168 MHz).
 #[cfg(feature = "dwt")]
 const CORE_HZ: u32 = 168_000_000;
+
+/// SysTick's clock: the core clock; 25 MHz on QEMU's mps2-an386.
+#[cfg(not(feature = "dwt"))]
+const SYSTICK_HZ: u64 = 25_000_000;
+#[cfg(feature = "dwt")]
+const SYSTICK_HZ: u64 = CORE_HZ as u64;
+
+/// SysTick's free-running reload (lockstep, and the cost meter's calibration).
+const FREE_RELOAD: u32 = 0x00FF_FFFF;
 
 /// The answer last sent, to send again when the plant asks (a NAK, a repeated state).
 struct LastFrame {
@@ -59,6 +76,178 @@ impl LastFrame {
 struct Run {
     id: u64,
     last_seq: Option<u64>,
+    /// Paced: SysTick counts in half a period.
+    half_period: Option<u32>,
+    /// Paced: SysTick runs (from the first state on), and its wraps so far.
+    pacing: bool,
+    wraps: u64,
+    /// Paced: the newest state not answered yet.
+    pending: Option<State>,
+}
+
+/// The node: its UART, its controller, its run.
+struct Node<M: CostMeter> {
+    uart: Uart0,
+    syst: SYST,
+    meter: M,
+    slot: &'static mut Option<PaperController<f32>>,
+    last: LastFrame,
+    run: Option<Run>,
+    bad_frames: u32,
+}
+
+impl<M: CostMeter> Node<M> {
+    fn paced(&self) -> bool {
+        self.run.as_ref().is_some_and(|r| r.pacing)
+    }
+
+    fn send(&mut self, m: &Message) {
+        self.last.send(&mut self.uart, m);
+    }
+
+    fn on_frame(&mut self, msg: Message) {
+        match msg {
+            Message::Nak => self.last.resend(&mut self.uart),
+            Message::Command(_) => {}
+            Message::Config(cfg) => self.on_config(&cfg),
+            Message::State(s) => self.on_state(s),
+        }
+    }
+
+    fn on_config(&mut self, cfg: &Config) {
+        if self.run.as_ref().is_some_and(|r| r.id == cfg.run_id) {
+            // The plant offered it again: the handshake again.
+            self.send(&Message::Command(Command::ready(cfg.run_id, 32)));
+            return;
+        }
+        // A new run (the previous one's controller goes).
+        self.end_run();
+        *self.slot = None;
+        let half_period = match cfg.period_ns {
+            0 => Ok(None),
+            ns => {
+                let counts = ns as u128 * SYSTICK_HZ as u128 / 2_000_000_000;
+                // A tick's stretch must fit one reload (12,500 counts: at least 1 ms).
+                if (12_500..=FREE_RELOAD as u128 + 1).contains(&counts) {
+                    Ok(Some(counts as u32))
+                } else {
+                    Err(ns)
+                }
+            }
+        };
+        let built = cfg
+            .decode::<f32>()
+            .ok()
+            .and_then(|c| PaperController::<f32>::new(c).ok());
+        let answer = match (built, half_period) {
+            (Some(c), Ok(half_period)) => {
+                *self.slot = Some(c);
+                self.run = Some(Run {
+                    id: cfg.run_id,
+                    last_seq: None,
+                    half_period,
+                    pacing: false,
+                    wraps: 0,
+                    pending: None,
+                });
+                hprintln!(
+                    "mbd node: serving run {:016x} ({}, {})",
+                    cfg.run_id,
+                    if cfg.method == 1 { "MBD" } else { "SMPC" },
+                    if half_period.is_some() {
+                        "paced by SysTick"
+                    } else {
+                        "lockstep"
+                    }
+                );
+                Command::ready(cfg.run_id, 32)
+            }
+            (_, Err(ns)) => {
+                hprintln!(
+                    "mbd node: run {:016x}: a period of {} ns is beyond SysTick (1 ms to 2 x 2^24 counts)",
+                    cfg.run_id,
+                    ns
+                );
+                Command::refused(cfg.run_id, 32)
+            }
+            (None, _) => {
+                hprintln!(
+                    "mbd node: run {:016x}: its configuration builds no f32 controller",
+                    cfg.run_id
+                );
+                Command::refused(cfg.run_id, 32)
+            }
+        };
+        self.send(&Message::Command(answer));
+    }
+
+    fn on_state(&mut self, s: State) {
+        let Some(r) = self.run.as_mut().filter(|r| r.id == s.run_id) else {
+            return; // another run's, or no run yet
+        };
+        if s.status == STATE_END {
+            hprintln!(
+                "mbd node: run {:016x} ended ({} broken frames received)",
+                s.run_id,
+                self.bad_frames
+            );
+            self.end_run();
+            return;
+        }
+        match r.last_seq {
+            Some(l) if s.seq == l => self.last.resend(&mut self.uart), // the plant's retry
+            Some(l) if s.seq < l => {}                                 // older than answered
+            _ => match r.half_period {
+                None => self.answer(s),
+                Some(half) => {
+                    if r.pending.is_none_or(|p| p.seq < s.seq) {
+                        r.pending = Some(s);
+                    }
+                    if !r.pacing {
+                        // The period starts with the first state: SysTick every half
+                        // period, a step at every second wrap.
+                        r.pacing = true;
+                        r.wraps = 0;
+                        self.syst.set_reload(half - 1);
+                        self.syst.clear_current();
+                        self.meter.systick_reload(half - 1);
+                        self.syst.enable_interrupt();
+                    }
+                }
+            },
+        }
+    }
+
+    /// A SysTick wrap in a paced run: every second one is a tick of the controller.
+    fn on_wrap(&mut self) {
+        let Some(r) = self.run.as_mut() else { return };
+        r.wraps += 1;
+        if r.wraps % 2 == 1 {
+            if let Some(s) = r.pending.take() {
+                self.answer(s);
+            }
+        }
+    }
+
+    /// Steps the controller on `s` and sends the command.
+    fn answer(&mut self, s: State) {
+        let (Some(r), Some(ctl)) = (self.run.as_mut(), self.slot.as_mut()) else {
+            return;
+        };
+        let cmd = step(ctl, r.id, &s, &mut self.meter);
+        r.last_seq = Some(s.seq);
+        self.send(&Message::Command(cmd));
+    }
+
+    fn end_run(&mut self) {
+        if self.run.take().is_some_and(|r| r.pacing) {
+            self.syst.disable_interrupt();
+            self.syst.set_reload(FREE_RELOAD);
+            self.syst.clear_current();
+            self.meter.systick_reload(FREE_RELOAD);
+            SCB::clear_pendst();
+        }
+    }
 }
 
 #[entry]
@@ -67,10 +256,16 @@ fn main() -> ! {
         halt("no core peripherals")
     };
     #[cfg(not(feature = "dwt"))]
-    let mut meter = SysTickMeter::start(&mut cp.SYST);
+    let meter = SysTickMeter::start(&mut cp.SYST);
     #[cfg(feature = "dwt")]
-    let mut meter = firmware::cost::DwtMeter::start(&mut cp.DCB, &mut cp.DWT, CORE_HZ);
-    let Some(mut uart) = Uart0::take(BAUD) else {
+    let meter = {
+        cp.SYST.set_clock_source(SystClkSource::Core);
+        cp.SYST.set_reload(FREE_RELOAD);
+        cp.SYST.clear_current();
+        cp.SYST.enable_counter();
+        firmware::cost::DwtMeter::start(&mut cp.DCB, &mut cp.DWT, CORE_HZ)
+    };
+    let Some(uart) = Uart0::take(BAUD) else {
         halt("UART0 taken")
     };
     // The controller (~31 KB) lives in a static, never on the stack during a tick.
@@ -84,93 +279,50 @@ fn main() -> ! {
     );
     #[cfg(feature = "dwt")]
     hprintln!("mbd node: f32 controller on UART0 (DWT cycles); waiting for a configuration");
-    let mut decoder = Decoder::<MAX_FRAME>::new();
-    let mut last = LastFrame {
-        buf: [0; 128],
-        len: 0,
+    let mut syst = cp.SYST;
+    syst.set_clock_source(SystClkSource::Core);
+    let mut node = Node {
+        uart,
+        syst,
+        meter,
+        slot,
+        last: LastFrame {
+            buf: [0; 128],
+            len: 0,
+        },
+        run: None,
+        bad_frames: 0,
     };
-    let mut run: Option<Run> = None;
-    let mut bad_frames: u32 = 0;
-    let mut byte = [0u8; 1];
+    let mut decoder = Decoder::<MAX_FRAME>::new();
     loop {
-        let Ok(1) = uart.read(&mut byte) else {
+        if let Some(b) = node.uart.try_read_byte() {
+            match decoder.feed(b) {
+                None => {}
+                Some(Ok(m)) => node.on_frame(m),
+                Some(Err(_)) => {
+                    node.bad_frames = node.bad_frames.wrapping_add(1);
+                    node.send(&Message::Nak);
+                }
+            }
             continue;
-        };
-        let Some(frame) = decoder.feed(byte[0]) else {
-            continue;
-        };
-        let msg = match frame {
-            Ok(m) => m,
-            Err(_) => {
-                bad_frames = bad_frames.wrapping_add(1);
-                last.send(&mut uart, &Message::Nak);
-                continue;
-            }
-        };
-        match msg {
-            Message::Nak => last.resend(&mut uart),
-            Message::Command(_) => {}
-            Message::Config(cfg) => {
-                if run.as_ref().is_some_and(|r| r.id == cfg.run_id) {
-                    // The plant offered it again: the handshake again.
-                    last.send(&mut uart, &Message::Command(Command::ready(cfg.run_id, 32)));
-                    continue;
-                }
-                // A new run (the previous one's controller goes).
-                run = None;
-                *slot = None;
-                let built = cfg
-                    .decode::<f32>()
-                    .ok()
-                    .and_then(|c| PaperController::<f32>::new(c).ok());
-                let answer = match built {
-                    Some(c) => {
-                        *slot = Some(c);
-                        run = Some(Run {
-                            id: cfg.run_id,
-                            last_seq: None,
-                        });
-                        hprintln!(
-                            "mbd node: serving run {:016x} ({})",
-                            cfg.run_id,
-                            if cfg.method == 1 { "MBD" } else { "SMPC" }
-                        );
-                        Command::ready(cfg.run_id, 32)
-                    }
-                    None => {
-                        hprintln!(
-                            "mbd node: run {:016x}: its configuration builds no f32 controller",
-                            cfg.run_id
-                        );
-                        Command::refused(cfg.run_id, 32)
-                    }
-                };
-                last.send(&mut uart, &Message::Command(answer));
-            }
-            Message::State(s) => {
-                let (Some(r), Some(ctl)) = (run.as_mut().filter(|r| r.id == s.run_id), slot.as_mut()) else {
-                    continue; // another run's, or no run yet
-                };
-                if s.status == STATE_END {
-                    hprintln!(
-                        "mbd node: run {:016x} ended ({} broken frames received)",
-                        s.run_id,
-                        bad_frames
-                    );
-                    run = None;
-                    continue;
-                }
-                match r.last_seq {
-                    Some(l) if s.seq == l => last.resend(&mut uart), // the plant's retry
-                    Some(l) if s.seq < l => {}                       // older than answered
-                    _ => {
-                        let cmd = step(ctl, r.id, &s, &mut meter);
-                        r.last_seq = Some(s.seq);
-                        last.send(&mut uart, &Message::Command(cmd));
-                    }
-                }
-            }
         }
+        if node.paced() && node.syst.has_wrapped() {
+            node.on_wrap();
+            continue;
+        }
+        // Sleep until a byte or a wrap: each pends its (masked) interrupt, which wakes WFI;
+        // what came after these looks pends it still.
+        if node.paced() {
+            SCB::clear_pendst();
+        }
+        if node.uart.arm_wakeup() {
+            continue;
+        }
+        if node.paced() && node.syst.has_wrapped() {
+            node.on_wrap();
+            continue;
+        }
+        cortex_m::asm::wfi();
     }
 }
 
