@@ -105,6 +105,16 @@ pub mod hil {
     use std::path::{Path, PathBuf};
     use std::process::{Child, Command, Output, Stdio};
 
+    /// Sends `sig` (STOP, CONT, INT, TERM, KILL...) to a child with kill(1).
+    pub fn signal(child: &Child, sig: &str) {
+        let ok = Command::new("kill")
+            .args([&format!("-{sig}"), &child.id().to_string()])
+            .status()
+            .unwrap()
+            .success();
+        assert!(ok, "kill -{sig}");
+    }
+
     pub fn node_bin() -> &'static Path {
         bin("shm-bridge", "controller-node")
     }

@@ -4,10 +4,10 @@
 //! defect before the fix (silent corruption, lost rows, exit 1 or 101).
 
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::Duration;
 use tests::hil::{
-    builtin_toml, node_bin, rows, run, service, short_scenario, simulate, start_node, summary, text,
+    builtin_toml, node_bin, rows, run, service, short_scenario, signal, simulate, start_node, summary, text,
 };
 use tests::{plant_bin, scratch};
 
@@ -23,15 +23,6 @@ fn hil(args: &[&str]) -> Command {
 
 fn same_file(a: &Path, b: &Path) -> bool {
     std::fs::read(a).unwrap() == std::fs::read(b).unwrap()
-}
-
-fn signal(child: &Child, sig: &str) {
-    let ok = Command::new("kill")
-        .args([&format!("-{sig}"), &child.id().to_string()])
-        .status()
-        .unwrap()
-        .success();
-    assert!(ok, "kill -{sig}");
 }
 
 #[test]

@@ -3,19 +3,10 @@
 //! loads the machine's cores while it runs (in hard_loop.rs, beside 16 tests with their own
 //! processes on a 2-core machine, it counted 375 misses for a 100-tick pause once).
 
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::Duration;
-use tests::hil::{node_bin, summary, text};
+use tests::hil::{node_bin, signal, summary, text};
 use tests::{plant_bin, scratch};
-
-fn signal(child: &Child, sig: &str) {
-    let ok = Command::new("kill")
-        .args([&format!("-{sig}"), &child.id().to_string()])
-        .status()
-        .unwrap()
-        .success();
-    assert!(ok, "kill -{sig}");
-}
 
 /// A paused plant (SIGSTOP for 1 s of a paced 100 Hz run) misses the ticks of its pause: the
 /// deadlines passed while it was stopped.
