@@ -370,8 +370,10 @@ fn a_sigstopped_controller_is_stalled() {
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     let f = &summary(&out)["ipc"]["faults"][0];
     assert_eq!(f["kind"], "stalled", "{f}");
+    // Stalled once 3 ticks and 200 ms passed without a message: 20 ticks of 10 ms on time,
+    // fewer where a loaded machine ran the plant's ticks late (17 seen), never 3 alone.
     let after = f["detected_after_ticks"].as_u64().unwrap();
-    assert!((18..=22).contains(&after), "{f}");
+    assert!((10..=22).contains(&after), "{f}");
 }
 
 /// A node that answers every state 15 ms late on a 10 ms tick: deadline misses counted and

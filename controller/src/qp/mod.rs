@@ -127,6 +127,13 @@ pub struct QpSettings<T> {
     pub pivot_tol: T,
     /// Zero-length dual steps in a row after which the entering rule turns to Bland's.
     pub bland_after: u16,
+    /// Constraints taken into the working set per full step: the most violated one, then,
+    /// at the same iterate, the next most violated, up to this many (each with multiplier
+    /// 0; the next dual step drops any that should not stay). Where many constraints become
+    /// active at once, at a turn's onset, this saves the multiplier solve and the primal
+    /// update between them; each is still one working-set change, counted against
+    /// `max_iter`. 1 is the textbook method. Under Bland's rule one at a time.
+    pub adds_per_step: u16,
 }
 
 impl<T: Real> Default for QpSettings<T> {
@@ -138,6 +145,7 @@ impl<T: Real> Default for QpSettings<T> {
             dual_tol: sqrt_eps * T::of(1e-2),
             pivot_tol: T::EPS * T::of(1e3),
             bland_after: 8,
+            adds_per_step: 4,
         }
     }
 }

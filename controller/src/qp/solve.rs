@@ -60,12 +60,16 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             }
             // else full, and the most violated constraint enters (none: the iterate is optimal).
             self.full_step();
+            degeneracy.full_step();
             let bland = degeneracy.bland(self.settings.bland_after);
             let Some((id, sign)) = self.entering_constraint(bland) else {
                 break QpStatus::Optimal;
             };
             info.iterations += 1;
             if let Err(status) = self.add_constraint(id, sign, &mut degeneracy) {
+                break status;
+            }
+            if let Err(status) = self.add_more(bland, budget, &mut info, &mut degeneracy) {
                 break status;
             }
         };
@@ -247,6 +251,42 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             next = self.most_violated(bland);
         }
         next
+    }
+
+    /// After the most violated constraint entered: the next most violated at the same
+    /// iterate, up to `adds_per_step` in all, within the budget (none under Bland's rule).
+    #[inline(always)]
+    fn add_more(
+        &mut self,
+        bland: bool,
+        budget: u16,
+        info: &mut QpInfo,
+        degeneracy: &mut Degeneracy,
+    ) -> Result<(), QpStatus> {
+        if bland {
+            return Ok(());
+        }
+        for _ in 1..self.settings.adds_per_step {
+            if info.iterations >= budget {
+                break;
+            }
+            // Ids from 64 on are not tracked as extras (`Degeneracy::extras`): one at a time.
+            let Some((id, sign)) = self.most_violated(false).filter(|(id, _)| *id < 64) else {
+                break;
+            };
+            info.iterations += 1;
+            degeneracy.entered_extra(id);
+            match self.add_to_working_set(id, sign) {
+                AddOutcome::Added => {}
+                AddOutcome::Satisfied => {
+                    self.unskip(id);
+                    break;
+                }
+                AddOutcome::Exchanged(zero_step) => degeneracy.exchanged(zero_step),
+                AddOutcome::Infeasible => return Err(QpStatus::Infeasible),
+            }
+        }
+        Ok(())
     }
 
     /// Adds a constraint to the working set (exchanging it against members if it is

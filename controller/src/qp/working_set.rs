@@ -25,6 +25,13 @@ pub(super) struct Degeneracy {
     run: u16,
     /// The constraint the last step added (`None` after a step that removed one).
     last_added: Option<ConstraintId>,
+    /// Constraints (ids below 64) taken in beside the most violated one since the last full
+    /// step (`QpSettings::adds_per_step`): one of them leaving at a zero-length step is the
+    /// dual step correcting a guess, not degeneracy and not a rounding bounce.
+    extras: u64,
+    /// Extras were taken in since the last full step: the first constraint's leaving at a
+    /// zero-length step may be the dual step's doing, not a rounding bounce.
+    with_extras: bool,
 }
 
 impl Degeneracy {
@@ -38,6 +45,18 @@ impl Degeneracy {
         self.last_added = Some(id);
     }
 
+    /// Constraint `id` entered beside the most violated one (see `extras`).
+    pub(super) fn entered_extra(&mut self, id: ConstraintId) {
+        self.extras |= 1u64 << id;
+        self.with_extras = true;
+    }
+
+    /// A full step: the extras taken in before it stayed.
+    pub(super) fn full_step(&mut self) {
+        self.extras = 0;
+        self.with_extras = false;
+    }
+
     /// An add exchanged out dependent members, by a zero-length step if `zero_step`.
     pub(super) fn exchanged(&mut self, zero_step: bool) {
         if zero_step {
@@ -48,7 +67,14 @@ impl Degeneracy {
     /// A partial dual step removed member `removed`, a zero-length one if `zero_step`.
     /// Returns whether that member was the constraint just added, leaving again at once.
     pub(super) fn removed(&mut self, removed: ConstraintId, zero_step: bool) -> bool {
-        let bounced = zero_step && Some(removed) == self.last_added;
+        let bit = 1u64.checked_shl(u32::from(removed)).unwrap_or(0);
+        if self.extras & bit != 0 {
+            self.extras &= !bit;
+            if zero_step {
+                return false;
+            }
+        }
+        let bounced = zero_step && Some(removed) == self.last_added && !self.with_extras;
         self.last_added = None;
         if zero_step {
             self.run = self.run.saturating_add(1);
@@ -73,6 +99,16 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             self.skip_bound[id] = true;
         } else if let Some(f) = self.skip_row.get_mut(id - N) {
             *f = true;
+        }
+    }
+
+    /// Constraint id is a candidate again.
+    pub(super) fn unskip(&mut self, id: ConstraintId) {
+        let id = id as usize;
+        if id < N {
+            self.skip_bound[id] = false;
+        } else if let Some(f) = self.skip_row.get_mut(id - N) {
+            *f = false;
         }
     }
 
