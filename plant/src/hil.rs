@@ -48,6 +48,9 @@ const LIVENESS_SLICE: Duration = Duration::from_millis(20);
 /// before the safe command.
 const FAULT_WAIT: Duration = Duration::from_millis(100);
 
+/// How long QEMU may take to open its UART's socket.
+const QEMU_START_TIMEOUT: Duration = Duration::from_secs(10);
+
 /// lockstep or paced.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum HilMode {
@@ -515,7 +518,8 @@ pub struct IpcSummary {
 pub struct TargetCostSummary {
     /// `"instructions"` or `"cycles"`.
     pub unit: String,
-    /// Over the ticks whose command was applied (histogram lower edges, as round_trip_ns).
+    /// Over the commands that count for their tick (paced: sent in time), histogram lower
+    /// edges as in round_trip_ns.
     pub p50: u64,
     pub p99: u64,
     /// Exact.
@@ -1081,7 +1085,9 @@ pub fn run_hil(
     match &opts.link {
         LinkSpec::Iceoryx => run_iceoryx(run, &cfg_msg),
         LinkSpec::Qemu { firmware } => {
-            let node = QemuNode::start(firmware, opts.connect_timeout, opts.mcu_clock).map_err(link_error)?;
+            // QEMU's start (its UART socket) has a time of its own; --connect-timeout is the
+            // node's handshake after it.
+            let node = QemuNode::start(firmware, QEMU_START_TIMEOUT, opts.mcu_clock).map_err(link_error)?;
             let service = node.socket().display().to_string();
             match opts.inject_bit_flips {
                 Some(n) => serial(run, BitFlipper::new(node, n), &cfg_msg, service),
