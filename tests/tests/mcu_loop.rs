@@ -479,10 +479,11 @@ fn paced_runs_with_the_plants_clock_or_the_mcus() {
         assert_eq!(ipc["mode"], "paced");
         assert_eq!(ipc["ticks"], 80);
         assert_eq!(ipc["faults"].as_array().unwrap().len(), 0, "{name}: {ipc}");
-        // Deadline misses are what paced runs measure (load, and under --mcu-clock the
-        // emulated clock's drift); most ticks get their command.
+        // Deadline misses are what paced runs measure (a loaded machine; under --mcu-clock
+        // the emulated clock's drift, which the node's resynchronization keeps within a
+        // quarter period: 13 of 80 missed before it, 0 after).
         let misses = ipc["deadline_misses"].as_u64().unwrap();
-        assert!(misses < 40, "{name}: {misses} of 80 ticks missed");
+        assert!(misses < 16, "{name}: {misses} of 80 ticks missed");
         assert_eq!(ipc["target_cost"]["unit"], "instructions", "{name}");
     }
 }

@@ -11,7 +11,9 @@
 //!   would. SysTick wraps every half period from the first state of the run on; at every
 //!   second wrap (half a period after each state is due, every period) the controller steps
 //!   on the newest state received and the command goes out. A state that has not come by
-//!   then is not waited for: that tick has no command (the plant counts the miss).
+//!   then is not waited for: that tick has no command (the plant counts the miss). A state
+//!   that comes more than a quarter period off the grid (the two clocks drifted apart)
+//!   restarts the grid at it.
 //!
 //! Broken frames (CRC, framing) are answered with a NAK, on which the plant repeats its
 //! last frame; a repeated state (the plant's retry after a broken command) is answered with
@@ -83,6 +85,16 @@ struct Run {
     wraps: u64,
     /// Paced: the newest state not answered yet.
     pending: Option<State>,
+    /// Paced: times the grid was restarted at a state (the clocks drifted apart).
+    resyncs: u32,
+}
+
+/// Restarts the paced grid now: the next wrap, half a period away, is a step.
+fn restart(syst: &mut SYST, r: &mut Run) {
+    syst.clear_current();
+    let _ = syst.has_wrapped(); // clears COUNTFLAG
+    SCB::clear_pendst();
+    r.wraps = 0;
 }
 
 /// The node: its UART, its controller, its run.
@@ -149,6 +161,7 @@ impl<M: CostMeter> Node<M> {
                     pacing: false,
                     wraps: 0,
                     pending: None,
+                    resyncs: 0,
                 });
                 hprintln!(
                     "mbd node: serving run {:016x} ({}, {})",
@@ -187,9 +200,10 @@ impl<M: CostMeter> Node<M> {
         };
         if s.status == STATE_END {
             hprintln!(
-                "mbd node: run {:016x} ended ({} broken frames received)",
+                "mbd node: run {:016x} ended ({} broken frames received, {} resynchronizations of the period)",
                 s.run_id,
-                self.bad_frames
+                self.bad_frames,
+                r.resyncs
             );
             self.end_run();
             return;
@@ -207,11 +221,25 @@ impl<M: CostMeter> Node<M> {
                         // The period starts with the first state: SysTick every half
                         // period, a step at every second wrap.
                         r.pacing = true;
-                        r.wraps = 0;
                         self.syst.set_reload(half - 1);
-                        self.syst.clear_current();
                         self.meter.systick_reload(half - 1);
                         self.syst.enable_interrupt();
+                        restart(&mut self.syst, r);
+                    } else {
+                        // Where the state came on the MCU's grid: ideally at a wrap
+                        // between two steps (its step half a period later). More than a
+                        // quarter period off either way (the two clocks drift), the grid
+                        // restarts at this state: a resynchronization, counted.
+                        let since_wrap = (half - 1).saturating_sub(SYST::get_current());
+                        let off = if r.wraps % 2 == 0 {
+                            since_wrap // after the mid-point wrap: late
+                        } else {
+                            half - since_wrap // before it: early
+                        };
+                        if off > half / 2 {
+                            restart(&mut self.syst, r);
+                            r.resyncs += 1;
+                        }
                     }
                 }
             },
@@ -295,6 +323,11 @@ fn main() -> ! {
     };
     let mut decoder = Decoder::<MAX_FRAME>::new();
     loop {
+        // A wrap first: a state that completes now is placed on the grid as it stands.
+        if node.paced() && node.syst.has_wrapped() {
+            node.on_wrap();
+            continue;
+        }
         if let Some(b) = node.uart.try_read_byte() {
             match decoder.feed(b) {
                 None => {}
@@ -304,10 +337,6 @@ fn main() -> ! {
                     node.send(&Message::Nak);
                 }
             }
-            continue;
-        }
-        if node.paced() && node.syst.has_wrapped() {
-            node.on_wrap();
             continue;
         }
         // Sleep until a byte or a wrap: each pends its (masked) interrupt, which wakes WFI;
