@@ -315,6 +315,8 @@ impl QemuNode {
         // Its own process group: a Ctrl-C at the terminal reaches the plant only, which ends
         // the run at a tick boundary and kills QEMU itself.
         std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
+        // And if the plant dies without a word (SIGKILL), the kernel kills QEMU.
+        die_with_parent(&mut cmd);
         let child = cmd.spawn().map_err(|e| {
             let _ = std::fs::remove_file(&log);
             if e.kind() == ErrorKind::NotFound {
@@ -373,6 +375,27 @@ impl QemuNode {
     /// QEMU's semihosting output so far (the node's log lines).
     pub fn log(&self) -> String {
         std::fs::read_to_string(&self.log).unwrap_or_default()
+    }
+}
+
+/// Makes the child `cmd` starts get SIGKILL when this process's thread that started it
+/// ends (the plant starts QEMU from its main thread: when the plant ends, however).
+#[allow(unsafe_code)]
+fn die_with_parent(cmd: &mut Command) {
+    let parent = rustix::process::getpid();
+    let hook = move || {
+        rustix::process::set_parent_process_death_signal(Some(rustix::process::Signal::KILL))?;
+        // The plant died between the fork and the line above: go now.
+        if rustix::process::getppid() != Some(parent) {
+            return Err(std::io::Error::other("the plant is gone"));
+        }
+        Ok(())
+    };
+    // SAFETY: the hook runs in the child between fork and exec; it makes three system calls
+    // (prctl, getppid; getpid's value is copied in), allocates nothing but on its error
+    // path after which the child only exits, and takes no lock.
+    unsafe {
+        std::os::unix::process::CommandExt::pre_exec(cmd, hook);
     }
 }
 

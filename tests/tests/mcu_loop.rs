@@ -259,6 +259,20 @@ fn a_stopped_or_failed_qemu_run_leaves_no_qemu_behind() {
     assert_eq!(o.status.code(), Some(130), "{}", text(&o));
     assert!(out.join("summary.json").is_file());
     assert!(!alive(qemu), "QEMU outlived a stopped run");
+    // The plant killed without a word (SIGKILL): the kernel kills QEMU with it.
+    let out = dir.join("sigkill");
+    let child = hil_qemu(&sc, "mbd", &out, &["--firmware", elf.to_str().unwrap()])
+        .spawn()
+        .unwrap();
+    let qemu = qemu_child(child.id());
+    wait_rows(&out, 100);
+    kill(child.id(), "KILL");
+    let _ = child.wait_with_output().unwrap();
+    let until = Instant::now() + Duration::from_secs(5);
+    while alive(qemu) {
+        assert!(Instant::now() < until, "QEMU outlived a plant killed with -9");
+        std::thread::sleep(Duration::from_millis(20));
+    }
     // An ELF that is no node (the self-test: it runs and exits, never answering).
     let selftest = elf.with_file_name("firmware");
     let o = hil_qemu(
