@@ -1,8 +1,9 @@
-//! What the firmware binaries share: the UART of QEMU's mps2-an386 ([`uart`]) and the
-//! per-tick cost meter ([`cost`]).
+//! What the firmware binaries share: the controller node ([`node`]), the UART of QEMU's
+//! mps2-an386 ([`uart`]) and the per-tick cost meter ([`cost`]).
 #![no_std]
 #![deny(unsafe_code)]
 #![deny(missing_docs)]
 
 pub mod cost;
+pub mod node;
 pub mod uart;

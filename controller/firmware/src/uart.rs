@@ -137,6 +137,16 @@ impl Uart0 {
     }
 }
 
+impl crate::node::NodeUart for Uart0 {
+    fn try_read_byte(&mut self) -> Option<u8> {
+        Uart0::try_read_byte(self)
+    }
+
+    fn arm_wakeup(&mut self) -> bool {
+        Uart0::arm_wakeup(self)
+    }
+}
+
 impl embedded_io::ErrorType for Uart0 {
     type Error = Infallible;
 }

@@ -1,40 +1,16 @@
-//! The firmware as a controller node: the plant (`plant hil --link qemu`, or a host on a
-//! serial cable) drives it over UART0 with the frames of the `wire` crate.
-//!
-//! It waits for a run's configuration, builds the f32 `Controller` from it exactly as the
-//! host's `controller-node --precision f32` does (`wire::Config::decode`, then
-//! `PaperController::new`), answers READY, then serves the run:
-//! - lockstep (`period_ns` 0): each state is answered when it comes, with the command and the
-//!   tick's cost measured here (instructions under QEMU `-icount shift=0`, via SysTick;
-//!   cycles with the `dwt` feature on silicon);
-//! - paced (`period_ns` > 0): the MCU keeps the period itself, as a deployed controller
-//!   would. SysTick wraps every half period from the first state of the run on; at every
-//!   second wrap (half a period after each state is due, every period) the controller steps
-//!   on the newest state received and the command goes out. A state that has not come by
-//!   then is not waited for: that tick has no command (the plant counts the miss). A state
-//!   that comes more than a quarter period off the grid (the two clocks drifted apart)
-//!   restarts the grid at it.
-//!
-//! Broken frames (CRC, framing) are answered with a NAK, on which the plant repeats its
-//! last frame; a repeated state (the plant's retry after a broken command) is answered with
-//! the same command again, not stepped twice. At the end of a run it waits for the next
-//! configuration. Between events the core sleeps in WFI (UART0's receive interrupt and
-//! SysTick's wake it; both stay masked, no handler runs).
+//! The firmware as a controller node on QEMU's mps2-an386 (`plant hil --link qemu`): UART0
+//! (the CMSDK APB UART), SysTick at 25 MHz, the tick's cost in instructions (QEMU
+//! `-icount shift=0`; DWT cycles with feature `dwt` on silicon), log lines over
+//! semihosting. What it does: [`firmware::node`].
 #![no_std]
 #![no_main]
 #![deny(unsafe_code)]
 
-use controller::{Measurement, NoClock, PaperController, Real, StepOutput};
-use cortex_m::peripheral::syst::SystClkSource;
-use cortex_m::peripheral::{SCB, SYST};
+use controller::PaperController;
 use cortex_m_rt::entry;
 use cortex_m_semihosting::hprintln;
-use embedded_io::Write;
-use firmware::cost::CostMeter;
-#[cfg(not(feature = "dwt"))]
-use firmware::cost::SysTickMeter;
+use firmware::node::{run, FREE_RELOAD};
 use firmware::uart::Uart0;
-use wire::{Command, Config, Decoder, Message, State, MAX_FRAME, STATE_END};
 
 /// The UART's baud rate (QEMU's socket ignores it; a board's cable does not).
 const BAUD: u32 = 115_200;
@@ -50,232 +26,8 @@ const SYSTICK_HZ: u64 = 25_000_000;
 #[cfg(feature = "dwt")]
 const SYSTICK_HZ: u64 = CORE_HZ as u64;
 
-/// SysTick's free-running reload (lockstep, and the cost meter's calibration).
-const FREE_RELOAD: u32 = 0x00FF_FFFF;
-
-/// The answer last sent, to send again when the plant asks (a NAK, a repeated state).
-struct LastFrame {
-    buf: [u8; 128],
-    len: usize,
-}
-
-impl LastFrame {
-    fn send(&mut self, uart: &mut Uart0, m: &Message) {
-        self.len = match wire::encode(m, &mut self.buf) {
-            Ok(f) => f.len(),
-            Err(_) => 0, // cannot happen: a command frame is below 100 bytes (tested in wire)
-        };
-        self.resend(uart);
-    }
-
-    fn resend(&self, uart: &mut Uart0) {
-        let _ = uart.write_all(&self.buf[..self.len]);
-        let _ = uart.flush();
-    }
-}
-
-/// The run being served (its controller is in the static slot).
-struct Run {
-    id: u64,
-    last_seq: Option<u64>,
-    /// Paced: SysTick counts in half a period.
-    half_period: Option<u32>,
-    /// Paced: SysTick runs (from the first state on), and its wraps so far.
-    pacing: bool,
-    wraps: u64,
-    /// Paced: the newest state not answered yet.
-    pending: Option<State>,
-    /// Paced: times the grid was restarted at a state (the clocks drifted apart).
-    resyncs: u32,
-}
-
-/// Restarts the paced grid now: the next wrap, half a period away, is a step.
-fn restart(syst: &mut SYST, r: &mut Run) {
-    syst.clear_current();
-    let _ = syst.has_wrapped(); // clears COUNTFLAG
-    SCB::clear_pendst();
-    r.wraps = 0;
-}
-
-/// The node: its UART, its controller, its run.
-struct Node<M: CostMeter> {
-    uart: Uart0,
-    syst: SYST,
-    meter: M,
-    slot: &'static mut Option<PaperController<f32>>,
-    last: LastFrame,
-    run: Option<Run>,
-    bad_frames: u32,
-}
-
-impl<M: CostMeter> Node<M> {
-    fn paced(&self) -> bool {
-        self.run.as_ref().is_some_and(|r| r.pacing)
-    }
-
-    fn send(&mut self, m: &Message) {
-        self.last.send(&mut self.uart, m);
-    }
-
-    fn on_frame(&mut self, msg: Message) {
-        match msg {
-            Message::Nak => self.last.resend(&mut self.uart),
-            Message::Command(_) => {}
-            Message::Config(cfg) => self.on_config(&cfg),
-            Message::State(s) => self.on_state(s),
-        }
-    }
-
-    fn on_config(&mut self, cfg: &Config) {
-        if self.run.as_ref().is_some_and(|r| r.id == cfg.run_id) {
-            // The plant offered it again: the handshake again.
-            self.send(&Message::Command(Command::ready(cfg.run_id, 32)));
-            return;
-        }
-        // A new run (the previous one's controller goes).
-        self.end_run();
-        *self.slot = None;
-        let half_period = match cfg.period_ns {
-            0 => Ok(None),
-            ns => {
-                let counts = ns as u128 * SYSTICK_HZ as u128 / 2_000_000_000;
-                // A tick's stretch must fit one reload (12,500 counts: at least 1 ms).
-                if (12_500..=FREE_RELOAD as u128 + 1).contains(&counts) {
-                    Ok(Some(counts as u32))
-                } else {
-                    Err(ns)
-                }
-            }
-        };
-        let built = cfg
-            .decode::<f32>()
-            .ok()
-            .and_then(|c| PaperController::<f32>::new(c).ok());
-        let answer = match (built, half_period) {
-            (Some(c), Ok(half_period)) => {
-                *self.slot = Some(c);
-                self.run = Some(Run {
-                    id: cfg.run_id,
-                    last_seq: None,
-                    half_period,
-                    pacing: false,
-                    wraps: 0,
-                    pending: None,
-                    resyncs: 0,
-                });
-                hprintln!(
-                    "mbd node: serving run {:016x} ({}, {})",
-                    cfg.run_id,
-                    if cfg.method == 1 { "MBD" } else { "SMPC" },
-                    if half_period.is_some() {
-                        "paced by SysTick"
-                    } else {
-                        "lockstep"
-                    }
-                );
-                Command::ready(cfg.run_id, 32)
-            }
-            (_, Err(ns)) => {
-                hprintln!(
-                    "mbd node: run {:016x}: a period of {} ns is beyond SysTick (1 ms to 2 x 2^24 counts)",
-                    cfg.run_id,
-                    ns
-                );
-                Command::refused(cfg.run_id, 32)
-            }
-            (None, _) => {
-                hprintln!(
-                    "mbd node: run {:016x}: its configuration builds no f32 controller",
-                    cfg.run_id
-                );
-                Command::refused(cfg.run_id, 32)
-            }
-        };
-        self.send(&Message::Command(answer));
-    }
-
-    fn on_state(&mut self, s: State) {
-        let Some(r) = self.run.as_mut().filter(|r| r.id == s.run_id) else {
-            return; // another run's, or no run yet
-        };
-        if s.status == STATE_END {
-            hprintln!(
-                "mbd node: run {:016x} ended ({} broken frames received, {} resynchronizations of the period)",
-                s.run_id,
-                self.bad_frames,
-                r.resyncs
-            );
-            self.end_run();
-            return;
-        }
-        match r.last_seq {
-            Some(l) if s.seq == l => self.last.resend(&mut self.uart), // the plant's retry
-            Some(l) if s.seq < l => {}                                 // older than answered
-            _ => match r.half_period {
-                None => self.answer(s),
-                Some(half) => {
-                    if r.pending.is_none_or(|p| p.seq < s.seq) {
-                        r.pending = Some(s);
-                    }
-                    if !r.pacing {
-                        // The period starts with the first state: SysTick every half
-                        // period, a step at every second wrap.
-                        r.pacing = true;
-                        self.syst.set_reload(half - 1);
-                        self.meter.systick_reload(half - 1);
-                        self.syst.enable_interrupt();
-                        restart(&mut self.syst, r);
-                    } else {
-                        // Where the state came on the MCU's grid: ideally at a wrap
-                        // between two steps (its step half a period later). More than a
-                        // quarter period off either way (the two clocks drift), the grid
-                        // restarts at this state: a resynchronization, counted.
-                        let since_wrap = (half - 1).saturating_sub(SYST::get_current());
-                        let off = if r.wraps % 2 == 0 {
-                            since_wrap // after the mid-point wrap: late
-                        } else {
-                            half - since_wrap // before it: early
-                        };
-                        if off > half / 2 {
-                            restart(&mut self.syst, r);
-                            r.resyncs += 1;
-                        }
-                    }
-                }
-            },
-        }
-    }
-
-    /// A SysTick wrap in a paced run: every second one is a tick of the controller.
-    fn on_wrap(&mut self) {
-        let Some(r) = self.run.as_mut() else { return };
-        r.wraps += 1;
-        if r.wraps % 2 == 1 {
-            if let Some(s) = r.pending.take() {
-                self.answer(s);
-            }
-        }
-    }
-
-    /// Steps the controller on `s` and sends the command.
-    fn answer(&mut self, s: State) {
-        let (Some(r), Some(ctl)) = (self.run.as_mut(), self.slot.as_mut()) else {
-            return;
-        };
-        let cmd = step(ctl, r.id, &s, &mut self.meter);
-        r.last_seq = Some(s.seq);
-        self.send(&Message::Command(cmd));
-    }
-
-    fn end_run(&mut self) {
-        if self.run.take().is_some_and(|r| r.pacing) {
-            self.syst.disable_interrupt();
-            self.syst.set_reload(FREE_RELOAD);
-            self.syst.clear_current();
-            self.meter.systick_reload(FREE_RELOAD);
-            SCB::clear_pendst();
-        }
-    }
+fn semihosting(args: core::fmt::Arguments<'_>) {
+    hprintln!("{}", args);
 }
 
 #[entry]
@@ -284,19 +36,20 @@ fn main() -> ! {
         halt("no core peripherals")
     };
     #[cfg(not(feature = "dwt"))]
-    let meter = SysTickMeter::start(&mut cp.SYST);
+    let meter = firmware::cost::SysTickMeter::start(&mut cp.SYST);
     #[cfg(feature = "dwt")]
     let meter = {
-        cp.SYST.set_clock_source(SystClkSource::Core);
+        cp.SYST
+            .set_clock_source(cortex_m::peripheral::syst::SystClkSource::Core);
         cp.SYST.set_reload(FREE_RELOAD);
         cp.SYST.clear_current();
         cp.SYST.enable_counter();
         firmware::cost::DwtMeter::start(&mut cp.DCB, &mut cp.DWT, CORE_HZ)
     };
+    let _ = FREE_RELOAD;
     let Some(uart) = Uart0::take(BAUD) else {
         halt("UART0 taken")
     };
-    // The controller (~31 KB) lives in a static, never on the stack during a tick.
     let Some(slot) = cortex_m::singleton!(: Option<PaperController<f32>> = None) else {
         halt("controller slot taken")
     };
@@ -307,65 +60,7 @@ fn main() -> ! {
     );
     #[cfg(feature = "dwt")]
     hprintln!("mbd node: f32 controller on UART0 (DWT cycles); waiting for a configuration");
-    let mut syst = cp.SYST;
-    syst.set_clock_source(SystClkSource::Core);
-    let mut node = Node {
-        uart,
-        syst,
-        meter,
-        slot,
-        last: LastFrame {
-            buf: [0; 128],
-            len: 0,
-        },
-        run: None,
-        bad_frames: 0,
-    };
-    let mut decoder = Decoder::<MAX_FRAME>::new();
-    loop {
-        // A wrap first: a state that completes now is placed on the grid as it stands.
-        if node.paced() && node.syst.has_wrapped() {
-            node.on_wrap();
-            continue;
-        }
-        if let Some(b) = node.uart.try_read_byte() {
-            match decoder.feed(b) {
-                None => {}
-                Some(Ok(m)) => node.on_frame(m),
-                Some(Err(_)) => {
-                    node.bad_frames = node.bad_frames.wrapping_add(1);
-                    node.send(&Message::Nak);
-                }
-            }
-            continue;
-        }
-        // Sleep until a byte or a wrap: each pends its (masked) interrupt, which wakes WFI;
-        // what came after these looks pends it still.
-        if node.paced() {
-            SCB::clear_pendst();
-        }
-        if node.uart.arm_wakeup() {
-            continue;
-        }
-        if node.paced() && node.syst.has_wrapped() {
-            node.on_wrap();
-            continue;
-        }
-        cortex_m::asm::wfi();
-    }
-}
-
-/// One tick: the controller on the state, the command with the tick's cost.
-fn step<M: CostMeter>(ctl: &mut PaperController<f32>, run_id: u64, s: &State, meter: &mut M) -> Command {
-    // As the host node: the measurement in the controller's float type.
-    let m = Measurement::of_state(f32::of(s.t), s.state.map(f32::of));
-    let (out, cost): (StepOutput<f32>, u32) = meter.measure(|| ctl.step(&m, &mut NoClock));
-    Command {
-        step_ns: meter.to_ns(cost),
-        cost,
-        cost_unit: M::UNIT,
-        ..Command::from_step(run_id, s.seq, s.t, &out)
-    }
+    run(uart, cp.SYST, meter, slot, SYSTICK_HZ, semihosting)
 }
 
 fn halt(why: &str) -> ! {
