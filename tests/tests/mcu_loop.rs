@@ -259,6 +259,20 @@ fn a_stopped_or_failed_qemu_run_leaves_no_qemu_behind() {
     assert_eq!(o.status.code(), Some(130), "{}", text(&o));
     assert!(out.join("summary.json").is_file());
     assert!(!alive(qemu), "QEMU outlived a stopped run");
+    // The plant killed without a word (SIGKILL): the kernel kills QEMU with it.
+    let out = dir.join("sigkill");
+    let child = hil_qemu(&sc, "mbd", &out, &["--firmware", elf.to_str().unwrap()])
+        .spawn()
+        .unwrap();
+    let qemu = qemu_child(child.id());
+    wait_rows(&out, 100);
+    kill(child.id(), "KILL");
+    let _ = child.wait_with_output().unwrap();
+    let until = Instant::now() + Duration::from_secs(5);
+    while alive(qemu) {
+        assert!(Instant::now() < until, "QEMU outlived a plant killed with -9");
+        std::thread::sleep(Duration::from_millis(20));
+    }
     // An ELF that is no node (the self-test: it runs and exits, never answering).
     let selftest = elf.with_file_name("firmware");
     let o = hil_qemu(
@@ -479,10 +493,11 @@ fn paced_runs_with_the_plants_clock_or_the_mcus() {
         assert_eq!(ipc["mode"], "paced");
         assert_eq!(ipc["ticks"], 80);
         assert_eq!(ipc["faults"].as_array().unwrap().len(), 0, "{name}: {ipc}");
-        // Deadline misses are what paced runs measure (load, and under --mcu-clock the
-        // emulated clock's drift); most ticks get their command.
+        // Deadline misses are what paced runs measure (a loaded machine; under --mcu-clock
+        // the emulated clock's drift, which the node's resynchronization keeps within a
+        // quarter period: 13 of 80 missed before it, 0 after).
         let misses = ipc["deadline_misses"].as_u64().unwrap();
-        assert!(misses < 40, "{name}: {misses} of 80 ticks missed");
+        assert!(misses < 16, "{name}: {misses} of 80 ticks missed");
         assert_eq!(ipc["target_cost"]["unit"], "instructions", "{name}");
     }
 }
