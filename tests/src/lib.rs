@@ -24,7 +24,9 @@ pub fn plant_bin() -> &'static Path {
 pub fn bin(package: &str, name: &'static str) -> &'static Path {
     static BUILT: OnceLock<std::sync::Mutex<Vec<(&'static str, &'static Path)>>> = OnceLock::new();
     let lock = BUILT.get_or_init(Default::default);
-    let mut built = lock.lock().unwrap();
+    // A build that failed in another test panicked while holding the lock: its message is
+    // that test's, and this one builds (and fails) on its own rather than on a PoisonError.
+    let mut built = lock.lock().unwrap_or_else(|e| e.into_inner());
     if let Some((_, p)) = built.iter().find(|(n, _)| *n == name) {
         return p;
     }

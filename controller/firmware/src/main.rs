@@ -44,6 +44,7 @@ fn stack_pointer() -> usize {
 
 #[entry]
 fn main() -> ! {
+    firmware::logger::init();
     let mut cp = match cortex_m::Peripherals::take() {
         Some(p) => p,
         None => fail("no core peripherals"),

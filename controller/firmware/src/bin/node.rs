@@ -32,6 +32,7 @@ fn semihosting(args: core::fmt::Arguments<'_>) {
 
 #[entry]
 fn main() -> ! {
+    firmware::logger::init();
     let Some(mut cp) = cortex_m::Peripherals::take() else {
         halt("no core peripherals")
     };
