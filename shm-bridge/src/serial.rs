@@ -198,6 +198,10 @@ impl<S: ByteStream> PlantLink for SerialPlant<S> {
         stop: &dyn Fn() -> bool,
     ) -> Result<Option<CommandMsg>, LinkError> {
         let mut buf = [0u8; 512];
+        // Past the deadline, one read that does not block before the tick is declared
+        // missed: the deadline may have passed while this process was stopped (SIGSTOP) or
+        // its wait was interrupted (SIGCONT), with the node's answer waiting in the socket.
+        let mut last_look = false;
         loop {
             if let Some(c) = self.pending.pop_front() {
                 return Ok(Some(c));
@@ -213,8 +217,12 @@ impl<S: ByteStream> PlantLink for SerialPlant<S> {
             if self.gone || stop() {
                 return Ok(None);
             }
-            let now = Instant::now();
-            let wait = deadline.saturating_duration_since(now).min(READ_SLICE);
+            let past = Instant::now() >= deadline;
+            if past && last_look {
+                return Ok(None);
+            }
+            last_look = past;
+            let wait = deadline.saturating_duration_since(Instant::now()).min(READ_SLICE);
             match self.stream.read_timeout(&mut buf, wait) {
                 Ok(n) => {
                     for &b in &buf[..n] {
@@ -231,9 +239,6 @@ impl<S: ByteStream> PlantLink for SerialPlant<S> {
                 }
                 Err(e) if is_gone(&e) => self.gone = true,
                 Err(e) => return Err(failed(&format!("read from {}", self.stream.name()), e)),
-            }
-            if self.pending.is_empty() && Instant::now() >= deadline {
-                return Ok(None);
             }
         }
     }
@@ -690,6 +695,9 @@ mod tests {
         close_after: Option<usize>,
         answers: usize,
         states_seen: usize,
+        /// Reads that return nothing first, each sleeping until the caller's timeout has
+        /// passed (a wait interrupted by SIGCONT after the process was stopped past it).
+        interrupted_reads: usize,
     }
 
     impl MockNode {
@@ -706,7 +714,12 @@ mod tests {
     }
 
     impl ByteStream for MockNode {
-        fn read_timeout(&mut self, buf: &mut [u8], _: Duration) -> std::io::Result<usize> {
+        fn read_timeout(&mut self, buf: &mut [u8], timeout: Duration) -> std::io::Result<usize> {
+            if self.interrupted_reads > 0 && !timeout.is_zero() {
+                self.interrupted_reads -= 1;
+                std::thread::sleep(timeout);
+                return Ok(0);
+            }
             if self.rx.is_empty() && self.close_after.is_some_and(|n| self.answers >= n) {
                 return Err(ErrorKind::UnexpectedEof.into());
             }
@@ -811,6 +824,19 @@ mod tests {
         );
         assert_eq!(l.target_cost(2), None, "only for the state it answered");
         assert_eq!(l.frame_counts().unwrap().dropped, 0);
+    }
+
+    #[test]
+    fn an_answer_waiting_when_a_stopped_plant_wakes_past_its_deadline_is_taken() {
+        let mut l = link(MockNode::default());
+        handshake(&mut l);
+        l.send_state(&state(4)).unwrap();
+        // The command is in the stream; the plant's blocking read returns nothing and the
+        // deadline has passed by then (the plant was stopped through it).
+        l.stream().interrupted_reads = 1;
+        let deadline = Instant::now() + Duration::from_millis(20);
+        let c = l.recv_command(deadline, &|| false).unwrap();
+        assert_eq!(c.map(|c| c.seq), Some(4), "the waiting answer, not a missed tick");
     }
 
     #[test]
