@@ -794,6 +794,17 @@ impl<'a, L: PlantLink> HilPort<'a, L> {
                 .recv_command(slice, &|| stop.requested().is_some())
                 .map_err(link_error)?
             {
+                if c.run_id == self.run_id
+                    && c.kind == COMMAND_READY
+                    && c.protocol != shm_bridge::messages::PROTOCOL
+                {
+                    return Err(PlantError::run(format!(
+                        "the controller node (pid {}) speaks protocol {} and this plant {}: it is another build; rebuild both (cargo build --release, and for --link qemu cd controller/firmware && cargo build --release)",
+                        c.node_pid,
+                        c.protocol,
+                        shm_bridge::messages::PROTOCOL
+                    )));
+                }
                 if c.run_id == self.run_id && c.kind == COMMAND_READY {
                     self.precision_bits = c.precision_bits;
                     self.monitor.heard();

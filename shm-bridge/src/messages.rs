@@ -44,6 +44,9 @@ pub const fn step_status_code(s: StepStatus) -> u32 {
 
 /// `CommandMsg::kind`: the command answering state `seq`.
 pub const COMMAND_STEP: u32 = 0;
+
+/// The protocol number a node's READY carries (see [`wire::PROTOCOL`]).
+pub use wire::PROTOCOL;
 /// `CommandMsg::kind`: the node has the run's configuration and listens for its states (the
 /// handshake; `seq` is 0 and the command fields are unused).
 pub const COMMAND_READY: u32 = 1;
@@ -85,8 +88,8 @@ pub struct CommandMsg {
     pub sent_ns: u64,
     /// The node's process id.
     pub node_pid: u32,
-    /// Zero.
-    pub _reserved: u32,
+    /// In a READY (or REFUSED): the node's [`wire::PROTOCOL`]; 0 otherwise.
+    pub protocol: u32,
 }
 
 impl CommandMsg {
@@ -113,7 +116,7 @@ impl CommandMsg {
             step_ns,
             sent_ns: 0,
             node_pid: std::process::id(),
-            _reserved: 0,
+            protocol: 0,
         }
     }
 
@@ -124,6 +127,7 @@ impl CommandMsg {
             kind: COMMAND_READY,
             precision_bits,
             node_pid: std::process::id(),
+            protocol: wire::PROTOCOL,
             ..CommandMsg::default()
         }
     }
@@ -287,7 +291,7 @@ impl CommandMsg {
             step_ns: c.step_ns,
             sent_ns,
             node_pid,
-            _reserved: 0,
+            protocol: if c.kind == COMMAND_STEP { 0 } else { c.cost },
         }
     }
 }
@@ -333,7 +337,7 @@ mod tests {
             offset_of!(CommandMsg, step_ns),
             offset_of!(CommandMsg, sent_ns),
             offset_of!(CommandMsg, node_pid),
-            offset_of!(CommandMsg, _reserved),
+            offset_of!(CommandMsg, protocol),
         ];
         assert_eq!(
             command,

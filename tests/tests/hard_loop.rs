@@ -689,6 +689,42 @@ fn a_node_that_cannot_build_the_controller_is_reported_at_once() {
     );
 }
 
+/// A node of another build (its READY names another protocol: an old controller-node beside a
+/// new plant did not count budget exits and ran the budget's scenario unbudgeted) is refused
+/// at its handshake, before any tick, naming both protocols and the rebuild.
+#[test]
+fn a_node_of_another_protocol_is_refused_at_its_handshake() {
+    let dir = scratch("hard-protocol");
+    let svc = service("protocol");
+    let old = shm_bridge::messages::PROTOCOL - 1;
+    let mut node = start_node(&svc, &["--claim-protocol", &old.to_string()]);
+    let o = run(&[
+        "hil",
+        "--scenario",
+        "paper",
+        "--controller",
+        "mbd",
+        "--mode",
+        "lockstep",
+        "--service",
+        &svc,
+        "--out",
+        dir.join("run").to_str().unwrap(),
+    ]);
+    let _ = node.kill();
+    let _ = node.wait();
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    let msg = text(&o);
+    assert!(
+        msg.contains(&format!("speaks protocol {old} and this plant {}", old + 1)) && msg.contains("rebuild"),
+        "{msg}"
+    );
+    assert!(
+        !dir.join("run").join("trajectory.csv").exists(),
+        "no run, no rows"
+    );
+}
+
 /// A run that never starts leaves an earlier run's files alone: Ctrl-C while `hil` waits for
 /// its node (was: an empty trajectory over the old one), a `simulate` refused for a bad
 /// `--dump-qp` (was: the old files deleted first).

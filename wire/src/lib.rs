@@ -137,6 +137,12 @@ pub struct Command {
     pub cost_unit: CostUnit,
 }
 
+/// What the messages mean, as a number both ends compare at the handshake (a node's READY
+/// carries it): a node and a plant built from different sources refuse each other instead of
+/// running with different meanings. 1: the first protocol; 2: status 5, `BudgetExit`, and a
+/// QP budget that the node applies. Raise it with any change of what a field means.
+pub const PROTOCOL: u32 = 2;
+
 /// The `CommandMsg::status` code of a controller status (the same codes as shm-bridge's).
 pub const fn step_status_code(s: StepStatus) -> u32 {
     match s {
@@ -180,6 +186,8 @@ impl Command {
             run_id,
             kind: COMMAND_READY,
             precision_bits,
+            // A READY carries no cost: the field names the node's protocol instead.
+            cost: PROTOCOL,
             ..Command::default()
         }
     }

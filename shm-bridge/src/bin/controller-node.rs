@@ -69,6 +69,9 @@ struct Args {
     /// Fault injection for tests: wait this long before answering each state, ms (0 to 60000).
     #[arg(long, default_value_t = 0.0)]
     delay_ms: f64,
+    /// For tests: the protocol number this node claims in its READY (an older build's).
+    #[arg(long, hide = true)]
+    claim_protocol: Option<u32>,
 }
 
 /// Why the node stopped serving, beyond a normal end.
@@ -172,7 +175,9 @@ fn serve<T: Real, L: NodeLink>(link: &mut L, args: &Args, stop: &StopFlag) -> Re
             return Err(Stop::Failed(why));
         }
     };
-    link.send_command(&CommandMsg::ready(cfg.run_id, bits))?;
+    let mut ready = CommandMsg::ready(cfg.run_id, bits);
+    ready.protocol = args.claim_protocol.unwrap_or(ready.protocol);
+    link.send_command(&ready)?;
     eprintln!(
         "controller-node: serving run {:016x} of plant pid {} ({}, f{bits})",
         cfg.run_id,
