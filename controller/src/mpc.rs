@@ -374,12 +374,7 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
         };
         if info.status == QpStatus::Optimal {
             self.plan = *self.qp.solution();
-            // The plan meets the limits to the solver's tolerance (a few ulps); the command
-            // that goes to the actuator meets them exactly.
-            let t = &self.tuning;
-            let dtau = self.plan[0].max(-t.dtau_max).min(t.dtau_max);
-            let tau = (tau_prev + dtau).max(-t.tau_max).min(t.tau_max);
-            out.dtau = tau - tau_prev;
+            out.dtau = clamped_input(tau_prev, self.plan[0], &self.tuning) - tau_prev;
         } else if info.status == QpStatus::IterationLimit {
             // The budget exit. The dual iterate meets its working set's constraints and
             // is on its way to the optimum through constraints taken in by how much they
@@ -398,10 +393,7 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
             } else {
                 T::zero()
             };
-            let t = &self.tuning;
-            let dtau = candidate.max(-t.dtau_max).min(t.dtau_max);
-            let tau = (tau_prev + dtau).max(-t.tau_max).min(t.tau_max);
-            out.dtau = tau - tau_prev;
+            out.dtau = clamped_input(tau_prev, candidate, &self.tuning) - tau_prev;
             out.fallback = true;
             self.plan.copy_within(1.., 0);
             if let Some(last) = self.plan.last_mut() {
@@ -445,14 +437,22 @@ pub fn feasible_plan<T: Real, const NU: usize>(x: &[T; NU], tau_prev: T, t: &Mpc
     let mut plan = [T::zero(); NU];
     let mut tau = tau_prev;
     for (p, xi) in plan.iter_mut().zip(x.iter()) {
-        let d = if xi.isnan() { T::zero() } else { *xi };
-        let next = (tau + d.max(-t.dtau_max).min(t.dtau_max))
-            .max(-t.tau_max)
-            .min(t.tau_max);
+        let next = clamped_input(tau, if xi.isnan() { T::zero() } else { *xi }, t);
         *p = next - tau;
         tau = next;
     }
     plan
+}
+
+/// The input after increment `d` from `tau_prev` within the limits of eq (17) / (25): the
+/// increment clamped to |dtau| <= dtau_max (17a)/(25a), then the input to |tau| <= tau_max
+/// (17b)/(25b). Every command the MPC gives passes through it: the solver's plan meets the
+/// limits only to its tolerance (a few ulps), the actuator gets them exactly.
+#[inline]
+fn clamped_input<T: Real>(tau_prev: T, d: T, t: &MpcTuning<T>) -> T {
+    (tau_prev + d.max(-t.dtau_max).min(t.dtau_max))
+        .max(-t.tau_max)
+        .min(t.tau_max)
 }
 
 /// The upper-triangular factor R of S = R'R (eq (20)), from the square root

@@ -11,10 +11,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     /// With `RowStructure::CumulativeSum`, `a` is ignored (the rows are implied) and M <= N
     /// is required. Clears the working set.
     pub fn setup(&mut self, h: &[[T; N]; N], a: &[[T; N]; M], structure: RowStructure) -> QpStatus {
-        self.ready = false;
-        self.nw = 0;
-        self.charged = 0;
-        self.structure = structure;
+        self.begin_setup(structure);
         if structure == RowStructure::CumulativeSum && M > N {
             return QpStatus::InvalidInput;
         }
@@ -36,10 +33,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     /// rotations, which in f32 keeps the accuracy that forming H = Theta'Theta + rI and
     /// factoring it would lose (its condition number is the square of the factor's).
     pub fn setup_factored(&mut self, r: &[[T; N]; N], a: &[[T; N]; M], structure: RowStructure) -> QpStatus {
-        self.ready = false;
-        self.nw = 0;
-        self.charged = 0;
-        self.structure = structure;
+        self.begin_setup(structure);
         if let Err(status) = self.store_rows(a) {
             return status;
         }
@@ -51,18 +45,11 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     /// place by `fill` (which gets a zeroed N x N matrix): no N x N temporary on the stack,
     /// which matters on a microcontroller whose stack is a few KiB.
     pub fn setup_factored_cumulative(&mut self, fill: impl FnOnce(&mut [[T; N]; N])) -> QpStatus {
-        self.ready = false;
-        self.nw = 0;
-        self.charged = 0;
-        self.structure = RowStructure::CumulativeSum;
+        self.begin_setup(RowStructure::CumulativeSum);
         if M > N {
             return QpStatus::InvalidInput;
         }
-        for (i, row) in self.a.iter_mut().enumerate() {
-            for (j, v) in row.iter_mut().enumerate() {
-                *v = if j <= i { T::one() } else { T::zero() };
-            }
-        }
+        self.cumulative_a();
         for row in self.r.iter_mut() {
             *row = [T::zero(); N];
         }
@@ -97,26 +84,34 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         status
     }
 
+    /// A new setup starts: not ready, no working set, nothing charged to the next solve.
+    fn begin_setup(&mut self, structure: RowStructure) {
+        self.ready = false;
+        self.nw = 0;
+        self.charged = 0;
+        self.structure = structure;
+    }
+
     /// Copies (or, for cumulative sums, generates) the general rows.
     fn store_rows(&mut self, a: &[[T; N]; M]) -> Result<(), QpStatus> {
+        if self.structure == RowStructure::CumulativeSum {
+            self.cumulative_a();
+            return Ok(());
+        }
+        if a.iter().flatten().any(|v| !v.is_finite()) {
+            return Err(QpStatus::InvalidInput);
+        }
+        self.a = *a;
+        Ok(())
+    }
+
+    /// The cumulative-sum rows: row i has ones in columns 0..=i.
+    fn cumulative_a(&mut self) {
         for (i, row) in self.a.iter_mut().enumerate() {
             for (j, v) in row.iter_mut().enumerate() {
-                *v = match self.structure {
-                    RowStructure::Dense => a[i][j],
-                    RowStructure::CumulativeSum => {
-                        if j <= i {
-                            T::one()
-                        } else {
-                            T::zero()
-                        }
-                    }
-                };
-                if !v.is_finite() {
-                    return Err(QpStatus::InvalidInput);
-                }
+                *v = if j <= i { T::one() } else { T::zero() };
             }
         }
-        Ok(())
     }
 
     /// From the factor R in self.r: checks, R^-1 and the normalized constraint rows.

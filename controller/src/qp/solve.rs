@@ -66,7 +66,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
                 break QpStatus::Optimal;
             };
             info.iterations += 1;
-            if let Err(status) = self.add_constraint(id, sign, &mut degeneracy) {
+            if let Err(status) = self.add_constraint(id, sign, false, &mut degeneracy) {
                 break status;
             }
             if let Err(status) = self.add_more(bland, budget, &mut info, &mut degeneracy) {
@@ -275,37 +275,35 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
                 break;
             };
             info.iterations += 1;
-            degeneracy.entered_extra(id);
-            match self.add_to_working_set(id, sign) {
-                AddOutcome::Added => {}
-                AddOutcome::Satisfied => {
-                    self.unskip(id);
-                    break;
-                }
-                AddOutcome::Exchanged(zero_step) => degeneracy.exchanged(zero_step),
-                AddOutcome::Infeasible => return Err(QpStatus::Infeasible),
+            if self.add_constraint(id, sign, true, degeneracy)? == AddOutcome::Satisfied {
+                break;
             }
         }
         Ok(())
     }
 
     /// Adds a constraint to the working set (exchanging it against members if it is
-    /// dependent on them); a dual ray with no blocking member proves the problem infeasible.
+    /// dependent on them), the most violated one or, `extra`, one beside it at the same
+    /// iterate; a dual ray with no blocking member proves the problem infeasible.
     #[inline(always)]
     fn add_constraint(
         &mut self,
         id: ConstraintId,
         sign: i8,
+        extra: bool,
         degeneracy: &mut Degeneracy,
-    ) -> Result<(), QpStatus> {
-        degeneracy.entered(id);
-        match self.add_to_working_set(id, sign) {
-            AddOutcome::Added | AddOutcome::Satisfied => Ok(()),
-            AddOutcome::Exchanged(zero_step) => {
-                degeneracy.exchanged(zero_step);
-                Ok(())
-            }
-            AddOutcome::Infeasible => Err(QpStatus::Infeasible),
+    ) -> Result<AddOutcome, QpStatus> {
+        if extra {
+            degeneracy.entered_extra(id);
+        } else {
+            degeneracy.entered(id);
         }
+        let outcome = self.add_to_working_set(id, sign, !extra);
+        match outcome {
+            AddOutcome::Exchanged(zero_step) => degeneracy.exchanged(zero_step),
+            AddOutcome::Infeasible => return Err(QpStatus::Infeasible),
+            AddOutcome::Added | AddOutcome::Satisfied => {}
+        }
+        Ok(outcome)
     }
 }

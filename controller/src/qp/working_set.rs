@@ -7,6 +7,7 @@ use super::{ActiveSetQp, ConstraintId, RowStructure};
 use crate::real::Real;
 
 /// What adding a constraint to the working set did.
+#[derive(Clone, Copy, PartialEq, Eq)]
 pub(super) enum AddOutcome {
     Added,
     /// Dependent on the working set and already satisfied given it: not added.
@@ -102,16 +103,6 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         }
     }
 
-    /// Constraint id is a candidate again.
-    pub(super) fn unskip(&mut self, id: ConstraintId) {
-        let id = id as usize;
-        if id < N {
-            self.skip_bound[id] = false;
-        } else if let Some(f) = self.skip_row.get_mut(id - N) {
-            *f = false;
-        }
-    }
-
     fn is_skipped(&self, id: usize) -> bool {
         if id < N {
             self.skip_bound[id]
@@ -185,7 +176,10 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     /// Adds constraint (id, sign) to the working set with multiplier 0, or, if its row is
     /// linearly dependent on the working set, exchanges it against the member its dual
     /// ray blocks first.
-    pub(super) fn add_to_working_set(&mut self, id: ConstraintId, sign: i8) -> AddOutcome {
+    /// `set_aside`: a constraint found satisfied given the working set active is no candidate
+    /// until the set shrinks, which is right only at an iterate where the set is active (after
+    /// a full step), not for one taken in beside another at the same iterate.
+    pub(super) fn add_to_working_set(&mut self, id: ConstraintId, sign: i8, set_aside: bool) -> AddOutcome {
         let mut exchanged = None;
         // At most N exchanges can be needed; bound the loop for safety.
         for _ in 0..=N {
@@ -212,7 +206,9 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             }
             let violation = combo - d_j;
             if violation <= self.settings.primal_tol + T::of(64.0) * T::EPS * size {
-                self.skip(id);
+                if set_aside {
+                    self.skip(id);
+                }
                 return AddOutcome::Satisfied;
             }
             // Raise lambda_j by t, lower lambda_W by t p: blocked by the first lambda_k -> 0.
