@@ -117,6 +117,18 @@ pub mod hil {
         assert!(ok, "kill -{sig}");
     }
 
+    /// `plant hil ARGS` with its output piped, to spawn (the node binary built first, for
+    /// `--spawn-controller`).
+    pub fn hil(args: &[&str]) -> Command {
+        node_bin();
+        let mut c = Command::new(plant_bin());
+        c.arg("hil")
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped());
+        c
+    }
+
     pub fn node_bin() -> &'static Path {
         bin("shm-bridge", "controller-node")
     }

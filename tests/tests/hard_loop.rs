@@ -7,19 +7,10 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::Duration;
 use tests::hil::{
-    builtin_toml, node_bin, rows, run, service, short_scenario, signal, simulate, start_node, summary, text,
+    builtin_toml, hil, node_bin, rows, run, service, short_scenario, signal, simulate, start_node, summary,
+    text,
 };
-use tests::{plant_bin, scratch};
-
-fn hil(args: &[&str]) -> Command {
-    node_bin();
-    let mut c = Command::new(plant_bin());
-    c.arg("hil")
-        .args(args)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped());
-    c
-}
+use tests::scratch;
 
 fn same_file(a: &Path, b: &Path) -> bool {
     std::fs::read(a).unwrap() == std::fs::read(b).unwrap()

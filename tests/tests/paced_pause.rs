@@ -3,10 +3,9 @@
 //! loads the machine's cores while it runs (in hard_loop.rs, beside 16 tests with their own
 //! processes on a 2-core machine, it counted 375 misses for a 100-tick pause once).
 
-use std::process::{Command, Stdio};
 use std::time::Duration;
-use tests::hil::{node_bin, signal, summary, text};
-use tests::{plant_bin, scratch};
+use tests::hil::{hil, signal, summary, text};
+use tests::scratch;
 
 /// A paused plant (SIGSTOP for 1 s of a paced 100 Hz run) misses the ticks of its pause: the
 /// deadlines passed while it was stopped.
@@ -14,21 +13,9 @@ use tests::{plant_bin, scratch};
 fn a_paused_paced_plant_counts_its_pause_as_deadline_misses() {
     let dir = scratch("hard-paced-pause");
     let out = dir.join("run");
-    node_bin();
-    let plant = Command::new(plant_bin())
-        .args([
-            "hil",
-            "--scenario",
-            "paper",
-            "--controller",
-            "mbd",
-            "--mode",
-            "paced",
-        ])
+    let plant = hil(&["--scenario", "paper", "--controller", "mbd", "--mode", "paced"])
         .args(["--rate-scale", "10", "--spawn-controller", "--out"])
         .arg(&out)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
         .spawn()
         .unwrap();
     std::thread::sleep(Duration::from_millis(1500));
