@@ -5,7 +5,8 @@
 //!
 //! - a typical tick: `paper`, MBD, tick 1000 (t = 100 s, on a straight leg);
 //! - the tick with the most heading-QP iterations over the built-in runs (both controllers);
-//! - the speed step of `paper` (tick 2000), which re-linearizes and re-factors both MPCs;
+//! - the speed step of `paper` (tick 2000), which switches both MPCs to the new operating
+//!   point (the heading's factor and QP setup prepared over the ticks before);
 //! - if the worst-case sweep's report exists (`WCET_JSON`, default `out/wcet/wcet.json`
 //!   of `cargo run --release -p benches --bin wcet -- --json out/wcet/wcet.json`): its worst
 //!   tick, its tick with the most iterations and the same without a re-linearization,
@@ -15,7 +16,7 @@
 //! exits 0). The counts are also written to `<target>/callgrind/instructions.json`.
 //!
 //! A regression gate: `cargo bench -p benches --bench instructions -- --check` counts the
-//! gated ticks ([`GATED`]: typical, turn onset, speed step, a tick preparing the step ahead) and fails when one grows by
+//! gated ticks ([`GATED`]: typical, turn onset, speed step, two ticks preparing the step ahead) and fails when one grows by
 //! more than 2 % over the figure recorded in `benches/instructions.json`; `-- --record`
 //! writes that file (a visible change in a commit). CI runs `--check`; with `CI=true` a
 //! missing valgrind is a failure, not a skip.
@@ -31,7 +32,7 @@ use std::process::Command;
 const CHILD_ENV: &str = "MBD_CALLGRIND_SPEC";
 
 /// The ticks the regression gate counts: (label, scenario, controller, tick).
-const GATED: [(&str, &str, SurgeMethod, usize); 4] = [
+const GATED: [(&str, &str, SurgeMethod, usize); 5] = [
     ("typical (straight leg)", "paper", SurgeMethod::Mbd, 1000),
     (
         "turn onset (sharp SMPC tick 144)",
@@ -40,12 +41,19 @@ const GATED: [(&str, &str, SurgeMethod, usize); 4] = [
         144,
     ),
     ("speed step (re-linearization)", "paper", SurgeMethod::Mbd, 2000),
-    // A tick that builds a slice of the next operating point's factor ahead of the step.
+    // A tick that folds a slice of rows into the next operating point's factor ahead of the
+    // step, and the heaviest of the preparing ticks, the QP setup's first stage (R^-1).
     (
         "preparing ahead (paper MBD tick 1988)",
         "paper",
         SurgeMethod::Mbd,
         1988,
+    ),
+    (
+        "preparing ahead, R^-1 (paper MBD tick 1992)",
+        "paper",
+        SurgeMethod::Mbd,
+        1992,
     ),
 ];
 

@@ -31,8 +31,8 @@ pub const MAX_HEADING: f64 = 1.0e6;
 pub const MAX_SAMPLE_GAP: f64 = 10.0;
 
 /// How many sample times before a scheduled change of the commanded speed the controller
-/// starts building the new operating point's heading model and factor (it needs
-/// 1 + ceil(NP / [`FACTOR_ROWS_PER_TICK`]) ticks: 8 for the paper's NP = 70).
+/// starts building the new operating point's heading model, factor and QP setup (it needs
+/// 1 + ceil(NP / [`FACTOR_ROWS_PER_TICK`]) + 2 ticks: 10 for the paper's NP = 70).
 pub const PREPARE_AHEAD_TICKS: usize = 16;
 
 /// Rows of Theta folded into the factor being prepared per tick (each costs about NU^2
@@ -552,10 +552,12 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
 
     /// The next change of the commanded speed after t, if it comes within
     /// [`PREPARE_AHEAD_TICKS`] sample times: its model and Hessian factor are built a slice
-    /// per tick ([`FACTOR_ROWS_PER_TICK`] rows of Theta), so the tick of the change only
-    /// sets the QP up on a finished factor instead of computing it, the largest single cost
-    /// of a tick (two thirds of the re-linearization tick's instructions). Returns whether
-    /// this tick did any of that work.
+    /// per tick ([`FACTOR_ROWS_PER_TICK`] rows of Theta), then the heading QP's setup on that
+    /// factor in two stages (R^-1 and the scales; the rows and the x-space directions), so
+    /// the tick of the change only swaps the finished setup in and re-appends the working
+    /// set (at most the budget of members, charged to the tick's solve) instead of computing
+    /// the factor and the setup, which were most of a re-linearization tick's instructions.
+    /// Returns whether this tick did any of that work.
     fn prepare_next_operating_point(&mut self, t: T) -> bool {
         let ts = self.config.ts;
         let horizon = t + ts * T::of(PREPARE_AHEAD_TICKS as f64);

@@ -38,8 +38,11 @@ impl<T: Real, const NP: usize, const NU: usize> HeadingMpc<T, NP, NU> {
             }
         }
         self.ahead_u0 = None;
-        self.u0 = u0;
-        self.mpc.adopt()
+        let status = self.mpc.adopt();
+        if status == QpStatus::Optimal {
+            self.u0 = u0;
+        }
+        status
     }
 
     /// Starts preparing the model of operating point u0 beside the one in use (eqs (13),
@@ -69,14 +72,15 @@ impl<T: Real, const NP: usize, const NU: usize> HeadingMpc<T, NP, NU> {
         QpStatus::Optimal
     }
 
-    /// Folds up to `rows` more rows into the prepared factor; true once it is complete.
+    /// The next slice of the preparation (up to `rows` rows of the factor, or a stage of the
+    /// QP setup on it); true once it is finished.
     pub fn advance(&mut self, rows: usize) -> bool {
         self.mpc.advance(rows)
     }
 
-    /// The speed being prepared ahead and whether its factor is complete.
+    /// The speed being prepared ahead and whether its preparation is finished.
     pub fn prepared(&self) -> Option<(T, bool)> {
-        self.ahead_u0.map(|u| (u, self.mpc.rows_left() == 0))
+        self.ahead_u0.map(|u| (u, self.mpc.prepared_complete()))
     }
 
     /// The operating point of the current model.

@@ -17,7 +17,7 @@
 //! acceleration) enters the state update through a gain vector e:
 //! x_{k+j+1} = Ad x_{k+j} + Bd tau_{k+j} + e w_j + d_k.
 
-use crate::qp::{ActiveSetQp, QpInfo, QpSettings, QpStatus};
+use crate::qp::{ActiveSetQp, QpInfo, QpSettings, QpSetup, QpStatus, SetupStage};
 use crate::real::{wrap_angle, Real};
 
 /// The sampled linear model of one MPC: state x (NS), scalar input tau, scalar output c'x.
@@ -117,16 +117,19 @@ pub struct IncrementalMpc<T, const NS: usize, const NP: usize, const NU: usize> 
     ahead: Ahead<T, NS, NP, NU>,
 }
 
-/// A model and its Hessian factor R, built ahead of their use: the step response at once,
-/// then the rows of Theta folded into R a slice at a time ([`IncrementalMpc::advance`]),
-/// so that the work of a change of operating point need not land on one tick.
+/// A model and its QP setup, built ahead of their use: the step response at once, then the
+/// rows of Theta folded into the Hessian factor R a slice at a time, then the QP's setup on
+/// that factor (R^-1, the normalized rows, the x-space directions) in two stages
+/// ([`IncrementalMpc::advance`]), so that the work of a change of operating point need not
+/// land on one tick.
 #[derive(Clone, Debug)]
 struct Ahead<T, const NS: usize, const NP: usize, const NU: usize> {
     model: LinearModel<T, NS>,
     tuning: MpcTuning<T>,
     step_response: [T; NP],
-    r: [[T; NU]; NU],
-    /// Rows of Theta folded into `r` so far (NP: the factor is complete).
+    /// The QP setup on the new factor; its factor R is written first.
+    setup: QpSetup<T, NU, NU>,
+    /// Rows of Theta folded into the factor so far (NP: the factor is complete).
     rows_done: usize,
 }
 
@@ -166,7 +169,7 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
                 model,
                 tuning,
                 step_response: [z; NP],
-                r: [[z; NU]; NU],
+                setup: QpSetup::new(),
                 rows_done: 0,
             },
         }
@@ -185,11 +188,10 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
         self.adopt()
     }
 
-    /// Starts building the model and factor of another operating point beside the one in
+    /// Starts building the model and QP setup of another operating point beside the one in
     /// use: the step response of `model` now (the entries of Theta in eq (18), NP products
-    /// with the NS x NS state matrix),
-    /// the factor's rows with [`advance`](Self::advance). The MPC keeps running on its
-    /// current model meanwhile.
+    /// with the NS x NS state matrix), the factor's rows and the setup on it with
+    /// [`advance`](Self::advance). The MPC keeps running on its current model meanwhile.
     pub fn prepare(&mut self, model: LinearModel<T, NS>, tuning: MpcTuning<T>) {
         let a = &mut self.ahead;
         a.model = model;
@@ -204,36 +206,57 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
             a.step_response[m] = dot(&model.c, &acc);
             x = model.propagate(&x, T::zero(), T::zero());
         }
-        hessian_factor_start(&a.tuning, &mut a.r);
+        hessian_factor_start(&a.tuning, a.setup.begin_cumulative());
         a.rows_done = 0;
     }
 
-    /// Folds up to `rows` more rows of Theta into the prepared factor (each row costs about
-    /// NU^2 multiply-adds); true once it is complete.
+    /// The next slice of the preparation: up to `rows` more rows of Theta folded into the
+    /// factor (each row costs about NU^2 multiply-adds) while any are left, else the next
+    /// stage of the QP setup on it (each about NU^3/6 multiply-adds). True once nothing is
+    /// left to do (the setup complete, or its factor refused: [`adopt`](Self::adopt) says).
     pub fn advance(&mut self, rows: usize) -> bool {
         let a = &mut self.ahead;
-        let end = (a.rows_done + rows).min(NP);
-        hessian_factor_rows(&a.step_response, &a.tuning, a.rows_done..end, &mut a.r);
-        a.rows_done = end;
-        a.rows_done == NP
+        if a.rows_done < NP {
+            let end = (a.rows_done + rows.max(1)).min(NP);
+            hessian_factor_rows(
+                &a.step_response,
+                &a.tuning,
+                a.rows_done..end,
+                a.setup.factor_mut(),
+            );
+            a.rows_done = end;
+            return false;
+        }
+        a.setup.advance() != Ok(false)
     }
 
-    /// Rows of Theta still to fold into the prepared factor.
-    pub fn rows_left(&self) -> usize {
-        NP - self.ahead.rows_done
+    /// Whether the preparation is finished (see [`advance`](Self::advance)).
+    pub fn prepared_complete(&self) -> bool {
+        self.ahead.rows_done == NP
+            && !matches!(
+                self.ahead.setup.stage(),
+                SetupStage::Factor | SetupStage::Inverted
+            )
     }
 
-    /// Switches to the prepared model (completing its factor first, if it is not), sets the
-    /// QP up on the factor, and keeps the working set (see [`configure`](Self::configure)).
+    /// Switches to the prepared model (completing its preparation first, if it is not) and
+    /// its QP setup, keeping the working set (see [`configure`](Self::configure)). If the
+    /// prepared factor is refused, the MPC is left as it was and the status says why.
     pub fn adopt(&mut self) -> QpStatus {
-        self.advance(NP);
-        let a = &self.ahead;
-        self.model = a.model;
-        self.tuning = a.tuning;
-        self.step_response = a.step_response;
-        self.configured = false;
-        let status = self.qp.setup_factored_cumulative_warm(|r| *r = a.r);
-        self.configured = status == QpStatus::Optimal;
+        // The factor's rows, then the setup's two stages: at most four calls.
+        for _ in 0..4 {
+            if self.advance(NP) {
+                break;
+            }
+        }
+        let a = &mut self.ahead;
+        let status = self.qp.adopt_setup_warm(&mut a.setup);
+        if status == QpStatus::Optimal {
+            self.model = a.model;
+            self.tuning = a.tuning;
+            self.step_response = a.step_response;
+            self.configured = true;
+        }
         status
     }
 

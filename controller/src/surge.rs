@@ -114,8 +114,11 @@ impl<T: Real, const NP: usize, const NU: usize> SurgeMpc<T, NP, NU> {
             e: [g],
             angle_state: None,
         };
-        self.u0 = u0;
-        self.mpc.configure(model, tuning)
+        let status = self.mpc.configure(model, tuning);
+        if status == QpStatus::Optimal {
+            self.u0 = u0;
+        }
+        status
     }
 
     /// The operating point of the current model.

@@ -296,9 +296,9 @@ fn a_lookahead_whose_square_underflows_is_refused() {
     );
 }
 
-/// The heading model and factor of a scheduled speed change are built ahead, a slice per
-/// tick over the ticks before it, and the change then only adopts them: the ticks that
-/// prepare are the ones just before the step, and the step's own tick re-linearizes.
+/// The heading model, factor and QP setup of a scheduled speed change are built ahead, a
+/// slice per tick over the ticks before it, and the change then only adopts them: the ticks
+/// that prepare are the ones just before the step, and the step's own tick re-linearizes.
 #[test]
 fn a_scheduled_speed_change_is_prepared_over_the_ticks_before_it() {
     use controller::controller::{FACTOR_ROWS_PER_TICK, PAPER_NP, PREPARE_AHEAD_TICKS};
@@ -315,7 +315,8 @@ fn a_scheduled_speed_change_is_prepared_over_the_ticks_before_it() {
     }
     // The step at t = 5 s is tick 50.
     assert_eq!(reconf_at, Some(50));
-    let slices = 1 + PAPER_NP.div_ceil(FACTOR_ROWS_PER_TICK);
+    // The model, the factor's slices, the setup's stages.
+    let slices = 1 + PAPER_NP.div_ceil(FACTOR_ROWS_PER_TICK) + controller::qp::QpSetup::<f64, 30, 30>::STAGES;
     assert_eq!(preparing.len(), slices, "{preparing:?}");
     assert!(
         preparing

@@ -13,7 +13,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         for j in 0..N {
             let wj = w[j];
             // Column j of R^-1: rows 0..=j, stored as row j's lower part.
-            for (o, c) in out[..=j].iter_mut().zip(self.rinv[j][..=j].iter()) {
+            for (o, c) in out[..=j].iter_mut().zip(self.setup.rinv[j][..=j].iter()) {
                 *o += *c * wj;
             }
         }
@@ -26,7 +26,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     pub(super) fn mul_rinv_t(&self, f: &[T; N], t: &mut [T; N]) {
         for i in 0..N {
             let fi = f[i];
-            for (tj, rij) in t[i..].iter_mut().zip(self.rinv[i][i..].iter()) {
+            for (tj, rij) in t[i..].iter_mut().zip(self.setup.rinv[i][i..].iter()) {
                 *tj += *rij * fi;
             }
         }

@@ -68,6 +68,8 @@ mod setup;
 mod solve;
 mod working_set;
 
+pub use setup::{QpSetup, SetupStage};
+
 // Some forms here are chosen for the code they compile to, checked with the instruction counts
 // (`cargo bench -p benches --bench instructions`) and the firmware's stack figure: the steps
 // `solve`, `setup_rows` and the factor's updates are made of, each called once, are
@@ -170,29 +172,10 @@ type ConstraintId = u16;
 #[derive(Clone, Debug)]
 pub struct ActiveSetQp<T, const N: usize, const M: usize> {
     settings: QpSettings<T>,
-    ready: bool,
-    structure: RowStructure,
-    /// The Cholesky factor R of H = R'R, upper triangular.
-    r: [[T; N]; N],
-    /// R^-1 (upper triangular) with its transpose in the lower triangle: row i holds column
-    /// i of R^-1 in 0..=i and row i of R^-1 in i..N. Both are needed contiguous: the rows are
-    /// the bound constraints in u-space, and R^-1 w is formed as a sum of columns (axpy
-    /// form, which vectorizes) instead of dot products over strided columns.
-    rinv: [[T; N]; N],
+    /// What is derived from H and the row structure once per Hessian (setup.rs).
+    setup: QpSetup<T, N, M>,
     /// The general rows A (kept for A x in the dense case).
     a: [[T; N]; M],
-    /// Rows of A R^-1, normalized to unit length.
-    mrow: [[T; N]; M],
-    /// For cumulative-sum rows: row i holds H^-1 c_i, c_i = (1, .., 1, 0, ..) with i + 1
-    /// ones (not normalized), i = 0..N. Constraint k's direction in x-space, R^-1 a_k', is
-    /// then one of these rows (general row i) or the difference of two (bound j:
-    /// H^-1 e_j = H^-1 c_j - H^-1 c_{j-1}), so x = x_unc + R^-1 u is a sum of at most
-    /// 2 |W| rows, without the triangular product with R^-1 per iteration.
-    xdir: [[T; N]; N],
-    /// 1 / |row i of R^-1|: the scale of bound i.
-    bound_scale: [T; N],
-    /// 1 / |A_i R^-1|: the scale of row i (0 for an all-zero row).
-    row_scale: [T; M],
     /// This solve's bounds.
     lb: [T; N],
     ub: [T; N],
@@ -245,15 +228,8 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         let z = T::zero();
         ActiveSetQp {
             settings,
-            ready: false,
-            structure: RowStructure::Dense,
-            r: [[z; N]; N],
-            rinv: [[z; N]; N],
+            setup: QpSetup::new(),
             a: [[z; N]; M],
-            mrow: [[z; N]; M],
-            xdir: [[z; N]; N],
-            bound_scale: [z; N],
-            row_scale: [z; M],
             lb: [z; N],
             ub: [z; N],
             lba: [z; M],
@@ -309,9 +285,9 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             let id = self.w_id[k] as usize;
             let s = T::of(self.w_sign[k] as f64);
             if id < N {
-                bounds[id] = s * self.lam[k] * self.bound_scale[id];
+                bounds[id] = s * self.lam[k] * self.setup.bound_scale[id];
             } else if let Some(r) = rows.get_mut(id - N) {
-                *r = s * self.lam[k] * self.row_scale[id - N];
+                *r = s * self.lam[k] * self.setup.row_scale[id - N];
             }
         }
     }

@@ -15,25 +15,26 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     /// frame of `solve`, which matters on a microcontroller.)
     #[inline(never)]
     pub(super) fn update_primal(&mut self) {
-        match self.structure {
+        match self.setup.structure {
             RowStructure::CumulativeSum => {
                 let mut beta = [T::zero(); N];
                 for k in 0..self.nw {
                     let id = self.w_id[k] as usize;
                     let c = self.lam[k] * T::of(self.w_sign[k] as f64);
                     if id < N {
-                        let c = c * self.bound_scale[id];
+                        let c = c * self.setup.bound_scale[id];
                         beta[id] += c;
                         if id > 0 {
                             beta[id - 1] -= c;
                         }
-                    } else if let (Some(b), Some(scale)) = (beta.get_mut(id - N), self.row_scale.get(id - N))
+                    } else if let (Some(b), Some(scale)) =
+                        (beta.get_mut(id - N), self.setup.row_scale.get(id - N))
                     {
                         *b += c * *scale;
                     }
                 }
                 self.x = self.x_unc;
-                for (b, dir) in beta.iter().zip(self.xdir.iter()) {
+                for (b, dir) in beta.iter().zip(self.setup.xdir.iter()) {
                     if *b != T::zero() {
                         for (x, d) in self.x.iter_mut().zip(dir.iter()) {
                             *x -= *b * *d;
@@ -77,7 +78,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         self.u = self.u_of_working_set();
         let mut e = [T::zero(); N];
         for i in 0..N {
-            e[i] = (self.v[i] - self.u[i]) + dot(&self.r[i][i..], &self.x[i..]);
+            e[i] = (self.v[i] - self.u[i]) + dot(&self.setup.r[i][i..], &self.x[i..]);
         }
         // Right-hand side rho_k + a_k e, with rho_k = s_k scale_k (bound_k - A_k x) the
         // residual of active constraint k.
@@ -89,12 +90,12 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
                 (
                     self.x[id],
                     if up { self.ub[id] } else { self.lb[id] },
-                    self.bound_scale[id],
+                    self.setup.bound_scale[id],
                 )
             } else {
                 let i = id - N;
                 let b = if up { self.uba[i] } else { self.lba[i] };
-                (self.row_value(i, &self.x), b, self.row_scale[i])
+                (self.row_value(i, &self.x), b, self.setup.row_scale[i])
             };
             let sign = T::of(self.w_sign[k] as f64);
             rhs[k] = sign * scale * (bound - value) + sign * self.row_dot(self.w_id[k], &e);

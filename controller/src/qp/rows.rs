@@ -9,7 +9,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     /// A x for general row i at the current primal iterate.
     #[inline]
     pub(super) fn row_value(&self, i: usize, x: &[T; N]) -> T {
-        match self.structure {
+        match self.setup.structure {
             RowStructure::CumulativeSum => x[..=i].iter().fold(T::zero(), |s, v| s + *v),
             RowStructure::Dense => self.a[i]
                 .iter()
@@ -22,14 +22,19 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     pub(super) fn rhs(&self, id: ConstraintId, sign: i8) -> T {
         let id = id as usize;
         let (value, lo, hi, scale) = if id < N {
-            (self.x_unc[id], self.lb[id], self.ub[id], self.bound_scale[id])
+            (
+                self.x_unc[id],
+                self.lb[id],
+                self.ub[id],
+                self.setup.bound_scale[id],
+            )
         } else {
             let i = id - N;
             (
                 self.row_value(i, &self.x_unc),
                 self.lba[i],
                 self.uba[i],
-                self.row_scale[i],
+                self.setup.row_scale[i],
             )
         };
         if sign > 0 {
@@ -44,9 +49,9 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     pub(super) fn row_dot(&self, id: ConstraintId, w: &[T; N]) -> T {
         let id = id as usize;
         if id < N {
-            dot(&self.rinv[id][id..], &w[id..]) * self.bound_scale[id]
+            dot(&self.setup.rinv[id][id..], &w[id..]) * self.setup.bound_scale[id]
         } else {
-            dot(&self.mrow[id - N], w)
+            dot(&self.setup.mrow[id - N], w)
         }
     }
 
@@ -56,13 +61,13 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         if id < N {
             for j in 0..N {
                 out[j] = if j >= id {
-                    self.rinv[id][j] * self.bound_scale[id]
+                    self.setup.rinv[id][j] * self.setup.bound_scale[id]
                 } else {
                     T::zero()
                 };
             }
         } else {
-            *out = self.mrow[id - N];
+            *out = self.setup.mrow[id - N];
         }
     }
 
@@ -72,12 +77,12 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     pub(super) fn sub_row(&self, id: ConstraintId, c: T, out: &mut [T; N]) {
         let id = id as usize;
         if id < N {
-            let scale = self.bound_scale[id];
-            for (o, r) in out[id..].iter_mut().zip(self.rinv[id][id..].iter()) {
+            let scale = self.setup.bound_scale[id];
+            for (o, r) in out[id..].iter_mut().zip(self.setup.rinv[id][id..].iter()) {
                 *o -= c * (*r * scale);
             }
         } else {
-            for (o, r) in out.iter_mut().zip(self.mrow[id - N].iter()) {
+            for (o, r) in out.iter_mut().zip(self.setup.mrow[id - N].iter()) {
                 *o -= c * *r;
             }
         }

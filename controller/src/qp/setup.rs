@@ -1,140 +1,167 @@
 //! What is done once per Hessian: the factor R of H = R'R, R^-1 (with its transpose), the
 //! normalized constraint rows in u-space and their scales, and for cumulative-sum rows the
-//! x-space directions H^-1 c_i.
+//! x-space directions H^-1 c_i. They live in a [`QpSetup`] of their own, so that one can be
+//! built beside the one in use, a stage per tick, and swapped in
+//! ([`ActiveSetQp::adopt_setup_warm`]): how a change of operating point keeps its work off
+//! one tick.
 
 use super::linalg::dot;
 use super::{ActiveSetQp, QpStatus, RowStructure};
 use crate::real::Real;
 
-impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
-    /// Factors H and precomputes the normalized constraint rows. Done once per Hessian.
-    /// With `RowStructure::CumulativeSum`, `a` is ignored (the rows are implied) and M <= N
-    /// is required. Clears the working set.
-    pub fn setup(&mut self, h: &[[T; N]; N], a: &[[T; N]; M], structure: RowStructure) -> QpStatus {
-        self.begin_setup(structure);
-        if structure == RowStructure::CumulativeSum && M > N {
-            return QpStatus::InvalidInput;
+/// The data a solver derives from H and the row structure, once per Hessian: the factor R
+/// of H = R'R, R^-1, the normalized rows in u-space and their scales, and the x-space
+/// directions of cumulative-sum rows.
+///
+/// [`ActiveSetQp::setup`] and its variants build it in place. A second one, built
+/// beside the solver's ([`begin_cumulative`](Self::begin_cumulative), then
+/// [`advance`](Self::advance) a stage at a time) and handed to
+/// [`ActiveSetQp::adopt_setup_warm`], moves that work off the tick that switches to it.
+#[derive(Clone, Debug)]
+pub struct QpSetup<T, const N: usize, const M: usize> {
+    /// The stages done, [`SetupStage::Done`] once the data is complete and checked.
+    pub(super) stage: SetupStage,
+    pub(super) structure: RowStructure,
+    /// The Cholesky factor R of H = R'R, upper triangular.
+    pub(super) r: [[T; N]; N],
+    /// R^-1 (upper triangular) with its transpose in the lower triangle: row i holds column
+    /// i of R^-1 in 0..=i and row i of R^-1 in i..N. Both are needed contiguous: the rows are
+    /// the bound constraints in u-space, and R^-1 w is formed as a sum of columns (axpy
+    /// form, which vectorizes) instead of dot products over strided columns.
+    pub(super) rinv: [[T; N]; N],
+    /// Rows of A R^-1, normalized to unit length.
+    pub(super) mrow: [[T; N]; M],
+    /// For cumulative-sum rows: row i holds H^-1 c_i, c_i = (1, .., 1, 0, ..) with i + 1
+    /// ones (not normalized), i = 0..N. Constraint k's direction in x-space, R^-1 a_k', is
+    /// then one of these rows (general row i) or the difference of two (bound j:
+    /// H^-1 e_j = H^-1 c_j - H^-1 c_{j-1}), so x = x_unc + R^-1 u is a sum of at most
+    /// 2 |W| rows, without the triangular product with R^-1 per iteration.
+    pub(super) xdir: [[T; N]; N],
+    /// 1 / |row i of R^-1|: the scale of bound i.
+    pub(super) bound_scale: [T; N],
+    /// 1 / |A_i R^-1|: the scale of row i (0 for an all-zero row).
+    pub(super) row_scale: [T; M],
+}
+
+/// How far a [`QpSetup`] is built.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SetupStage {
+    /// Nothing usable: the factor R is being written (or nothing was set up yet).
+    Factor,
+    /// R checked, R^-1 and the bound scales computed.
+    Inverted,
+    /// Complete: the solver can use it.
+    Done,
+    /// The factor was refused (not finite, or a diagonal entry not positive).
+    Failed(QpStatus),
+}
+
+impl<T: Real, const N: usize, const M: usize> Default for QpSetup<T, N, M> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<T: Real, const N: usize, const M: usize> QpSetup<T, N, M> {
+    /// Calls of [`advance`](Self::advance) a cumulative-sum build takes once its factor is
+    /// written.
+    pub const STAGES: usize = 2;
+
+    /// Empty (not usable until built).
+    pub fn new() -> Self {
+        let z = T::zero();
+        QpSetup {
+            stage: SetupStage::Factor,
+            structure: RowStructure::Dense,
+            r: [[z; N]; N],
+            rinv: [[z; N]; N],
+            mrow: [[z; N]; M],
+            xdir: [[z; N]; N],
+            bound_scale: [z; N],
+            row_scale: [z; M],
         }
-        if h.iter().flatten().any(|v| !v.is_finite()) {
-            return QpStatus::InvalidInput;
-        }
-        if let Err(status) = self.store_rows(a) {
-            return status;
-        }
-        let Some(r) = cholesky(h) else {
-            return QpStatus::NonConvex;
+    }
+
+    /// Starts a build for cumulative-sum rows ([`RowStructure::CumulativeSum`], M <= N
+    /// required): returns the factor R, zeroed, for the caller to write (its upper triangle;
+    /// the lower is ignored), possibly over several calls to this method's result before
+    /// the first [`advance`](Self::advance).
+    pub fn begin_cumulative(&mut self) -> &mut [[T; N]; N] {
+        self.stage = if M > N {
+            SetupStage::Failed(QpStatus::InvalidInput)
+        } else {
+            SetupStage::Factor
         };
-        self.r = r;
-        self.setup_rows()
-    }
-
-    /// Like [`setup`](Self::setup), but given the upper-triangular Cholesky factor R of
-    /// H = R'R directly. The MPCs build R from the square root of the Hessian by Givens
-    /// rotations, which in f32 keeps the accuracy that forming H = Theta'Theta + rI and
-    /// factoring it would lose (its condition number is the square of the factor's).
-    pub fn setup_factored(&mut self, r: &[[T; N]; N], a: &[[T; N]; M], structure: RowStructure) -> QpStatus {
-        self.begin_setup(structure);
-        if let Err(status) = self.store_rows(a) {
-            return status;
-        }
-        self.r = *r;
-        self.setup_rows()
-    }
-
-    /// [`setup_factored`](Self::setup_factored) for cumulative-sum rows, with R written in
-    /// place by `fill` (which gets a zeroed N x N matrix): no N x N temporary on the stack,
-    /// which matters on a microcontroller whose stack is a few KiB.
-    pub fn setup_factored_cumulative(&mut self, fill: impl FnOnce(&mut [[T; N]; N])) -> QpStatus {
-        self.begin_setup(RowStructure::CumulativeSum);
-        if M > N {
-            return QpStatus::InvalidInput;
-        }
-        self.cumulative_a();
+        self.structure = RowStructure::CumulativeSum;
         for row in self.r.iter_mut() {
             *row = [T::zero(); N];
         }
-        fill(&mut self.r);
-        self.setup_rows()
+        &mut self.r
     }
 
-    /// [`setup_factored_cumulative`](Self::setup_factored_cumulative) that keeps the working
-    /// set: the factor of its Gram matrix is rebuilt for the new rows (one row per member, in
-    /// the old order; a member that became dependent on the ones before it is left out), and
-    /// the multipliers start at zero (the old ones belong to the old rows' normalization).
-    /// The first solve after a change of operating point then starts from the last tick's
-    /// active set instead of the empty one; over the re-linearization ticks of the worst-case
-    /// sweep (heading QP) that takes far fewer working-set changes in all than a start from
-    /// the empty set, and fewer than keeping the old multipliers.
-    pub fn setup_factored_cumulative_warm(&mut self, fill: impl FnOnce(&mut [[T; N]; N])) -> QpStatus {
-        let (n, ids, signs) = (self.nw, self.w_id, self.w_sign);
-        let status = self.setup_factored_cumulative(fill);
-        if status != QpStatus::Optimal {
-            return status;
-        }
-        // Re-appending a member costs what a working-set change does: at most the budget of
-        // them (the first taken in; a solve adds back any other it needs), and they count
-        // against the next solve's budget, so the re-linearization tick's factor updates
-        // stay within it too.
-        let keep = n.min(usize::from(self.settings.max_iter));
-        for k in 0..keep {
-            self.try_append(ids[k], signs[k], T::zero());
-        }
-        self.charged = keep as u16;
-        self.fwd_len = 0;
-        status
+    /// The factor being written since [`begin_cumulative`](Self::begin_cumulative) (for a
+    /// caller that writes it over several ticks).
+    pub fn factor_mut(&mut self) -> &mut [[T; N]; N] {
+        &mut self.r
     }
 
-    /// A new setup starts: not ready, no working set, nothing charged to the next solve.
-    fn begin_setup(&mut self, structure: RowStructure) {
-        self.ready = false;
-        self.nw = 0;
-        self.charged = 0;
-        self.structure = structure;
-    }
-
-    /// Copies (or, for cumulative sums, generates) the general rows.
-    fn store_rows(&mut self, a: &[[T; N]; M]) -> Result<(), QpStatus> {
-        if self.structure == RowStructure::CumulativeSum {
-            self.cumulative_a();
-            return Ok(());
-        }
-        if a.iter().flatten().any(|v| !v.is_finite()) {
-            return Err(QpStatus::InvalidInput);
-        }
-        self.a = *a;
-        Ok(())
-    }
-
-    /// The cumulative-sum rows: row i has ones in columns 0..=i.
-    fn cumulative_a(&mut self) {
-        for (i, row) in self.a.iter_mut().enumerate() {
-            for (j, v) in row.iter_mut().enumerate() {
-                *v = if j <= i { T::one() } else { T::zero() };
+    /// Runs the next stage of a cumulative-sum build (each about N^3/6 multiply-adds: R^-1
+    /// and the scales; then the rows, H^-1 c_i and the normalization). `Ok(true)` once the
+    /// setup is complete, `Err` if the factor was refused.
+    pub fn advance(&mut self) -> Result<bool, QpStatus> {
+        match self.stage {
+            SetupStage::Factor => {
+                if let Err(status) = self.check_factor() {
+                    self.stage = SetupStage::Failed(status);
+                    return Err(status);
+                }
+                self.invert_factor();
+                self.scale_bounds();
+                self.stage = SetupStage::Inverted;
+                Ok(false)
             }
+            SetupStage::Inverted => {
+                // Cumulative-sum rows are prefix sums of the rows of R^-1 (O(N^2), the same
+                // additions in the same order as the products with A).
+                self.cumulative_rows();
+                self.x_directions();
+                self.normalize_rows();
+                self.stage = SetupStage::Done;
+                Ok(true)
+            }
+            SetupStage::Done => Ok(true),
+            SetupStage::Failed(status) => Err(status),
         }
     }
 
-    /// From the factor R in self.r: checks, R^-1 and the normalized constraint rows.
-    fn setup_rows(&mut self) -> QpStatus {
+    /// How far the build is.
+    pub fn stage(&self) -> SetupStage {
+        self.stage
+    }
+
+    /// From the factor R: checks, R^-1 and the normalized rows of `a` (dense) or of the
+    /// cumulative sums, in one go.
+    #[inline(always)]
+    fn finish(&mut self, a: &[[T; N]; M]) -> QpStatus {
         if self.structure == RowStructure::CumulativeSum && M > N {
+            self.stage = SetupStage::Failed(QpStatus::InvalidInput);
             return QpStatus::InvalidInput;
         }
         if let Err(status) = self.check_factor() {
+            self.stage = SetupStage::Failed(status);
             return status;
         }
         self.invert_factor();
         self.scale_bounds();
-        // General rows: A R^-1, normalized. Cumulative-sum rows are prefix sums of the rows
-        // of R^-1 (O(N^2), the same additions in the same order as the products with A).
         match self.structure {
             RowStructure::CumulativeSum => {
                 self.cumulative_rows();
                 self.x_directions();
             }
-            RowStructure::Dense => self.dense_rows(),
+            RowStructure::Dense => self.dense_rows(a),
         }
         self.normalize_rows();
-        self.ready = true;
+        self.stage = SetupStage::Done;
         QpStatus::Optimal
     }
 
@@ -162,18 +189,27 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     #[inline(always)]
     fn invert_factor(&mut self) {
         let r = &self.r;
-        // R^-1 by back substitution, column by column (upper triangular).
-        for j in 0..N {
-            for i in (0..N).rev() {
-                let mut s = if i == j { T::one() } else { T::zero() };
-                if i > j {
-                    self.rinv[i][j] = T::zero();
-                    continue;
+        // R^-1 by back substitution, a row at a time from the last (upper triangular):
+        // row i = (e_i - sum_{k > i} R[i][k] row k) / R[i][i], each row k an axpy over
+        // contiguous memory. Entry (i, j) takes its terms k = i+1..=j in ascending order,
+        // as the column-by-column substitution does: the same bits, in a form that
+        // vectorizes (the column form's strided reads cost 3x the instructions).
+        for i in (0..N).rev() {
+            let (upper, lower) = self.rinv.split_at_mut(i + 1);
+            let Some(row) = upper.last_mut() else {
+                continue;
+            };
+            *row = [T::zero(); N];
+            row[i] = T::one();
+            for (k, done) in (i + 1..N).zip(lower.iter()) {
+                let rik = r[i][k];
+                for (o, x) in row[k..].iter_mut().zip(done[k..].iter()) {
+                    *o -= rik * *x;
                 }
-                for k in i + 1..=j {
-                    s -= r[i][k] * self.rinv[k][j];
-                }
-                self.rinv[i][j] = s / r[i][i];
+            }
+            let d = r[i][i];
+            for o in row[i..].iter_mut() {
+                *o /= d;
             }
         }
         // The transpose into the lower triangle (the back substitution reads only the upper).
@@ -232,12 +268,12 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
 
     /// Dense rows (not yet normalized): A R^-1.
     #[inline(always)]
-    fn dense_rows(&mut self) {
+    fn dense_rows(&mut self, a: &[[T; N]; M]) {
         for i in 0..M {
             for j in 0..N {
                 let mut s = T::zero();
                 for k in 0..=j {
-                    s += self.a[i][k] * self.rinv[k][j];
+                    s += a[i][k] * self.rinv[k][j];
                 }
                 self.mrow[i][j] = s;
             }
@@ -262,6 +298,143 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             self.row_scale[i] = scale;
             for v in self.mrow[i].iter_mut() {
                 *v *= scale;
+            }
+        }
+    }
+}
+
+impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
+    /// Factors H and precomputes the normalized constraint rows. Done once per Hessian.
+    /// With `RowStructure::CumulativeSum`, `a` is ignored (the rows are implied) and M <= N
+    /// is required. Clears the working set.
+    pub fn setup(&mut self, h: &[[T; N]; N], a: &[[T; N]; M], structure: RowStructure) -> QpStatus {
+        self.begin_setup(structure);
+        if structure == RowStructure::CumulativeSum && M > N {
+            return QpStatus::InvalidInput;
+        }
+        if h.iter().flatten().any(|v| !v.is_finite()) {
+            return QpStatus::InvalidInput;
+        }
+        if let Err(status) = self.store_rows(a) {
+            return status;
+        }
+        let Some(r) = cholesky(h) else {
+            return QpStatus::NonConvex;
+        };
+        self.setup.r = r;
+        self.setup.finish(&self.a)
+    }
+
+    /// Like [`setup`](Self::setup), but given the upper-triangular Cholesky factor R of
+    /// H = R'R directly. The MPCs build R from the square root of the Hessian by Givens
+    /// rotations, which in f32 keeps the accuracy that forming H = Theta'Theta + rI and
+    /// factoring it would lose (its condition number is the square of the factor's).
+    pub fn setup_factored(&mut self, r: &[[T; N]; N], a: &[[T; N]; M], structure: RowStructure) -> QpStatus {
+        self.begin_setup(structure);
+        if let Err(status) = self.store_rows(a) {
+            return status;
+        }
+        self.setup.r = *r;
+        self.setup.finish(&self.a)
+    }
+
+    /// [`setup_factored`](Self::setup_factored) for cumulative-sum rows, with R written in
+    /// place by `fill` (which gets a zeroed N x N matrix): no N x N temporary on the stack,
+    /// which matters on a microcontroller whose stack is a few KiB.
+    pub fn setup_factored_cumulative(&mut self, fill: impl FnOnce(&mut [[T; N]; N])) -> QpStatus {
+        self.begin_setup(RowStructure::CumulativeSum);
+        if M > N {
+            return QpStatus::InvalidInput;
+        }
+        self.cumulative_a();
+        fill(self.setup.begin_cumulative());
+        self.setup.finish(&self.a)
+    }
+
+    /// [`setup_factored_cumulative`](Self::setup_factored_cumulative) that keeps the working
+    /// set: the factor of its Gram matrix is rebuilt for the new rows (one row per member, in
+    /// the old order; a member that became dependent on the ones before it is left out), and
+    /// the multipliers start at zero (the old ones belong to the old rows' normalization).
+    /// The first solve after a change of operating point then starts from the last tick's
+    /// active set instead of the empty one; over the re-linearization ticks of the worst-case
+    /// sweep (heading QP) that takes far fewer working-set changes in all than a start from
+    /// the empty set, and fewer than keeping the old multipliers.
+    pub fn setup_factored_cumulative_warm(&mut self, fill: impl FnOnce(&mut [[T; N]; N])) -> QpStatus {
+        let kept = self.take_working_set();
+        let status = self.setup_factored_cumulative(fill);
+        if status == QpStatus::Optimal {
+            self.reappend(kept);
+        }
+        status
+    }
+
+    /// Switches to `next`, a complete cumulative-sum setup built beside this one
+    /// ([`QpSetup::begin_cumulative`], [`QpSetup::advance`]), keeping the working set as
+    /// [`setup_factored_cumulative_warm`](Self::setup_factored_cumulative_warm) does; the
+    /// one in use until now is left in `next` (as it was: adopting it back restores it). The
+    /// same bits as that call with next's
+    /// factor, at the cost of a swap and the members' re-appending instead of the setup's
+    /// O(N^3). An incomplete or refused `next` is not adopted: the solver is left as it was
+    /// and the status says why ([`QpStatus::NotSetUp`] for an unfinished build).
+    pub fn adopt_setup_warm(&mut self, next: &mut QpSetup<T, N, M>) -> QpStatus {
+        match next.stage {
+            SetupStage::Done if next.structure == RowStructure::CumulativeSum => {}
+            SetupStage::Failed(status) => return status,
+            _ => return QpStatus::NotSetUp,
+        }
+        let kept = self.take_working_set();
+        core::mem::swap(&mut self.setup, next);
+        self.nw = 0;
+        self.cumulative_a();
+        self.reappend(kept);
+        QpStatus::Optimal
+    }
+
+    /// The working set (size, ids, signs), as it was before a re-setup clears it.
+    fn take_working_set(&self) -> (usize, [super::ConstraintId; N], [i8; N]) {
+        (self.nw, self.w_id, self.w_sign)
+    }
+
+    /// Re-appends the members of an earlier working set to a new setup's factor.
+    /// Re-appending a member costs what a working-set change does: at most the budget of
+    /// them (the first taken in; a solve adds back any other it needs), and they count
+    /// against the next solve's budget, so the re-linearization tick's factor updates
+    /// stay within it too.
+    fn reappend(&mut self, (n, ids, signs): (usize, [super::ConstraintId; N], [i8; N])) {
+        let keep = n.min(usize::from(self.settings.max_iter));
+        for k in 0..keep {
+            self.try_append(ids[k], signs[k], T::zero());
+        }
+        self.charged = keep as u16;
+        self.fwd_len = 0;
+    }
+
+    /// A new setup starts: not ready, no working set, nothing charged to the next solve.
+    fn begin_setup(&mut self, structure: RowStructure) {
+        self.setup.stage = SetupStage::Factor;
+        self.nw = 0;
+        self.charged = 0;
+        self.setup.structure = structure;
+    }
+
+    /// Copies (or, for cumulative sums, generates) the general rows.
+    fn store_rows(&mut self, a: &[[T; N]; M]) -> Result<(), QpStatus> {
+        if self.setup.structure == RowStructure::CumulativeSum {
+            self.cumulative_a();
+            return Ok(());
+        }
+        if a.iter().flatten().any(|v| !v.is_finite()) {
+            return Err(QpStatus::InvalidInput);
+        }
+        self.a = *a;
+        Ok(())
+    }
+
+    /// The cumulative-sum rows: row i has ones in columns 0..=i.
+    fn cumulative_a(&mut self) {
+        for (i, row) in self.a.iter_mut().enumerate() {
+            for (j, v) in row.iter_mut().enumerate() {
+                *v = if j <= i { T::one() } else { T::zero() };
             }
         }
     }

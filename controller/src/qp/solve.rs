@@ -4,7 +4,7 @@
 //! until none is violated).
 
 use super::working_set::{AddOutcome, Degeneracy};
-use super::{ActiveSetQp, ConstraintId, QpInfo, QpStatus};
+use super::{ActiveSetQp, ConstraintId, QpInfo, QpStatus, SetupStage};
 use crate::real::Real;
 
 impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
@@ -25,7 +25,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             .settings
             .max_iter
             .saturating_sub(core::mem::take(&mut self.charged));
-        if !self.ready {
+        if self.setup.stage != SetupStage::Done {
             info.status = QpStatus::NotSetUp;
             return info;
         }
@@ -108,7 +108,8 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
                 return Err(QpStatus::InvalidInput);
             }
             // An all-zero row constrains nothing but 0 itself.
-            let zero_row_bad = self.row_scale[i] == T::zero() && (lba[i] > T::zero() || uba[i] < T::zero());
+            let zero_row_bad =
+                self.setup.row_scale[i] == T::zero() && (lba[i] > T::zero() || uba[i] < T::zero());
             if lba[i] > uba[i] || zero_row_bad {
                 self.nw = 0;
                 return Err(QpStatus::Infeasible);

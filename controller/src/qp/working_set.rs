@@ -132,16 +132,16 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             false
         };
         for i in 0..N {
-            if consider(i, self.x[i], self.lb[i], self.ub[i], self.bound_scale[i]) {
+            if consider(i, self.x[i], self.lb[i], self.ub[i], self.setup.bound_scale[i]) {
                 return best;
             }
         }
-        match self.structure {
+        match self.setup.structure {
             RowStructure::CumulativeSum => {
                 let mut acc = T::zero();
                 for i in 0..M {
                     acc += self.x[i];
-                    if consider(N + i, acc, self.lba[i], self.uba[i], self.row_scale[i]) {
+                    if consider(N + i, acc, self.lba[i], self.uba[i], self.setup.row_scale[i]) {
                         return best;
                     }
                 }
@@ -149,7 +149,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             RowStructure::Dense => {
                 for i in 0..M {
                     let v = self.row_value(i, &self.x);
-                    if consider(N + i, v, self.lba[i], self.uba[i], self.row_scale[i]) {
+                    if consider(N + i, v, self.lba[i], self.uba[i], self.setup.row_scale[i]) {
                         return best;
                     }
                 }
