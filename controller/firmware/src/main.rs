@@ -91,6 +91,7 @@ fn main() -> ! {
     let mut costs = [0u32; PAPER_TICKS];
     let (mut worst, mut worst_tick) = (0u32, 0usize);
     let (mut worst_plain, mut worst_plain_tick) = (0u32, 0usize);
+    let (mut worst_relin, mut worst_relin_tick) = (0u32, 0usize);
     let digest = run_paper(ctl, PAPER_TICKS, &mut clock, |k, out, cost| {
         let c = cost as u32;
         if let Some(slot) = costs.get_mut(k) {
@@ -100,10 +101,15 @@ fn main() -> ! {
             worst = c;
             worst_tick = k;
         }
-        // Ticks without a re-linearization (the speed step re-factors both Hessians).
+        // Ticks without a re-linearization, and the re-linearization ticks (the speed step
+        // switches both MPCs to the new operating point prepared ahead).
         if !out.telemetry.reconfigured && c > worst_plain {
             worst_plain = c;
             worst_plain_tick = k;
+        }
+        if out.telemetry.reconfigured && c > worst_relin {
+            worst_relin = c;
+            worst_relin_tick = k;
         }
     });
 
@@ -125,14 +131,16 @@ fn main() -> ! {
     );
     let instr = |c: u32| c as u64 * per_count as u64;
     hprintln!(
-        "instructions per tick (QEMU -icount, {} per count): median {} p99 {} max {} (tick {}); max without re-linearization {} (tick {})",
+        "instructions per tick (QEMU -icount, {} per count): median {} p99 {} max {} (tick {}); max without re-linearization {} (tick {}); re-linearization {} (tick {})",
         per_count,
         instr(median),
         instr(p99),
         instr(worst),
         worst_tick,
         instr(worst_plain),
-        worst_plain_tick
+        worst_plain_tick,
+        instr(worst_relin),
+        worst_relin_tick
     );
     hprintln!(
         "metrics: speed_dip_max={} cross_track_final={} qp_iter_max={}/{} fallbacks={}",
