@@ -492,7 +492,24 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
 
         // Heading MPC, eqs (16)-(20).
         let t0 = clock.now_ns();
-        let h: MpcStep<T> = self.heading.step(m.v, m.r, m.psi, g.psi_d, self.last.tau_z);
+        let preview = if self.config.guidance.preview {
+            self.guidance
+                .preview(&g, (m.u * m.u + m.v * m.v).sqrt())
+                .and_then(|(time, psi_d)| {
+                    // The switch within the horizon (NP predicted headings): at the tick
+                    // ceil(time / Ts) from now.
+                    let ticks = (time / self.config.ts).ceil();
+                    (ticks <= T::of(NP as f64)).then(|| (ticks.as_f64() as usize, psi_d))
+                })
+        } else {
+            None
+        };
+        let h: MpcStep<T> = match preview {
+            Some(p) => self
+                .heading
+                .step_with_preview(m.v, m.r, m.psi, g.psi_d, p, self.last.tau_z),
+            None => self.heading.step(m.v, m.r, m.psi, g.psi_d, self.last.tau_z),
+        };
         let t1 = clock.now_ns();
         out.telemetry.heading_qp = h.qp;
         out.telemetry.heading_fallback = h.fallback;

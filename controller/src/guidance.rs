@@ -58,6 +58,11 @@ pub struct GuidanceConfig<T> {
     /// 1/m^2: beta_hat' = gamma U Delta / sqrt(Delta^2 + (y_e + Delta beta_hat)^2) y_e is in
     /// rad/s with U in m/s and y_e, Delta in m. The tools use 0.005.
     pub adaptive_gain: T,
+    /// Give the heading MPC a preview of the next leg (not in the paper, off by default):
+    /// its reference over the horizon switches, at the tick the vessel is predicted to
+    /// switch legs, from this leg's LOS heading to the next leg's
+    /// ([`Guidance::preview`]). Off, the reference is held over the horizon, eq (16).
+    pub preview: bool,
 }
 
 /// Why a way-point list was refused.
@@ -188,6 +193,30 @@ impl<T: Real> Guidance<T> {
         let x_e = ex * c + ey * s;
         let length = (dx * dx + dy * dy).sqrt();
         (x_e, y_e, gamma, length)
+    }
+
+    /// The next leg ahead of the switch (for [`GuidanceConfig::preview`]): `out` this tick's
+    /// output at speed over ground `speed`; returns the time until the leg switch, s, if the
+    /// vessel keeps its speed along the leg, and the LOS heading of eq (12) on the next leg
+    /// at the switch point (the point on this leg `switch_distance` before its end, with
+    /// this tick's beta). None on the final leg, or at a speed too low to predict from.
+    pub fn preview(&self, out: &GuidanceOutput<T>, speed: T) -> Option<(T, T)> {
+        let last_leg = self.waypoints.len().checked_sub(2)?;
+        if self.finished || out.leg >= last_leg || !(speed > T::of(1e-3)) {
+            return None;
+        }
+        let (_, _, _, length) = self.leg_frame(out.leg, T::zero(), T::zero());
+        let along = length - self.config.switch_distance;
+        let time = ((along - out.x_e) / speed).max(T::zero());
+        // The switch point on this leg, and its cross-track error on the next one.
+        let p0 = *self.waypoints.get(out.leg)?;
+        let point = [
+            p0[0] + along * out.gamma_p.cos(),
+            p0[1] + along * out.gamma_p.sin(),
+        ];
+        let (_, y_e, gamma, _) = self.leg_frame(out.leg + 1, point[0], point[1]);
+        let psi_d = wrap_angle(gamma - out.beta - (y_e / self.config.delta).atan());
+        psi_d.is_finite().then_some((time, psi_d))
     }
 
     /// One guidance tick at position (x, y) with body velocities (u, v): the leg switch, the

@@ -2,7 +2,7 @@
 
 use crate::discretize::zoh3;
 use crate::model::Vessel;
-use crate::mpc::{IncrementalMpc, LinearModel, MpcStep, MpcTuning};
+use crate::mpc::{IncrementalMpc, LinearModel, MpcStep, MpcTuning, Reference};
 use crate::qp::{QpSettings, QpStatus};
 use crate::real::{wrap_angle, Real};
 
@@ -93,6 +93,27 @@ impl<T: Real, const NP: usize, const NU: usize> HeadingMpc<T, NP, NU> {
     pub fn step(&mut self, v: T, r: T, psi: T, psi_d: T, tau_z_prev: T) -> MpcStep<T> {
         let reference = psi + wrap_angle(psi_d - psi);
         self.mpc.step(&[v, r, psi], tau_z_prev, reference, &[])
+    }
+
+    /// [`step`](Self::step) with a preview of the next leg: from the `ticks`-th predicted
+    /// heading on, the reference is `psi_d_next` (wrapped by its difference to psi_d, so the
+    /// reference turns the shorter way between the two legs).
+    pub fn step_with_preview(
+        &mut self,
+        v: T,
+        r: T,
+        psi: T,
+        psi_d: T,
+        (ticks, psi_d_next): (usize, T),
+        tau_z_prev: T,
+    ) -> MpcStep<T> {
+        let value = psi + wrap_angle(psi_d - psi);
+        let reference = Reference {
+            value,
+            next: value + wrap_angle(psi_d_next - psi_d),
+            from: ticks.saturating_sub(1),
+        };
+        self.mpc.step_to(&[v, r, psi], tau_z_prev, reference, &[])
     }
 
     /// The underlying incremental MPC (QP data, plan, disturbance estimate).

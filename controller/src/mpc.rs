@@ -94,6 +94,32 @@ pub struct MpcStep<T> {
     pub budget_exit: bool,
 }
 
+/// The output reference over the prediction horizon: `value` for the predicted outputs
+/// y_{k+j+1}, j < `from`, and `next` from j = `from` on. [`Reference::held`] is the paper's
+/// reference, one value held over the horizon (eq (16), eq (24)); a step within the horizon
+/// is the heading MPC's preview of the next leg
+/// ([`GuidanceConfig::preview`](crate::GuidanceConfig::preview)).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Reference<T> {
+    /// The reference before the step.
+    pub value: T,
+    /// The reference from the step on.
+    pub next: T,
+    /// The index j of the first predicted output y_{k+j+1} that takes `next`.
+    pub from: usize,
+}
+
+impl<T: Copy> Reference<T> {
+    /// One value held over the whole horizon.
+    pub fn held(value: T) -> Self {
+        Reference {
+            value,
+            next: value,
+            from: usize::MAX,
+        }
+    }
+}
+
 /// The incremental MPC with prediction horizon NP and control horizon NU.
 #[derive(Clone, Debug)]
 pub struct IncrementalMpc<T, const NS: usize, const NP: usize, const NU: usize> {
@@ -343,6 +369,11 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
     /// y_ref held over the horizon, and the known input sequence (zeros for none; entries
     /// past its end hold its last value).
     pub fn step(&mut self, x: &[T; NS], tau_prev: T, y_ref: T, known: &[T]) -> MpcStep<T> {
+        self.step_to(x, tau_prev, Reference::held(y_ref), known)
+    }
+
+    /// [`step`](Self::step) toward a reference that may step within the horizon.
+    pub fn step_to(&mut self, x: &[T; NS], tau_prev: T, y_ref: Reference<T>, known: &[T]) -> MpcStep<T> {
         let known_at = |j: usize| -> T {
             match known.get(j) {
                 Some(v) => *v,
@@ -371,7 +402,15 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
                 next[i] += self.disturbance[i];
             }
             xf = next;
-            *e = dot(&self.model.c, &xf) - y_ref;
+            *e = dot(&self.model.c, &xf) - y_ref.value;
+        }
+        // A reference that steps within the horizon: the later errors against `next` (a
+        // separate pass, so that a held reference costs nothing more).
+        if let Some(tail) = err.get_mut(y_ref.from..) {
+            let step = y_ref.next - y_ref.value;
+            for e in tail {
+                *e -= step;
+            }
         }
         // eq (20): f = Theta' Q (P z_k + E d_k - y_ref).
         for i in 0..NU {

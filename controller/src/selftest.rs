@@ -55,6 +55,7 @@ pub fn paper_config<T: Real>(method: SurgeMethod) -> ControllerConfig<T> {
             beta_mode: BetaMode::Adaptive,
             beta_time_constant: c(5.0),
             adaptive_gain: c(0.005),
+            preview: false,
         },
         heading: MpcTuning {
             q: c(1.0),

@@ -27,6 +27,7 @@ fn config(method: SurgeMethod) -> ControllerConfig<f64> {
             beta_mode: BetaMode::Adaptive,
             beta_time_constant: 5.0,
             adaptive_gain: 0.005,
+            preview: false,
         },
         heading: MpcTuning {
             q: 1.0,

@@ -12,6 +12,7 @@ fn cfg(beta: BetaMode) -> GuidanceConfig<f64> {
         beta_mode: beta,
         beta_time_constant: 5.0,
         adaptive_gain: 0.005,
+        preview: false,
     }
 }
 
@@ -120,4 +121,31 @@ fn wrap_angle_range() {
                 || ((a - w) / (2.0 * PI)).fract().abs() > 1.0 - 1e-12
         );
     }
+}
+
+/// The preview of the next leg (`guidance.preview`): the time to the switch at the
+/// vessel's speed and the LOS heading of eq (12) on the next leg at the switch point, from
+/// the geometry alone.
+#[test]
+fn the_preview_predicts_the_switch_time_and_the_next_legs_heading() {
+    // North 100 m, then east 100 m, then north again; R = 4, Delta = 8, no beta.
+    let wps = [[0.0, 0.0], [100.0, 0.0], [100.0, 100.0], [200.0, 100.0]];
+    let mut g = Guidance::new(cfg(BetaMode::Zero), &wps, 0.1).unwrap();
+    let out = g.step(50.0, 2.0, 1.0, 0.0);
+    assert_eq!(out.leg, 0);
+    let (time, psi_d) = g.preview(&out, 2.0).unwrap();
+    // (L - R - x_e) / U = (100 - 4 - 50) / 2.
+    assert!((time - 23.0).abs() < 1e-12, "{time}");
+    // The switch point (96, 0) is 4 m west of the east leg: y_e = +4, psi_d' = pi/2 - atan(4/8).
+    assert!((psi_d - (FRAC_PI_2 - 0.5f64.atan())).abs() < 1e-12, "{psi_d}");
+    // Just before the switch point: half a metre at 1 m/s.
+    let out = g.step(95.5, 0.0, 1.0, 0.0);
+    assert_eq!(out.leg, 0);
+    assert!((g.preview(&out, 1.0).unwrap().0 - 0.5).abs() < 1e-12);
+    // No preview at (almost) no speed, nor on the final leg.
+    assert_eq!(g.preview(&out, 0.0), None);
+    assert_eq!(g.preview(&out, f64::NAN), None);
+    let out = g.step(150.0, 100.0, 1.0, 0.0);
+    assert_eq!(out.leg, 2);
+    assert_eq!(g.preview(&out, 1.0), None);
 }

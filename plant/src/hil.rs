@@ -1389,10 +1389,13 @@ mod tests {
     fn a_miss_is_the_command_sent_after_the_deadline_not_the_one_seen_late() {
         let mut sc = Scenario::builtin("paper").unwrap();
         sc.duration = 4.0; // 40 ticks
-        let opts = options(20.0); // a 5 ms period
+                           // A 50 ms period: an on-time answer is stamped 5 ms after its state, so it counts on
+                           // time unless the plant itself starts a tick 45 ms late. At 5 ms (2 ms of slack) a
+                           // loaded machine's late starts made 1 to 14 of the even ticks misses.
+        let opts = options(2.0);
         let run_id = 7;
         let link = LateLookLink {
-            period_ns: 5_000_000,
+            period_ns: 50_000_000,
             pending: None,
             run_id,
             ready: false,

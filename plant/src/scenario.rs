@@ -136,6 +136,8 @@ pub struct GuidanceSection {
     pub beta_time_constant: f64,
     /// Gain of the "adaptive" beta.
     pub adaptive_gain: f64,
+    /// Preview the next leg in the heading MPC's reference (not in the paper).
+    pub preview: bool,
 }
 
 impl Default for GuidanceSection {
@@ -150,6 +152,7 @@ impl Default for GuidanceSection {
             beta: BetaMode::Adaptive,
             beta_time_constant: 5.0,
             adaptive_gain: 0.005,
+            preview: false,
         }
     }
 }
@@ -754,6 +757,7 @@ impl Scenario {
                 beta_mode: g.beta,
                 beta_time_constant: c("guidance.beta_time_constant", g.beta_time_constant)?,
                 adaptive_gain: c("guidance.adaptive_gain", g.adaptive_gain)?,
+                preview: g.preview,
             },
             heading: tuning("heading", &self.heading)?,
             surge: tuning("surge", &self.surge)?,

@@ -175,7 +175,8 @@ pub struct ConfigMsg {
     pub heading: [f64; 4],
     pub surge: [f64; 4],
     pub qp_max_iter: u32,
-    pub _reserved: u32,
+    /// Options ([`wire::Config::flags`]): bit 0 the heading preview of the next leg.
+    pub flags: u32,
 }
 
 impl ConfigMsg {
@@ -214,6 +215,7 @@ impl ConfigMsg {
             heading: self.heading,
             surge: self.surge,
             qp_max_iter: self.qp_max_iter,
+            flags: self.flags,
             period_ns: 0,
         })
     }
@@ -249,7 +251,7 @@ impl From<&wire::Config> for ConfigMsg {
             heading: c.heading,
             surge: c.surge,
             qp_max_iter: c.qp_max_iter,
-            _reserved: 0,
+            flags: c.flags,
         }
     }
 }
@@ -364,7 +366,7 @@ mod tests {
             offset_of!(ConfigMsg, heading),
             offset_of!(ConfigMsg, surge),
             offset_of!(ConfigMsg, qp_max_iter),
-            offset_of!(ConfigMsg, _reserved),
+            offset_of!(ConfigMsg, flags),
         ];
         assert_eq!(
             config,

@@ -6,9 +6,13 @@ use plant::metrics::{summarize, Summary};
 use plant::{simulate, Precision, Scenario, SimOptions};
 
 fn run(name: &str, method: SurgeMethod) -> Summary {
-    let sc = Scenario::builtin(name).expect("built-in scenario");
+    run_scenario(&Scenario::builtin(name).expect("built-in scenario"), method)
+}
+
+fn run_scenario(sc: &Scenario, method: SurgeMethod) -> Summary {
+    let name = &sc.name;
     let res = simulate(
-        &sc,
+        sc,
         SimOptions {
             method,
             precision: Precision::F64,
@@ -17,7 +21,7 @@ fn run(name: &str, method: SurgeMethod) -> Summary {
     )
     .expect("simulation runs");
     let label = if method == SurgeMethod::Mbd { "mbd" } else { "smpc" };
-    let s = summarize(&sc, label, "f64", &res, false);
+    let s = summarize(sc, label, "f64", &res, false);
     eprintln!(
         "{name} {label}: reached {} dips {:?} overshoots {:?} y_e end-of-leg {:?} violations {} qp max {:?}",
         s.waypoints_reached,
@@ -123,4 +127,32 @@ fn mbd_predicts_added_resistance_in_turns() {
         .zip(&smpc.rows)
         .any(|(a, b)| (a.tau_x - b.tau_x).abs() > 1e-3);
     assert!(differs, "MBD and SMPC give the same surge force");
+}
+
+/// The heading preview of the next leg (`guidance.preview`, not the paper's formulation):
+/// on the sharp turns every path is kept, with fewer working-set changes at the turn onsets
+/// than the held reference needs, and on `sharp-table1` SMPC, which circles its first
+/// way-point with the held reference, keeps the path too.
+#[test]
+fn the_heading_preview_keeps_every_path_with_fewer_changes_at_the_turns() {
+    for name in ["sharp", "sharp-table1"] {
+        for method in [SurgeMethod::Smpc, SurgeMethod::Mbd] {
+            let held = run(name, method);
+            let mut sc = Scenario::builtin(name).expect("built-in");
+            sc.guidance.preview = true;
+            let previewed = run_scenario(&sc, method);
+            // Not the end-of-leg cross-track bound of `assert_follows_path`: a previewed turn
+            // starts before the switch point, off the leg by design.
+            assert_eq!(previewed.waypoints_reached, sc.waypoints.len() - 1, "{name}");
+            assert_eq!(previewed.constraint_violations, 0, "{name}");
+            assert_eq!(previewed.qp_fallbacks, 0, "{name}");
+            assert_eq!(previewed.loops, 0, "{name}: no loop");
+            assert!(
+                previewed.qp_iterations_max.heading < held.qp_iterations_max.heading,
+                "{name} {method:?}: {:?} against {:?}",
+                previewed.qp_iterations_max,
+                held.qp_iterations_max
+            );
+        }
+    }
 }

@@ -140,8 +140,12 @@ pub struct Command {
 /// What the messages mean, as a number both ends compare at the handshake (a node's READY
 /// carries it): a node and a plant built from different sources refuse each other instead of
 /// running with different meanings. 1: the first protocol; 2: status 5, `BudgetExit`, and a
-/// QP budget that the node applies. Raise it with any change of what a field means.
-pub const PROTOCOL: u32 = 2;
+/// QP budget that the node applies; 3: `Config::flags` (the heading preview). Raise it with
+/// any change of what a field means.
+pub const PROTOCOL: u32 = 3;
+
+/// [`Config::flags`]: the heading preview of the next leg.
+pub const FLAG_PREVIEW: u32 = 1;
 
 /// The `CommandMsg::status` code of a controller status (the same codes as shm-bridge's).
 pub const fn step_status_code(s: StepStatus) -> u32 {
@@ -237,6 +241,9 @@ pub struct Config {
     pub surge: [f64; 4],
     /// The QP's iteration limit.
     pub qp_max_iter: u32,
+    /// Options, one bit each: bit 0 the heading preview of the next leg
+    /// ([`GuidanceConfig::preview`]); the others zero.
+    pub flags: u32,
     /// 0: lockstep, the node answers each state when it comes. Otherwise the node keeps
     /// this period itself (its timer): half a period after the first state, and every
     /// period from then on, it steps the controller on the newest state received and sends
@@ -296,6 +303,7 @@ impl Config {
             heading: tuning_array(&c.heading),
             surge: tuning_array(&c.surge),
             qp_max_iter: c.qp.max_iter as u32,
+            flags: u32::from(c.guidance.preview) * FLAG_PREVIEW,
             period_ns: 0,
         }
     }
@@ -345,6 +353,11 @@ impl Config {
                 },
                 beta_time_constant: T::of(self.beta_time_constant),
                 adaptive_gain: T::of(self.adaptive_gain),
+                preview: match self.flags {
+                    0 => false,
+                    FLAG_PREVIEW => true,
+                    _ => return Err("flags"),
+                },
             },
             heading: tuning_of(&self.heading),
             surge: tuning_of(&self.surge),
@@ -528,6 +541,7 @@ mod tests {
             heading: [1.0, 2.0, 1.0, 0.5],
             surge: [3.0, 4.0, 5.0, 0.5],
             qp_max_iter: u32::MAX,
+            flags: u32::MAX,
             period_ns: u64::MAX,
         })
     }
@@ -582,10 +596,30 @@ mod tests {
     fn papers_configuration_is_one_short_frame_and_decodes_as_it_was() {
         let c = controller::selftest::paper_config::<f64>(SurgeMethod::Mbd);
         let cfg = Config::encode(u64::MAX, u32::MAX, ParamSet::Cs2, &c);
-        assert_eq!(frame(&Message::Config(cfg.clone())).len(), 247);
+        assert_eq!(frame(&Message::Config(cfg.clone())).len(), 248);
         let back: ControllerConfig<f64> = cfg.decode().unwrap();
         assert_eq!(back.waypoints, c.waypoints);
         assert_eq!(back.speed, c.speed);
+    }
+
+    #[test]
+    fn the_heading_preview_crosses_the_link_and_an_unknown_flag_is_refused() {
+        for preview in [false, true] {
+            let mut c = controller::selftest::paper_config::<f64>(SurgeMethod::Mbd);
+            c.guidance.preview = preview;
+            let cfg = Config::encode(1, 2, ParamSet::Cs2, &c);
+            assert_eq!(cfg.flags, u32::from(preview));
+            let back: ControllerConfig<f32> = cfg.decode().unwrap();
+            assert_eq!(back.guidance.preview, preview);
+        }
+        let c = controller::selftest::paper_config::<f64>(SurgeMethod::Mbd);
+        for flags in [2, 3, 1 << 31] {
+            let cfg = Config {
+                flags,
+                ..Config::encode(1, 2, ParamSet::Cs2, &c)
+            };
+            assert_eq!(cfg.decode::<f64>().err(), Some("flags"), "{flags:#x}");
+        }
     }
 
     #[test]

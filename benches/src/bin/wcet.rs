@@ -54,6 +54,10 @@ struct Args {
     /// report says how often the budget exit triggered and what it did to the path.
     #[arg(long, value_parser = clap::value_parser!(u16).range(1..=400))]
     qp_budget: Option<u16>,
+    /// Every run with the heading MPC's preview of the next leg (the scenarios'
+    /// `guidance.preview`; not the paper's formulation, which holds the reference).
+    #[arg(long)]
+    heading_preview: bool,
 }
 
 /// One timed tick.
@@ -411,6 +415,7 @@ fn sweep(args: &Args) -> Result<(), String> {
     for name in BUILTIN {
         let mut scenario = Scenario::builtin(name).ok_or("built-in scenario")?;
         scenario.qp_budget = budget;
+        scenario.guidance.preview = args.heading_preview;
         scenario.validate()?;
         for method in [SurgeMethod::Smpc, SurgeMethod::Mbd] {
             cases.push(Case {
@@ -423,6 +428,7 @@ fn sweep(args: &Args) -> Result<(), String> {
     for i in 0..args.random {
         let mut scenario = random::scenario(args.seed, i);
         scenario.qp_budget = budget;
+        scenario.guidance.preview = args.heading_preview;
         for method in [SurgeMethod::Smpc, SurgeMethod::Mbd] {
             cases.push(Case {
                 scenario: scenario.clone(),
@@ -689,6 +695,7 @@ fn sweep(args: &Args) -> Result<(), String> {
             "ticks": ticks,
             "ticks_not_optimal": not_optimal,
             "qp_budget": budget_json,
+            "heading_preview": args.heading_preview,
             "sweep_s": sweep_s,
             "replay_reps": args.reps,
             "stages": Value::Object(stages_json),
