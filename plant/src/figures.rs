@@ -110,7 +110,7 @@ const LEAD2_COLOR: RGBColor = RGBColor(148, 103, 189);
 const LEADS: [usize; 2] = [10, PAPER_NPU - 1];
 
 /// Registers the embedded font with plotters (once per process).
-fn register_font() -> Result<(), PlantError> {
+pub(crate) fn register_font() -> Result<(), PlantError> {
     static DONE: OnceLock<bool> = OnceLock::new();
     let ok =
         *DONE.get_or_init(|| plotters::style::register_font(FONT, FontStyle::Normal, FONT_BYTES).is_ok());
@@ -121,7 +121,7 @@ fn register_font() -> Result<(), PlantError> {
     }
 }
 
-fn font(size: u32) -> TextStyle<'static> {
+pub(crate) fn font(size: u32) -> TextStyle<'static> {
     (FONT, size).into_font().color(&BLACK)
 }
 

@@ -12,6 +12,7 @@ pub mod report;
 pub mod scenario;
 pub mod sim;
 pub mod stepping;
+pub mod sweep;
 
 pub use error::PlantError;
 pub use scenario::Scenario;

@@ -6,14 +6,16 @@ use plant::figures::{write_figures, Track, FIGURES};
 use plant::hil::{run_hil, HilMode, HilOptions, LinkSpec, OnFault, LOCKSTEP_DEADLINE};
 use plant::metrics::{summarize, Summary};
 use plant::names::value_parser as named;
-use plant::output::{claim_dir, remove_owned, write_summary};
+use plant::output::{claim_dir, progress_bar, remove_owned, write_summary};
 use plant::replay::{read_inputs, replay, write_states};
 use plant::report::{comparison_csv, comparison_markdown, path_verdict};
 use plant::scenario::{Scenario, BUILTIN};
+use plant::sweep::spec::Spec;
+use plant::sweep::{Outcome, Shard};
 use plant::{simulate, PlantError, Precision, SimOptions, SimResult};
 use shm_bridge::signals::{signal_name, StopFlag};
 use shm_bridge::WaitMode;
-use std::io::{BufWriter, IsTerminal};
+use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Duration;
@@ -195,6 +197,36 @@ enum Command {
         /// Output directory [default: out/<scenario>-<controller>-hil].
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
+    },
+    /// Every controller over a map of generated cases: turn angle x commanded speed x
+    /// parameter set x disturbance (docs/formats.md, "Sweep spec file"). Writes DIR/cases.csv
+    /// (a row per case and controller, in the spec's order whatever --jobs), DIR/report.md,
+    /// the figures and DIR/manifest.json. SIGINT/SIGTERM stop it keeping the finished rows
+    /// (DIR/missing.txt names the rest; exit 130 / 143).
+    Sweep {
+        /// A built-in spec (quick, default) or a TOML spec file.
+        #[arg(long, value_name = "NAME|FILE.toml")]
+        spec: String,
+        /// Output directory.
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// Run only the K-th of N disjoint slices (1 <= K <= N); `plant sweep-merge` joins
+        /// the N directories into the unsharded result. Report and figures come from the merge.
+        #[arg(long, value_name = "K/N")]
+        shard: Option<String>,
+        /// Threads running cases (1 to 1024) [default: the cores available].
+        #[arg(long, value_parser = clap::value_parser!(u16).range(1..=1024))]
+        jobs: Option<u16>,
+    },
+    /// Merges the directories of `plant sweep --shard K/N` (every K of one N, one spec, one
+    /// build) into exactly what the unsharded sweep writes.
+    SweepMerge {
+        /// Output directory (not one of the shards').
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// The shard directories, in any order.
+        #[arg(value_name = "SHARD_DIR", required = true)]
+        shards: Vec<PathBuf>,
     },
     /// Open-loop plant only: replay an input CSV (t,tau_x,tau_z), zero-order hold, RK4 at 0.01 s.
     Replay {
@@ -510,6 +542,42 @@ fn run(cli: Cli) -> Result<(), PlantError> {
             );
             ended(&summary, &out)
         }
+        Command::Sweep {
+            spec,
+            out,
+            shard,
+            jobs,
+        } => {
+            let spec = Spec::load(&spec)?;
+            let shard = shard.as_deref().map_or(Ok(Shard::ALL), Shard::parse)?;
+            let jobs = jobs.map_or_else(
+                || std::thread::available_parallelism().map_or(1, |n| n.get()),
+                usize::from,
+            );
+            let stop = stop_flag()?;
+            let start = std::time::Instant::now();
+            let done = plant::sweep::run(&spec, &out, shard, jobs, &stop)?;
+            swept(
+                &spec.name,
+                &done,
+                &out,
+                start.elapsed().as_secs_f64(),
+                shard,
+                jobs,
+            )
+        }
+        Command::SweepMerge { out, shards } => {
+            let start = std::time::Instant::now();
+            let done = plant::sweep::merge(&out, &shards)?;
+            swept(
+                "merged",
+                &done,
+                &out,
+                start.elapsed().as_secs_f64(),
+                Shard::ALL,
+                1,
+            )
+        }
         Command::Replay {
             inputs,
             out,
@@ -528,6 +596,46 @@ fn run(cli: Cli) -> Result<(), PlantError> {
             Ok(())
         }
     }
+}
+
+/// What `plant sweep` and `sweep-merge` print, and their exit: 128 + signal if a signal
+/// stopped the sweep (its finished rows written).
+fn swept(
+    name: &str,
+    done: &Outcome,
+    out: &Path,
+    secs: f64,
+    shard: Shard,
+    jobs: usize,
+) -> Result<(), PlantError> {
+    let slice = if shard == Shard::ALL {
+        String::new()
+    } else {
+        format!(" (slice {}/{})", shard.k, shard.n)
+    };
+    println!(
+        "{name}{slice}: {} of {} runs in {secs:.1} s on {jobs} thread(s), {} did not end ok -> {}",
+        done.rows,
+        done.expected,
+        done.not_ok,
+        out.join(plant::sweep::CASES).display()
+    );
+    for f in &done.written {
+        println!("  {}", f.display());
+    }
+    if let Some(sig) = done.stopped {
+        return Err(PlantError::signal(
+            sig,
+            format!(
+                "{}: the sweep stopped; its {} finished runs are in {}, the rest named in {}",
+                signal_name(sig),
+                done.rows,
+                out.join(plant::sweep::CASES).display(),
+                out.join(plant::sweep::MISSING).display()
+            ),
+        ));
+    }
+    Ok(())
 }
 
 fn scenarios(show: Option<String>) -> Result<(), PlantError> {
@@ -747,20 +855,6 @@ fn figure_links(dir: &str) -> String {
         s += &format!("{} [{name}]({dir}/{})", if i == 0 { "" } else { "," }, f.file);
     }
     s + ".\n"
-}
-
-/// A progress bar on stderr when it is a terminal; hidden otherwise.
-fn progress_bar(len: u64, unit: &str) -> indicatif::ProgressBar {
-    if !std::io::stderr().is_terminal() {
-        return indicatif::ProgressBar::hidden();
-    }
-    let bar = indicatif::ProgressBar::new(len);
-    if let Ok(style) = indicatif::ProgressStyle::with_template(&format!(
-        "{{elapsed:>4}} [{{bar:30}}] {{pos}}/{{len}} {unit}  {{msg}}"
-    )) {
-        bar.set_style(style.progress_chars("=> "));
-    }
-    bar
 }
 
 /// A progress bar drawn by a thread of its own from a tick counter, so that no terminal

@@ -102,15 +102,23 @@ pub fn comparison_markdown(scenario: &str, runs: &[(&str, &Summary)]) -> String 
 /// empty where a run has fewer.
 pub fn comparison_csv(runs: &[(&str, &Summary)]) -> String {
     let turns = runs.iter().map(|r| r.1.turn_times.len()).max().unwrap_or(0);
-    let mut header: Vec<String> = [
-        "controller",
-        "waypoints_reached",
-        "waypoints_total",
-        "loops",
-        "path_kept",
-    ]
-    .map(String::from)
-    .to_vec();
+    let mut header = vec!["controller".to_string()];
+    header.extend(metric_columns(turns));
+    let mut csv = header.join(",") + "\n";
+    for (label, s) in runs {
+        let mut row = vec![label.to_string()];
+        row.extend(metric_cells(s, turns));
+        csv += &(row.join(",") + "\n");
+    }
+    csv
+}
+
+/// The metric columns of a run in the CSV tables (`plant compare`'s table.csv, `plant
+/// sweep`'s cases.csv), per-turn metrics with `turns` columns each and their maximum.
+pub fn metric_columns(turns: usize) -> Vec<String> {
+    let mut header: Vec<String> = ["waypoints_reached", "waypoints_total", "loops", "path_kept"]
+        .map(String::from)
+        .to_vec();
     for (stem, _) in PER_TURN {
         header.extend((1..=turns).map(|i| format!("{stem}_turn{i}")));
         header.push(format!("{stem}_max"));
@@ -129,32 +137,33 @@ pub fn comparison_csv(runs: &[(&str, &Summary)]) -> String {
         ]
         .map(String::from),
     );
-    let mut csv = header.join(",") + "\n";
-    for (label, s) in runs {
-        let mut row = vec![
-            label.to_string(),
-            s.waypoints_reached.to_string(),
-            s.waypoints_total.to_string(),
-            s.loops.to_string(),
-            u8::from(s.path_kept).to_string(),
-        ];
-        for (_, get) in PER_TURN {
-            let v = get(s);
-            row.extend((0..turns).map(|i| cell(v.get(i).copied())));
-            row.push(cell(Some(v.iter().copied().fold(0.0, f64::max))));
-        }
-        row.extend([
-            cell(s.speed_rmse),
-            cell(s.cross_track_rmse),
-            cell(Some(s.cross_track_final)),
-            cell(s.heading_rmse),
-            s.constraint_violations.to_string(),
-            s.qp_iterations_max.heading.to_string(),
-            s.qp_iterations_max.surge.to_string(),
-            s.qp_fallbacks.to_string(),
-            s.budget_exits.to_string(),
-        ]);
-        csv += &(row.join(",") + "\n");
+    header
+}
+
+/// The cells of [`metric_columns`] for one run: a number per cell, empty where a value
+/// does not exist (a turn the run did not reach, an RMS of a run shorter than its window).
+pub fn metric_cells(s: &Summary, turns: usize) -> Vec<String> {
+    let mut row = vec![
+        s.waypoints_reached.to_string(),
+        s.waypoints_total.to_string(),
+        s.loops.to_string(),
+        u8::from(s.path_kept).to_string(),
+    ];
+    for (_, get) in PER_TURN {
+        let v = get(s);
+        row.extend((0..turns).map(|i| cell(v.get(i).copied())));
+        row.push(cell(Some(v.iter().copied().fold(0.0, f64::max))));
     }
-    csv
+    row.extend([
+        cell(s.speed_rmse),
+        cell(s.cross_track_rmse),
+        cell(Some(s.cross_track_final)),
+        cell(s.heading_rmse),
+        s.constraint_violations.to_string(),
+        s.qp_iterations_max.heading.to_string(),
+        s.qp_iterations_max.surge.to_string(),
+        s.qp_fallbacks.to_string(),
+        s.budget_exits.to_string(),
+    ]);
+    row
 }

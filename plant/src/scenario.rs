@@ -109,6 +109,51 @@ pub const MAX_FILE_BYTES: u64 = 1 << 20;
 /// The longest scenario name: it names output directories.
 pub const MAX_NAME_LEN: usize = 64;
 
+/// The text of a small input file (a scenario, a sweep spec), read bounded at
+/// [`MAX_FILE_BYTES`] (`/dev/zero` must not fill the memory); `what` names it in the errors.
+pub fn read_bounded(path: &Path, what: &str) -> Result<String, PlantError> {
+    let bad =
+        |e: &dyn std::fmt::Display| PlantError::usage(format!("cannot read {what} {}: {e}", path.display()));
+    let file = std::fs::File::open(path).map_err(|e| bad(&e))?;
+    let mut bytes = Vec::new();
+    std::io::Read::read_to_end(&mut std::io::Read::take(file, MAX_FILE_BYTES + 1), &mut bytes)
+        .map_err(|e| bad(&e))?;
+    if bytes.len() as u64 > MAX_FILE_BYTES {
+        return Err(bad(&format!("larger than {} KiB", MAX_FILE_BYTES / 1024)));
+    }
+    String::from_utf8(bytes).map_err(|_| bad(&"not UTF-8 text"))
+}
+
+/// The text of the file `name_or_file` of a `what` (a scenario, a sweep spec) that is not
+/// one of the built-ins `builtins`: a name that is neither a built-in nor a .toml path nor an
+/// existing file is an error listing the built-ins. Read with [`read_bounded`].
+pub fn file_text(name_or_file: &str, what: &str, builtins: &[&str]) -> Result<String, PlantError> {
+    let path = Path::new(name_or_file);
+    if !name_or_file.ends_with(".toml") && !path.exists() {
+        return Err(PlantError::usage(format!(
+            "unknown {what} '{name_or_file}': not a built-in ({}) and not a .toml file",
+            builtins.join(", ")
+        )));
+    }
+    read_bounded(path, &format!("{what} file"))
+}
+
+/// TOML text read into `T`; `what` names the file in the errors. toml's message shows the
+/// line; the path names the field, also for errors the message alone would not place (a bad
+/// name in `[surge] model` says only `model`).
+pub fn parse_toml<T: serde::de::DeserializeOwned>(text: &str, what: &str) -> Result<T, PlantError> {
+    let bad = |e: &dyn std::fmt::Display| PlantError::usage(format!("{what}: {e}"));
+    let de = toml::Deserializer::parse(text).map_err(|e| bad(&e))?;
+    serde_path_to_error::deserialize(de).map_err(|e| {
+        let path = e.path().to_string();
+        if path == "." || path.is_empty() {
+            bad(e.inner())
+        } else {
+            bad(&format!("`{path}`: {}", e.inner()))
+        }
+    })
+}
+
 /// Initial state; omitted fields are zero.
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
@@ -263,6 +308,22 @@ impl Default for Disturbance {
     }
 }
 
+impl Disturbance {
+    /// Section 4's disturbance 1 (the `-dist1` built-ins): noise of power 0.0025 on surge
+    /// and sway plus a constant 0.3 N on surge, seed 1.
+    pub fn paper_1() -> Self {
+        Disturbance {
+            constant: [0.3, 0.0, 0.0],
+            ..Disturbance::default()
+        }
+    }
+
+    /// Section 4's disturbance 2 (the `-dist2` built-ins): the noise of disturbance 1 only.
+    pub fn paper_2() -> Self {
+        Disturbance::default()
+    }
+}
+
 const PAPER_PATH: [[f64; 2]; 5] = [
     [0.0, 0.0],
     [15.0, 0.0],
@@ -314,11 +375,8 @@ impl Scenario {
 
     /// A built-in scenario by name.
     pub fn builtin(name: &str) -> Option<Self> {
-        let dist1 = Disturbance {
-            constant: [0.3, 0.0, 0.0],
-            ..Disturbance::default()
-        };
-        let dist2 = Disturbance::default();
+        let dist1 = Disturbance::paper_1();
+        let dist2 = Disturbance::paper_2();
         let s = match name {
             "paper" => Self::base(name, "section 4: three 45 deg turns, no disturbance", &PAPER_PATH),
             "paper-dist1" => Scenario {
@@ -377,43 +435,15 @@ impl Scenario {
         if let Some(s) = Self::builtin(name_or_file) {
             return Ok(s);
         }
-        let path = Path::new(name_or_file);
-        if !name_or_file.ends_with(".toml") && !path.exists() {
-            return Err(PlantError::usage(format!(
-                "unknown scenario '{name_or_file}': not a built-in ({}) and not a .toml file",
-                BUILTIN.join(", ")
-            )));
-        }
         // Read bounded: a scenario is a page of TOML (`--scenario /dev/zero` must not fill
         // the memory).
-        let bad = |e: &dyn std::fmt::Display| {
-            PlantError::usage(format!("cannot read scenario file {}: {e}", path.display()))
-        };
-        let file = std::fs::File::open(path).map_err(|e| bad(&e))?;
-        let mut bytes = Vec::new();
-        std::io::Read::read_to_end(&mut std::io::Read::take(file, MAX_FILE_BYTES + 1), &mut bytes)
-            .map_err(|e| bad(&e))?;
-        if bytes.len() as u64 > MAX_FILE_BYTES {
-            return Err(bad(&format!("larger than {} KiB", MAX_FILE_BYTES / 1024)));
-        }
-        let text = String::from_utf8(bytes).map_err(|_| bad(&"not UTF-8 text"))?;
-        Self::load_str(&text, &path.display().to_string())
+        let text = file_text(name_or_file, "scenario", &BUILTIN)?;
+        Self::load_str(&text, name_or_file)
     }
 
     /// Parses and checks scenario TOML; `file` names it in the errors.
     pub fn load_str(text: &str, file: &str) -> Result<Self, PlantError> {
-        // toml's message shows the line; the path names the field, also for errors the
-        // message alone would not place (a bad name in `[surge] model` says only `model`).
-        let bad = |e: &dyn std::fmt::Display| PlantError::usage(format!("scenario file {file}: {e}"));
-        let de = toml::Deserializer::parse(text).map_err(|e| bad(&e))?;
-        let s: Scenario = serde_path_to_error::deserialize(de).map_err(|e| {
-            let path = e.path().to_string();
-            if path == "." || path.is_empty() {
-                bad(e.inner())
-            } else {
-                bad(&format!("`{path}`: {}", e.inner()))
-            }
-        })?;
+        let s: Scenario = parse_toml(text, &format!("scenario file {file}"))?;
         s.check(Precision::F64)
             .map_err(|e| PlantError::usage(format!("scenario file {file}: {e}")))?;
         Ok(s)

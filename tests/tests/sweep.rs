@@ -1,0 +1,418 @@
+//! `plant sweep` and `plant sweep-merge`: the same cases.csv whatever the number of threads
+//! and however the sweep is sliced, the refusals of bad input (exit 2), a stop that keeps
+//! the finished rows, and the spec file of docs/.
+
+use plant::sweep::spec::{Points, Spec};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use tests::{plant_bin, scratch};
+
+fn plant(args: &[&str]) -> Output {
+    Command::new(plant_bin()).args(args).output().expect("run plant")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn read(p: &Path) -> Vec<u8> {
+    std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+fn sweep(spec: &str, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec!["sweep", "--spec", spec, "--out", out.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    plant(&args)
+}
+
+fn ok(o: Output) -> Output {
+    assert!(o.status.success(), "exit {:?}: {}", o.status.code(), stderr(&o));
+    o
+}
+
+/// Exit 2 with a message that contains `needle`.
+fn refused(o: Output, needle: &str) {
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains(needle),
+        "expected \"{needle}\" in: {}",
+        stderr(&o)
+    );
+}
+
+fn files(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .filter(|n| !n.starts_with('.'))
+        .collect();
+    v.sort();
+    v
+}
+
+/// A spec file `file` of 30 deg turns at `speeds`, cs2 without disturbance.
+fn tiny_spec(dir: &Path, file: &str, name: &str, speeds: &str) -> PathBuf {
+    let p = dir.join(file);
+    std::fs::write(
+        &p,
+        format!(
+            "name = \"{name}\"\ncontrollers = [\"smpc\", \"mbd\"]\nparams = [\"cs2\"]\ndisturbances = [\"none\"]\n[grid]\nangle_deg = [30.0]\nspeed = {speeds}\n"
+        ),
+    )
+    .unwrap();
+    p
+}
+
+#[test]
+fn quick_sweep_writes_the_same_cases_csv_with_one_and_two_jobs() {
+    let dir = scratch("sweep-jobs");
+    let (a, b) = (dir.join("j1"), dir.join("j2"));
+    ok(sweep("quick", &a, &["--jobs", "1"]));
+    ok(sweep("quick", &b, &["--jobs", "2"]));
+    let csv = read(&a.join("cases.csv"));
+    assert!(
+        csv == read(&b.join("cases.csv")),
+        "cases.csv differs between --jobs 1 and 2"
+    );
+    assert!(read(&a.join("report.md")) == read(&b.join("report.md")));
+
+    // One row per case and controller, in the spec's order: case, then smpc before mbd.
+    let text = String::from_utf8(csv).unwrap();
+    let mut r = csv::Reader::from_reader(text.as_bytes());
+    let h = r.headers().unwrap().clone();
+    let col = |n: &str| {
+        h.iter()
+            .position(|c| c == n)
+            .unwrap_or_else(|| panic!("no column {n}"))
+    };
+    let rows: Vec<csv::StringRecord> = r.records().map(Result::unwrap).collect();
+    assert_eq!(rows.len(), 24 * 2);
+    for (i, row) in rows.iter().enumerate() {
+        assert_eq!(row[col("case")], (i / 2).to_string());
+        assert_eq!(&row[col("controller")], ["smpc", "mbd"][i % 2]);
+        assert_eq!(&row[col("status")], "ok", "row {i}: {}", &row[col("failure")]);
+        assert_eq!(
+            &row[col("waypoints_total")],
+            "4",
+            "three turns: four way-points after the start"
+        );
+        assert_eq!(row.len(), h.len());
+        assert!(!row[col("loops")].is_empty() && !row[col("speed_dip_max")].is_empty());
+        // A run that kept the path has all three turns; one that circled a way-point fewer.
+        let turns = ["speed_dip_turn1", "speed_dip_turn2", "speed_dip_turn3"];
+        let kept = &row[col("path_kept")] == "1";
+        assert_eq!(turns.iter().all(|c| !row[col(c)].is_empty()), kept, "row {i}");
+    }
+    // The two controllers run the same case: the same conditions, different surge loops.
+    assert_eq!(rows[0][col("angle_deg")], rows[1][col("angle_deg")]);
+    assert_ne!(
+        rows[0][col("speed_overshoot_max")],
+        rows[1][col("speed_overshoot_max")]
+    );
+    // The report states the answer per parameter set, and the figures are there.
+    let report = String::from_utf8(read(&a.join("report.md"))).unwrap();
+    for p in ["`cs2`, mbd against smpc", "`cs2-table-literal`, mbd against smpc"] {
+        assert!(report.contains(p), "report lacks {p}");
+    }
+    for f in [
+        "relative-cs2.png",
+        "relative-cs2-table-literal.png",
+        "path-lost.png",
+        "manifest.json",
+    ] {
+        assert!(a.join(f).is_file(), "{f} missing");
+    }
+    assert!(
+        !a.join("cases.unordered.csv").exists(),
+        "the in-progress copy is removed at the end"
+    );
+}
+
+#[test]
+fn two_shards_merged_give_exactly_the_unsharded_sweep() {
+    let dir = scratch("sweep-shards");
+    let (whole, s1, s2, merged) = (
+        dir.join("whole"),
+        dir.join("s1"),
+        dir.join("s2"),
+        dir.join("merged"),
+    );
+    ok(sweep("quick", &whole, &["--jobs", "2"]));
+    ok(sweep("quick", &s1, &["--shard", "1/2", "--jobs", "1"]));
+    ok(sweep("quick", &s2, &["--shard", "2/2", "--jobs", "2"]));
+    // A shard holds its slice only: neither is the whole, and neither has a report.
+    let n1 = String::from_utf8(read(&s1.join("cases.csv")))
+        .unwrap()
+        .lines()
+        .count();
+    let n2 = String::from_utf8(read(&s2.join("cases.csv")))
+        .unwrap()
+        .lines()
+        .count();
+    assert_eq!((n1 - 1) + (n2 - 1), 48);
+    assert!(n1 > 1 && n2 > 1);
+    assert!(!s1.join("report.md").exists());
+    // Given in either order.
+    ok(plant(&[
+        "sweep-merge",
+        "--out",
+        merged.to_str().unwrap(),
+        s2.to_str().unwrap(),
+        s1.to_str().unwrap(),
+    ]));
+    assert_eq!(files(&whole), files(&merged));
+    for f in files(&whole) {
+        assert!(
+            read(&whole.join(&f)) == read(&merged.join(&f)),
+            "{f} of the merge differs"
+        );
+    }
+
+    // Refused: a slice twice, a slice missing, the output one of the shards.
+    let m = dir.join("bad");
+    let (p1, p2, pm) = (s1.to_str().unwrap(), s2.to_str().unwrap(), m.to_str().unwrap());
+    refused(plant(&["sweep-merge", "--out", pm, p1, p1]), "both slice 1/2");
+    refused(plant(&["sweep-merge", "--out", pm, p2]), "slice(s) 1/2 missing");
+    refused(
+        plant(&["sweep-merge", "--out", p1, p1, p2]),
+        "one of the shard directories",
+    );
+    // A slice of another sharding (1/1 against 2/2): overlapping.
+    refused(
+        plant(&["sweep-merge", "--out", pm, whole.to_str().unwrap(), p2]),
+        "overlap",
+    );
+    // A shard whose manifest says it did not finish.
+    let unfinished = dir.join("unfinished");
+    std::fs::create_dir_all(&unfinished).unwrap();
+    for f in ["cases.csv", "manifest.json"] {
+        std::fs::copy(s1.join(f), unfinished.join(f)).unwrap();
+    }
+    let mf = unfinished.join("manifest.json");
+    let text = String::from_utf8(read(&mf))
+        .unwrap()
+        .replace("\"complete\": true", "\"complete\": false");
+    std::fs::write(&mf, text).unwrap();
+    refused(
+        plant(&["sweep-merge", "--out", pm, unfinished.to_str().unwrap(), p2]),
+        "unfinished",
+    );
+    // A row taken out of a shard's cases.csv.
+    let short = dir.join("short");
+    std::fs::create_dir_all(&short).unwrap();
+    std::fs::copy(s1.join("manifest.json"), short.join("manifest.json")).unwrap();
+    let csv = String::from_utf8(read(&s1.join("cases.csv"))).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    std::fs::write(
+        short.join("cases.csv"),
+        lines[..lines.len() - 1].join("\n") + "\n",
+    )
+    .unwrap();
+    refused(
+        plant(&["sweep-merge", "--out", pm, short.to_str().unwrap(), p2]),
+        "missing from the shards",
+    );
+}
+
+#[test]
+fn merge_refuses_shards_of_different_specs() {
+    let dir = scratch("sweep-merge-specs");
+    // One name, other speeds: the spec, not its name, tells them apart.
+    let a = tiny_spec(&dir, "a.toml", "tiny", "[1.0, 0.9]");
+    let b = tiny_spec(&dir, "b.toml", "tiny", "[1.0, 0.8]");
+    let (sa, sb) = (dir.join("a"), dir.join("b"));
+    ok(sweep(
+        a.to_str().unwrap(),
+        &sa,
+        &["--shard", "1/2", "--jobs", "2"],
+    ));
+    ok(sweep(
+        b.to_str().unwrap(),
+        &sb,
+        &["--shard", "2/2", "--jobs", "2"],
+    ));
+    refused(
+        plant(&[
+            "sweep-merge",
+            "--out",
+            dir.join("m").to_str().unwrap(),
+            sa.to_str().unwrap(),
+            sb.to_str().unwrap(),
+        ]),
+        "shards of different specs do not merge",
+    );
+    // A directory that is no sweep's.
+    refused(
+        plant(&[
+            "sweep-merge",
+            "--out",
+            dir.join("m").to_str().unwrap(),
+            dir.to_str().unwrap(),
+        ]),
+        "not the directory of a plant sweep",
+    );
+}
+
+#[test]
+fn bad_sweep_arguments_and_specs_exit_2_naming_the_problem() {
+    let dir = scratch("sweep-bad");
+    let out = dir.join("o");
+    refused(sweep("quick", &out, &["--shard", "0/2"]), "K must be 1 to N");
+    refused(sweep("quick", &out, &["--shard", "3/2"]), "K must be 1 to N");
+    refused(sweep("quick", &out, &["--shard", "1/0"]), "N must be");
+    refused(sweep("quick", &out, &["--shard", "half"]), "needs K/N");
+    refused(sweep("quick", &out, &["--jobs", "0"]), "--jobs");
+    refused(sweep("nosuch", &out, &[]), "unknown spec 'nosuch'");
+    let head =
+        "name = \"b\"\ncontrollers = [\"smpc\", \"mbd\"]\nparams = [\"cs2\"]\ndisturbances = [\"none\"]\n";
+    let cases = [
+        ("empty-angles", format!("{head}[grid]\nangle_deg = []\nspeed = [0.5]\n"), "`grid.angle_deg` is an empty list"),
+        ("fast", format!("{head}[grid]\nangle_deg = [30.0]\nspeed = [50.0]\n"), "`grid.speed[0]` = 50 is outside"),
+        ("u-turn", format!("{head}[grid]\nangle_deg = [180.0]\nspeed = [0.5]\n"), "`grid.angle_deg[0]` = 180 is outside"),
+        ("backwards", format!("{head}[grid]\nangle_deg = {{ from = 90.0, to = 30.0, step = 15.0 }}\nspeed = [0.5]\n"), "is below `from`"),
+        ("zero-step", format!("{head}[grid]\nangle_deg = {{ from = 30.0, to = 90.0, step = 0.0 }}\nspeed = [0.5]\n"), "step` must be positive"),
+        ("huge", format!("{head}[grid]\nangle_deg = {{ from = 1.0, to = 175.0, step = 0.001 }}\nspeed = [0.5]\n"), "more than 1000"),
+        ("no-points", head.to_string(), "needs `[grid]` or `[random]`"),
+        ("both", format!("{head}[grid]\nangle_deg = [30.0]\nspeed = [0.5]\n[random]\ndraws = 3\nseed = 1\nangle_deg = [15.0, 150.0]\nspeed = [0.3, 1.0]\n"), "not both"),
+        ("controller", "name = \"b\"\ncontrollers = [\"pid\"]\nparams = [\"cs2\"]\ndisturbances = [\"none\"]\n[grid]\nangle_deg = [30.0]\nspeed = [0.5]\n".to_string(), "`controllers[0]` must be one of"),
+        ("twice", "name = \"b\"\ncontrollers = [\"mbd\", \"mbd\"]\nparams = [\"cs2\"]\ndisturbances = [\"none\"]\n[grid]\nangle_deg = [30.0]\nspeed = [0.5]\n".to_string(), "names \"mbd\" twice"),
+        ("no-seeds", "name = \"b\"\ncontrollers = [\"mbd\"]\nparams = [\"cs2\"]\ndisturbances = [\"dist1\"]\nseeds = []\n[grid]\nangle_deg = [30.0]\nspeed = [0.5]\n".to_string(), "`seeds` is an empty list"),
+        ("disturbance", "name = \"b\"\ncontrollers = [\"mbd\"]\nparams = [\"cs2\"]\ndisturbances = [\"storm\"]\n[grid]\nangle_deg = [30.0]\nspeed = [0.5]\n".to_string(), "`disturbances[0]` must be one of none, dist1, dist2"),
+        ("turns", format!("{head}turns = 0\n[grid]\nangle_deg = [30.0]\nspeed = [0.5]\n"), "`turns` must be 1 to 8"),
+        ("unknown", format!("{head}angles = [30.0]\n[grid]\nangle_deg = [30.0]\nspeed = [0.5]\n"), "unknown field `angles`"),
+        ("draws", format!("{head}[random]\ndraws = 0\nseed = 1\nangle_deg = [15.0, 150.0]\nspeed = [0.3, 1.0]\n"), "`random.draws` must be 1 to"),
+        ("range", format!("{head}[random]\ndraws = 5\nseed = 1\nangle_deg = [150.0, 15.0]\nspeed = [0.3, 1.0]\n"), "the maximum is below the minimum"),
+    ];
+    for (name, text, needle) in cases {
+        let f = dir.join(format!("{name}.toml"));
+        std::fs::write(&f, text).unwrap();
+        refused(sweep(f.to_str().unwrap(), &out, &[]), needle);
+    }
+    // Nothing ran: the output directory holds no rows.
+    assert!(!out.join("cases.csv").exists());
+}
+
+#[test]
+fn the_example_spec_of_the_docs_reads_as_documented() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/sweep-example.toml");
+    let spec = Spec::load(path.to_str().unwrap()).unwrap();
+    assert_eq!(spec.name, "example");
+    assert_eq!(spec.turns, 3);
+    assert_eq!(
+        spec.points,
+        Points::Grid {
+            angles: vec![60.0, 90.0, 120.0],
+            speeds: vec![0.5, 0.7, 0.9]
+        }
+    );
+    // 9 points x (none + dist2 x 2 seeds) x 1 parameter set.
+    let cases = spec.cases();
+    assert_eq!(cases.len(), 27);
+    assert!(cases.iter().enumerate().all(|(i, c)| c.id == i));
+    // Every generated path has its turns at the case's angle, alternately to each side.
+    for c in &cases {
+        let w = &c.scenario(spec.turns).waypoints;
+        assert_eq!(w.len(), spec.turns + 2);
+        for (k, t) in w.windows(3).enumerate() {
+            let a = (t[1][1] - t[0][1]).atan2(t[1][0] - t[0][0]);
+            let b = (t[2][1] - t[1][1]).atan2(t[2][0] - t[1][0]);
+            let turn = controller::real::wrap_angle(b - a).to_degrees();
+            let side = if k % 2 == 0 { 1.0 } else { -1.0 };
+            assert!(
+                (turn - side * c.angle_deg).abs() < 0.01,
+                "case {}: turn {k} is {turn}",
+                c.id
+            );
+        }
+    }
+}
+
+#[test]
+fn random_draws_are_seeded_and_within_their_ranges() {
+    let text = |seed: u64| {
+        format!(
+            "name = \"r\"\ncontrollers = [\"smpc\", \"mbd\"]\nparams = [\"cs2\"]\ndisturbances = [\"none\"]\n[random]\ndraws = 30\nseed = {seed}\nangle_deg = [15.0, 150.0]\nspeed = [0.3, 1.2]\n"
+        )
+    };
+    let a = Spec::load_str(&text(7), "a").unwrap();
+    assert_eq!(a, Spec::load_str(&text(7), "a").unwrap());
+    assert_ne!(a.points, Spec::load_str(&text(8), "b").unwrap().points);
+    assert_ne!(a.hash(), Spec::load_str(&text(8), "b").unwrap().hash());
+    let Points::Random(p) = &a.points else {
+        panic!("not random")
+    };
+    assert_eq!(p.len(), 30);
+    assert!(p
+        .iter()
+        .all(|(a, u)| (15.0..=150.0).contains(a) && (0.3..=1.2).contains(u)));
+}
+
+/// Ctrl-C during a sweep: exit 130, the finished rows in cases.csv (a subset of the whole
+/// sweep's, row for row), what is missing named, and a manifest that a merge refuses.
+#[test]
+fn sigint_stops_a_sweep_keeping_its_finished_rows() {
+    let dir = scratch("sweep-sigint");
+    let out = dir.join("o");
+    let mut child = Command::new(plant_bin())
+        .args([
+            "sweep",
+            "--spec",
+            "quick",
+            "--out",
+            out.to_str().unwrap(),
+            "--jobs",
+            "1",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait for two finished runs in the in-progress copy.
+    let partial = out.join("cases.unordered.csv");
+    let t0 = std::time::Instant::now();
+    loop {
+        let n = std::fs::read_to_string(&partial).map_or(0, |s| s.lines().count());
+        if n >= 3 {
+            break;
+        }
+        assert!(t0.elapsed().as_secs() < 300, "no rows after 300 s");
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the sweep ended before the signal"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    tests::hil::signal(&child, "INT");
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    let csv = String::from_utf8(read(&out.join("cases.csv"))).unwrap();
+    let rows = csv.lines().count() - 1;
+    assert!((2..48).contains(&rows), "{rows} rows");
+    let missing = String::from_utf8(read(&out.join("missing.txt"))).unwrap();
+    assert_eq!(
+        missing.lines().filter(|l| l.starts_with("case ")).count(),
+        48 - rows
+    );
+    let manifest = String::from_utf8(read(&out.join("manifest.json"))).unwrap();
+    assert!(manifest.contains("\"complete\": false"));
+    assert!(!out.join("report.md").exists(), "no report of half a sweep");
+    // The rows that finished are the whole sweep's rows.
+    let whole = dir.join("whole");
+    ok(sweep("quick", &whole, &["--jobs", "2"]));
+    let all = String::from_utf8(read(&whole.join("cases.csv"))).unwrap();
+    for line in csv.lines() {
+        assert!(
+            all.lines().any(|l| l == line),
+            "a stopped sweep's row differs: {line}"
+        );
+    }
+    refused(
+        plant(&[
+            "sweep-merge",
+            "--out",
+            dir.join("m").to_str().unwrap(),
+            out.to_str().unwrap(),
+        ]),
+        "unfinished",
+    );
+}
