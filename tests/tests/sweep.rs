@@ -197,19 +197,32 @@ fn two_shards_merged_give_exactly_the_unsharded_sweep() {
         plant(&["sweep-merge", "--out", pm, unfinished.to_str().unwrap(), p2]),
         "unfinished",
     );
-    // A row taken out of a shard's cases.csv.
-    let short = dir.join("short");
-    std::fs::create_dir_all(&short).unwrap();
-    std::fs::copy(s1.join("manifest.json"), short.join("manifest.json")).unwrap();
+    // A number changed in a shard's cases.csv: its manifest's hash of the file tells.
+    let edited = dir.join("edited");
+    std::fs::create_dir_all(&edited).unwrap();
+    std::fs::copy(s1.join("manifest.json"), edited.join("manifest.json")).unwrap();
     let csv = String::from_utf8(read(&s1.join("cases.csv"))).unwrap();
+    let changed = csv.replacen(",ok,,", ",ok,,1", 1);
+    assert_ne!(changed, csv);
+    std::fs::write(edited.join("cases.csv"), &changed).unwrap();
+    refused(
+        plant(&["sweep-merge", "--out", pm, edited.to_str().unwrap(), p2]),
+        "changed after the sweep wrote it",
+    );
+    // A row taken out, the manifest's hash made to match: the row is missed.
     let lines: Vec<&str> = csv.lines().collect();
+    let short = lines[..lines.len() - 1].join("\n") + "\n";
+    std::fs::write(edited.join("cases.csv"), &short).unwrap();
+    let m = String::from_utf8(read(&s1.join("manifest.json"))).unwrap();
+    let hash = |t: &str| format!("{:016x}", plant::sweep::spec::fnv1a(t.as_bytes()));
+    assert!(m.contains(&hash(&csv)));
     std::fs::write(
-        short.join("cases.csv"),
-        lines[..lines.len() - 1].join("\n") + "\n",
+        edited.join("manifest.json"),
+        m.replace(&hash(&csv), &hash(&short)),
     )
     .unwrap();
     refused(
-        plant(&["sweep-merge", "--out", pm, short.to_str().unwrap(), p2]),
+        plant(&["sweep-merge", "--out", pm, edited.to_str().unwrap(), p2]),
         "missing from the shards",
     );
 }

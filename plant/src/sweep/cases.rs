@@ -154,30 +154,45 @@ pub fn row_ok(row: &[String]) -> bool {
         .is_some_and(|s| s == Status::Ok.name())
 }
 
-/// The condition cells of a case's row (every column before `status`).
-fn case_cells(case: &Case, controller: Controller, sc: &Scenario) -> Vec<String> {
+/// The cells of a case's conditions: `angle_deg` to `leg_length`.
+pub fn conditions(case: &Case) -> Vec<String> {
     vec![
-        case.id.to_string(),
-        controller.name().to_string(),
         format!("{}", case.angle_deg),
         format!("{}", case.speed),
         case.params.name().to_string(),
         case.disturbance.name().to_string(),
         case.seed.map_or_else(String::new, |s| s.to_string()),
         format!("{}", case.leg_length()),
-        format!("{}", sc.duration),
     ]
+}
+
+/// The cells of a case's row before `status`.
+fn case_cells(case: &Case, controller: Controller, sc: &Scenario) -> Vec<String> {
+    let mut v = vec![case.id.to_string(), controller.name().to_string()];
+    v.extend(conditions(case));
+    v.push(format!("{}", sc.duration));
+    v
 }
 
 /// Runs one case with one controller: its row of cases.csv, or `None` if a stop request
 /// ended it before its duration (an unfinished case is no row). A refused scenario, a
 /// failed run and a panic are rows with their failure.
 pub fn run_case(spec: &Spec, case: &Case, controller: Controller, stop: &StopFlag) -> Option<Vec<String>> {
-    let sc = case.scenario(spec.turns);
-    let mut row = case_cells(case, controller, &sc);
+    run_scenario(&case.scenario(spec.turns), spec.turns, case, controller, stop)
+}
+
+/// [`run_case`] on the case's scenario `sc`.
+fn run_scenario(
+    sc: &Scenario,
+    turns: usize,
+    case: &Case,
+    controller: Controller,
+    stop: &StopFlag,
+) -> Option<Vec<String>> {
+    let mut row = case_cells(case, controller, sc);
     let ran = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         simulate(
-            &sc,
+            sc,
             SimOptions {
                 method: controller,
                 precision: Precision::F64,
@@ -203,7 +218,7 @@ pub fn run_case(spec: &Spec, case: &Case, controller: Controller, stop: &StopFla
             if res.stopped.is_some() {
                 return None;
             }
-            let s = summarize(&sc, controller.name(), Precision::F64.name(), &res, false);
+            let s = summarize(sc, controller.name(), Precision::F64.name(), &res, false);
             match &s.failure {
                 Some(f) => (Status::Failed, f.clone(), Some(s)),
                 None => (Status::Ok, String::new(), Some(s)),
@@ -215,11 +230,11 @@ pub fn run_case(spec: &Spec, case: &Case, controller: Controller, stop: &StopFla
     match summary {
         Some(s) => {
             row.push(s.ticks.to_string());
-            row.extend(metric_cells(&s, spec.turns));
+            row.extend(metric_cells(&s, turns));
             row.push(s.refused_measurements.to_string());
         }
         None => {
-            let columns = header(spec.turns).len();
+            let columns = header(turns).len();
             row.resize(columns, String::new());
         }
     }
@@ -306,5 +321,81 @@ impl Record {
     /// The run ended as it should and kept the path.
     pub fn kept(&self) -> bool {
         self.status == Status::Ok.name() && self.path_kept
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sweep::spec::DisturbanceKind;
+    use controller::ParamSet;
+
+    fn case() -> Case {
+        Case {
+            id: 7,
+            angle_deg: 60.0,
+            speed: 0.8,
+            params: ParamSet::Cs2,
+            disturbance: DisturbanceKind::None,
+            seed: None,
+        }
+    }
+
+    fn cell<'a>(row: &'a [String], name: &str) -> &'a str {
+        let i = header(3).iter().position(|c| c == name).unwrap();
+        &row[i]
+    }
+
+    #[test]
+    fn a_refused_scenario_is_a_row_with_its_failure_and_empty_metrics() {
+        let c = case();
+        // 4e9 ticks: refused by the scenario's checks before anything runs.
+        let sc = Scenario {
+            ts: 1e-7,
+            ..c.scenario(3)
+        };
+        let row = run_scenario(&sc, 3, &c, Controller::Mbd, &StopFlag::never()).unwrap();
+        assert_eq!(row.len(), header(3).len());
+        assert!(!row_ok(&row));
+        assert_eq!(cell(&row, "status"), "refused");
+        assert!(
+            cell(&row, "failure").contains("ticks"),
+            "{}",
+            cell(&row, "failure")
+        );
+        assert_eq!(cell(&row, "case"), "7");
+        assert_eq!(cell(&row, "loops"), "");
+    }
+
+    #[test]
+    fn a_run_that_blows_up_is_a_failed_row_with_the_metrics_up_to_then() {
+        let c = case();
+        // 50 m/s: the cubic surge damping (X_uuu u^2 / (m - X_u') ~ 570 1/s) is far beyond
+        // what RK4 at 0.01 s integrates; the state goes non-finite within a tick or two.
+        let mut sc = c.scenario(3);
+        sc.initial.u = 50.0;
+        let row = run_scenario(&sc, 3, &c, Controller::Smpc, &StopFlag::never()).unwrap();
+        assert_eq!(row.len(), header(3).len());
+        assert_eq!(cell(&row, "status"), "failed", "{}", cell(&row, "failure"));
+        assert!(!cell(&row, "failure").is_empty());
+        assert!(!cell(&row, "ticks").is_empty() && cell(&row, "path_kept") == "0");
+    }
+
+    #[test]
+    fn a_generated_path_has_legs_of_its_length_and_room_for_each_turn() {
+        let c = Case { speed: 1.2, ..case() };
+        let sc = c.scenario(3);
+        assert_eq!(sc.waypoints.len(), 5);
+        for w in sc.waypoints.windows(2) {
+            let l = (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]);
+            assert!((l - 72.0).abs() < 0.01, "{l}");
+        }
+        assert_eq!(c.leg_length(), 72.0);
+        assert_eq!(Case { speed: 0.3, ..case() }.leg_length(), MIN_LEG);
+        // A leg at the commanded speed outlasts a turn's window (2 s + 40 s).
+        assert!(c.leg_length() / c.speed > crate::metrics::TURN_BEFORE + crate::metrics::TURN_AFTER);
+        assert_eq!(sc.initial.u, 1.2);
+        assert_eq!(sc.speed, vec![[0.0, 1.2]]);
+        sc.validate().unwrap();
     }
 }

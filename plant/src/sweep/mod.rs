@@ -99,6 +99,8 @@ pub struct Manifest {
     /// Rows of cases.csv, and whether that is every (case, controller) of the slice.
     pub rows: usize,
     pub complete: bool,
+    /// 64-bit FNV-1a of cases.csv, hex: a merge takes no shard whose rows were changed.
+    pub cases_hash: String,
     /// The plant package version and a fingerprint of the binary that ran the sweep.
     pub version: String,
     pub build: String,
@@ -138,21 +140,29 @@ fn write(path: &Path, text: &str) -> Result<(), PlantError> {
 }
 
 /// Writes `rows` as cases.csv (through a temporary file, renamed: a reader never sees half
-/// of it).
-fn write_cases(dir: &Path, turns: usize, rows: &[Vec<String>]) -> Result<(), PlantError> {
+/// of it); returns its [`spec::fnv1a`] in hex, the manifest's `cases_hash`.
+fn write_cases(dir: &Path, turns: usize, rows: &[Vec<String>]) -> Result<String, PlantError> {
     let tmp = dir.join(format!("{CASES}.tmp"));
     let err = |e: &dyn std::fmt::Display| PlantError::run(format!("cannot write {}: {e}", tmp.display()));
-    let mut w = csv::Writer::from_path(&tmp).map_err(|e| err(&e))?;
+    let mut w = csv::Writer::from_writer(Vec::new());
     w.write_record(header(turns)).map_err(|e| err(&e))?;
     for r in rows {
         w.write_record(r).map_err(|e| err(&e))?;
     }
-    w.flush().map_err(|e| err(&e))?;
-    drop(w);
-    std::fs::rename(&tmp, dir.join(CASES)).map_err(|e| err(&e))
+    let bytes = w.into_inner().map_err(|e| err(&e))?;
+    std::fs::write(&tmp, &bytes).map_err(|e| err(&e))?;
+    std::fs::rename(&tmp, dir.join(CASES)).map_err(|e| err(&e))?;
+    Ok(format!("{:016x}", spec::fnv1a(&bytes)))
 }
 
-fn manifest(spec: &Spec, shard: Shard, in_shard: usize, rows: usize, complete: bool) -> Manifest {
+fn manifest(
+    spec: &Spec,
+    shard: Shard,
+    in_shard: usize,
+    rows: usize,
+    complete: bool,
+    cases_hash: String,
+) -> Manifest {
     Manifest {
         spec_name: spec.name.clone(),
         spec_hash: spec.hash(),
@@ -163,6 +173,7 @@ fn manifest(spec: &Spec, shard: Shard, in_shard: usize, rows: usize, complete: b
         controllers: spec.controllers.iter().map(|c| c.name().to_string()).collect(),
         rows,
         complete,
+        cases_hash,
         version: env!("CARGO_PKG_VERSION").into(),
         build: build_id(),
     }
@@ -233,10 +244,13 @@ pub fn run(
         .map(|((c, m), _)| format!("case {} {}", c.id, m.name()))
         .collect();
     let rows: Vec<Vec<String>> = rows.into_iter().flatten().collect();
-    write_cases(out, spec.turns, &rows)?;
+    let cases_hash = write_cases(out, spec.turns, &rows)?;
     let _ = std::fs::remove_file(&unordered_path);
     let complete = missing.is_empty();
-    write_manifest(out, &manifest(spec, shard, cases.len(), rows.len(), complete))?;
+    write_manifest(
+        out,
+        &manifest(spec, shard, cases.len(), rows.len(), complete, cases_hash),
+    )?;
     let not_ok = rows.iter().filter(|r| !row_ok(r)).count();
     let mut written = Vec::new();
     if let Some(sig) = stop.requested() {
@@ -410,8 +424,15 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<Outcome, PlantError> {
     let mut slots: Vec<Option<csv::StringRecord>> = vec![None; all.len() * controllers.len()];
     let want = csv::StringRecord::from(header(spec.turns));
     for (dir, m) in shards.iter().zip(&manifests) {
-        let (h, rows) = read_cases(dir)?;
         let d = dir.join(CASES);
+        let bytes = std::fs::read(&d).map_err(|e| PlantError::usage(format!("{}: {e}", d.display())))?;
+        if format!("{:016x}", spec::fnv1a(&bytes)) != m.cases_hash {
+            return Err(PlantError::usage(format!(
+                "{}: not the cases.csv its manifest names (changed after the sweep wrote it)",
+                d.display()
+            )));
+        }
+        let (h, rows) = read_cases(dir)?;
         if h != want {
             return Err(PlantError::usage(format!(
                 "{}: not the header of this spec's cases.csv",
@@ -441,6 +462,18 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<Outcome, PlantError> {
                     "{} line {line}: case {case} is not in slice {}/{n}",
                     d.display(),
                     m.shard.k
+                )));
+            }
+            let conditions = cases::conditions(&all[case]);
+            if r.iter()
+                .skip(2)
+                .take(conditions.len())
+                .ne(conditions.iter().map(String::as_str))
+            {
+                return Err(PlantError::usage(format!(
+                    "{} line {line}: the conditions of case {case} are not the spec's ({})",
+                    d.display(),
+                    conditions.join(",")
                 )));
             }
             let slot = &mut slots[case * controllers.len() + ctl];
@@ -481,8 +514,11 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<Outcome, PlantError> {
     let _lock = claim_dir(out)?;
     let owned = owned_files();
     remove_owned(out, &owned.iter().map(String::as_str).collect::<Vec<_>>())?;
-    write_cases(out, spec.turns, &rows)?;
-    write_manifest(out, &manifest(&spec, Shard::ALL, all.len(), rows.len(), true))?;
+    let cases_hash = write_cases(out, spec.turns, &rows)?;
+    write_manifest(
+        out,
+        &manifest(&spec, Shard::ALL, all.len(), rows.len(), true, cases_hash),
+    )?;
     let not_ok = rows.iter().filter(|r| !row_ok(r)).count();
     let written = write_study(&spec, out)?;
     Ok(Outcome {
