@@ -10,7 +10,7 @@
 use benches::closed_loop::Run;
 use controller::qp::{ActiveSetQp, QpSettings, QpStatus};
 use controller::surge::added_resistance;
-use controller::{Measurement, NoClock, PaperController, SurgeMethod};
+use controller::{ControllerKind, Measurement, NoClock, PaperController};
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use plant::{Precision, Scenario, SimOptions};
 use std::hint::black_box;
@@ -86,7 +86,7 @@ fn solver<const N: usize>(fill: impl FnOnce(&mut [[f64; N]; N])) -> ActiveSetQp<
 /// Runs a scenario and records both QP sequences.
 fn record(name: &str) -> (Sequence<30>, Sequence<5>) {
     let sc = Scenario::builtin(name).expect("built-in scenario");
-    let mut run = Run::new(&sc, SurgeMethod::Mbd).expect("run");
+    let mut run = Run::new(&sc, ControllerKind::Mbd).expect("run");
     let mut heading = Sequence {
         qps: Vec::new(),
         solvers: Vec::new(),
@@ -100,14 +100,18 @@ fn record(name: &str) -> (Sequence<30>, Sequence<5>) {
         let first = heading.qps.is_empty();
         let new_setup = first || out.telemetry.reconfigured;
         if new_setup {
-            heading
-                .solvers
-                .push(solver(|r| run.ctl.heading().mpc().hessian_factor_into(r)));
-            surge
-                .solvers
-                .push(solver(|r| run.ctl.surge().mpc().hessian_factor_into(r)));
+            heading.solvers.push(solver(|r| {
+                run.ctl
+                    .heading()
+                    .expect("SMPC or MBD")
+                    .mpc()
+                    .hessian_factor_into(r)
+            }));
+            surge.solvers.push(solver(|r| {
+                run.ctl.surge().expect("SMPC or MBD").mpc().hessian_factor_into(r)
+            }));
         }
-        let h = run.ctl.heading().mpc();
+        let h = run.ctl.heading().expect("SMPC or MBD").mpc();
         let (lb, ub, lba, uba) = h.bounds();
         heading.qps.push(QpInput {
             f: *h.linear_term(),
@@ -118,7 +122,7 @@ fn record(name: &str) -> (Sequence<30>, Sequence<5>) {
             new_setup,
             iterations: out.telemetry.heading_qp.iterations,
         });
-        let s = run.ctl.surge().mpc();
+        let s = run.ctl.surge().expect("SMPC or MBD").mpc();
         let (lb, ub, lba, uba) = s.bounds();
         surge.qps.push(QpInput {
             f: *s.linear_term(),
@@ -188,7 +192,7 @@ fn qp_benches(c: &mut Criterion) {
 }
 
 /// The controller at tick k of a run (before its step) and the tick's measurement.
-fn state_at(name: &str, method: SurgeMethod, k: usize) -> (Box<PaperController<f64>>, Measurement<f64>) {
+fn state_at(name: &str, method: ControllerKind, k: usize) -> (Box<PaperController<f64>>, Measurement<f64>) {
     let sc = Scenario::builtin(name).expect("built-in scenario");
     let run = Run::at(&sc, method, k).expect("run");
     let m = run.measurement();
@@ -202,14 +206,14 @@ fn controller_benches(c: &mut Criterion) {
     let mut g = c.benchmark_group("mbd_predictor");
     {
         // The predictor after the heading MPC of the turn tick planned the turn.
-        let (mut ctl, m) = state_at("sharp", SurgeMethod::Mbd, turn);
+        let (mut ctl, m) = state_at("sharp", ControllerKind::Mbd, turn);
         ctl.step(&m, &mut NoClock);
         let mut pc = [0.0; controller::controller::PAPER_NPU];
         let tau_z = ctl.last_command().tau_z;
         g.bench_function(format!("turn_sharp_tick{turn}"), |b| {
             b.iter(|| {
                 added_resistance(
-                    ctl.heading(),
+                    ctl.heading().expect("SMPC or MBD"),
                     ctl.surge_coefficients(),
                     black_box(m.v),
                     m.r,
@@ -229,7 +233,7 @@ fn controller_benches(c: &mut Criterion) {
         ("turn_most_iterations", "sharp", turn),
         ("speed_step_relinearize", "paper", SPEED_STEP_TICK),
     ] {
-        let (ctl, m) = state_at(name, SurgeMethod::Mbd, k);
+        let (ctl, m) = state_at(name, ControllerKind::Mbd, k);
         g.bench_function(format!("{label}_{name}_tick{k}"), |b| {
             b.iter_batched_ref(
                 || ctl.clone(),
@@ -248,7 +252,7 @@ fn controller_benches(c: &mut Criterion) {
             let r = plant::simulate(
                 &sc,
                 SimOptions {
-                    method: SurgeMethod::Mbd,
+                    method: ControllerKind::Mbd,
                     precision: Precision::F64,
                     ..SimOptions::default()
                 },

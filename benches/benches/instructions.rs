@@ -20,8 +20,8 @@
 //! writes that file (a visible change in a commit). CI runs `--check`; with `CI=true` a
 //! missing valgrind is a failure, not a skip.
 
-use benches::closed_loop::{method_from_name, method_name, Run};
-use controller::{Measurement, NoClock, PaperController, StepOutput, SurgeMethod};
+use benches::closed_loop::Run;
+use controller::{ControllerKind, Measurement, NoClock, PaperController, StepOutput};
 use plant::scenario::BUILTIN;
 use plant::Scenario;
 use serde_json::{json, Value};
@@ -31,20 +31,25 @@ use std::process::Command;
 const CHILD_ENV: &str = "MBD_CALLGRIND_SPEC";
 
 /// The ticks the regression gate counts: (label, scenario, controller, tick).
-const GATED: [(&str, &str, SurgeMethod, usize); 4] = [
-    ("typical (straight leg)", "paper", SurgeMethod::Mbd, 1000),
+const GATED: [(&str, &str, ControllerKind, usize); 4] = [
+    ("typical (straight leg)", "paper", ControllerKind::Mbd, 1000),
     (
         "turn onset (sharp SMPC tick 144)",
         "sharp",
-        SurgeMethod::Smpc,
+        ControllerKind::Smpc,
         144,
     ),
-    ("speed step (re-linearization)", "paper", SurgeMethod::Mbd, 2000),
+    (
+        "speed step (re-linearization)",
+        "paper",
+        ControllerKind::Mbd,
+        2000,
+    ),
     // A tick that builds a slice of the next operating point's factor ahead of the step.
     (
         "preparing ahead (paper MBD tick 1988)",
         "paper",
-        SurgeMethod::Mbd,
+        ControllerKind::Mbd,
         1988,
     ),
 ];
@@ -61,7 +66,7 @@ const RUSTC_KEY: &str = "rustc";
 struct Case {
     label: String,
     scenario: String,
-    method: SurgeMethod,
+    method: ControllerKind,
     tick: usize,
 }
 
@@ -75,7 +80,8 @@ pub fn mbd_callgrind_tick(ctl: &mut PaperController<f64>, m: &Measurement<f64>) 
 fn child(spec: &str) {
     let v: Value = serde_json::from_str(spec).expect("spec");
     let scenario = Scenario::load(v["scenario"].as_str().expect("scenario")).expect("scenario");
-    let method = method_from_name(v["controller"].as_str().expect("controller")).expect("controller");
+    let method =
+        ControllerKind::from_name(v["controller"].as_str().expect("controller")).expect("controller");
     let tick = v["tick"].as_u64().expect("tick") as usize;
     let run = Run::at(&scenario, method, tick).expect("run");
     let m = run.measurement();
@@ -88,11 +94,11 @@ fn child(spec: &str) {
 }
 
 /// The first tick with the most heading-QP iterations over the built-in runs.
-fn builtin_most_iterations() -> (String, SurgeMethod, usize, u16) {
-    let mut best = (String::from("paper"), SurgeMethod::Mbd, 0usize, 0u16);
+fn builtin_most_iterations() -> (String, ControllerKind, usize, u16) {
+    let mut best = (String::from("paper"), ControllerKind::Mbd, 0usize, 0u16);
     for name in BUILTIN {
         let sc = Scenario::builtin(name).expect("built-in");
-        for method in [SurgeMethod::Smpc, SurgeMethod::Mbd] {
+        for method in [ControllerKind::Smpc, ControllerKind::Mbd] {
             let mut run = Run::new(&sc, method).expect("run");
             while !run.done() {
                 let k = run.tick;
@@ -126,7 +132,7 @@ fn sweep_cases(path: &Path, tmp: &Path) -> Vec<Case> {
     ] {
         let (Some(name), Some(ctl), Some(tick)) = (
             at["scenario"].as_str(),
-            at["controller"].as_str().and_then(method_from_name),
+            at["controller"].as_str().and_then(ControllerKind::from_name),
             at["tick"].as_u64(),
         ) else {
             continue;
@@ -151,7 +157,7 @@ fn sweep_cases(path: &Path, tmp: &Path) -> Vec<Case> {
 /// Counts the instructions of `case` under callgrind: (heading+surge iterations, whether it
 /// re-linearized, instructions), or why it could not.
 fn count(exe: &Path, file: &Path, c: &Case) -> Result<(String, bool, u64), String> {
-    let spec = json!({"scenario": c.scenario, "controller": method_name(c.method), "tick": c.tick});
+    let spec = json!({"scenario": c.scenario, "controller": c.method.name(), "tick": c.tick});
     let out = Command::new("valgrind")
         .arg("--tool=callgrind")
         .arg(format!("--callgrind-out-file={}", file.display()))
@@ -292,7 +298,7 @@ fn main() {
         Case {
             label: "typical (straight leg)".into(),
             scenario: "paper".into(),
-            method: SurgeMethod::Mbd,
+            method: ControllerKind::Mbd,
             tick: 1000,
         },
         Case {
@@ -304,7 +310,7 @@ fn main() {
         Case {
             label: "speed step (re-linearization)".into(),
             scenario: "paper".into(),
-            method: SurgeMethod::Mbd,
+            method: ControllerKind::Mbd,
             tick: 2000,
         },
     ];
@@ -341,13 +347,13 @@ fn main() {
             "{:<34} {:<28} {:>6} {:>9} {:>6} {:>12}",
             c.label,
             shown,
-            method_name(c.method),
+            c.method.name(),
             c.tick,
             iters,
             total
         );
         rows.push(json!({
-            "case": c.label, "scenario": shown, "controller": method_name(c.method), "tick": c.tick,
+            "case": c.label, "scenario": shown, "controller": c.method.name(), "tick": c.tick,
             "iterations": iters, "reconfigured": reconfigured, "instructions": total,
         }));
     }

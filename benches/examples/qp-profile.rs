@@ -12,7 +12,7 @@
 
 use benches::qpdata::{self, QpRecord};
 use controller::qp::{ActiveSetQp, QpSettings, RowStructure};
-use controller::SurgeMethod;
+use controller::ControllerKind;
 use plant::Scenario;
 
 const N: usize = 30;
@@ -53,7 +53,7 @@ fn main() {
     let worst = args.get(3).is_some_and(|s| s == "worst");
     let cold = args.get(3).is_some_and(|s| s == "cold");
     let sc = Scenario::load(name).expect("a built-in scenario or a TOML file");
-    let qps = qpdata::of_controller(&qpdata::record(&sc, SurgeMethod::Mbd).expect("run"), "heading");
+    let qps = qpdata::of_controller(&qpdata::record(&sc, ControllerKind::Mbd).expect("run"), "heading");
     let mut qp: Box<ActiveSetQp<f64, N, N>> = Box::new(ActiveSetQp::new(QpSettings::default()));
     if worst {
         let k = (0..qps.len()).max_by_key(|&k| qps[k].iterations).unwrap_or(0);

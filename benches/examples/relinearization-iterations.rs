@@ -8,7 +8,7 @@
 //! ```
 
 use benches::closed_loop::Run;
-use controller::{NoClock, SurgeMethod};
+use controller::{ControllerKind, NoClock};
 use plant::scenario::BUILTIN;
 use plant::Scenario;
 
@@ -23,7 +23,7 @@ fn main() {
     let (mut ticks, mut heading, mut heading_max, mut surge, mut surge_max) =
         (0usize, 0u64, 0u16, 0u64, 0u16);
     for sc in &scenarios {
-        for method in [SurgeMethod::Mbd, SurgeMethod::Smpc] {
+        for method in [ControllerKind::Mbd, ControllerKind::Smpc] {
             let mut run = Run::new(sc, method).unwrap_or_else(|e| panic!("{}: {e}", sc.name));
             while !run.done() {
                 let t = run.tick_with(&mut NoClock).telemetry;

@@ -1,7 +1,7 @@
 //! The closed loop of `plant simulate` (plant/src/sim.rs), one tick at a time, so that a
 //! benchmark can time each stage, stop at any tick and clone the controller there.
 
-use controller::{Clock, Measurement, NoClock, PaperController, StepOutput, SurgeMethod};
+use controller::{Clock, ControllerKind, Measurement, NoClock, PaperController, StepOutput};
 use plant::sim::{DisturbanceSource, Plant};
 use plant::Scenario;
 use std::time::Instant;
@@ -28,23 +28,6 @@ impl Clock for WallClock {
     }
 }
 
-/// The controller name used in reports ("mbd" or "smpc").
-pub fn method_name(m: SurgeMethod) -> &'static str {
-    match m {
-        SurgeMethod::Mbd => "mbd",
-        SurgeMethod::Smpc => "smpc",
-    }
-}
-
-/// "mbd" / "smpc" to the method.
-pub fn method_from_name(s: &str) -> Option<SurgeMethod> {
-    match s {
-        "mbd" => Some(SurgeMethod::Mbd),
-        "smpc" => Some(SurgeMethod::Smpc),
-        _ => None,
-    }
-}
-
 /// An f64 closed-loop run of a scenario: the same controller, plant, disturbance draws and
 /// order of operations as `plant::simulate`, so tick k here is tick k there. (The plant
 /// side is not `Clone`: a run at tick k is had by replaying it, [`Run::at`].)
@@ -62,12 +45,12 @@ struct PlantState {
     plant: Plant,
     dist: DisturbanceSource,
     scenario: Scenario,
-    method: SurgeMethod,
+    method: ControllerKind,
 }
 
 impl Run {
     /// A run at tick 0.
-    pub fn new(scenario: &Scenario, method: SurgeMethod) -> Result<Self, String> {
+    pub fn new(scenario: &Scenario, method: ControllerKind) -> Result<Self, String> {
         let config = scenario.controller_config::<f64>(method)?;
         let ctl = Box::new(
             PaperController::<f64>::new(config).map_err(|e| format!("controller configuration: {e:?}"))?,
@@ -88,7 +71,7 @@ impl Run {
     }
 
     /// A run stopped just before tick `k` (ticks 0..k done).
-    pub fn at(scenario: &Scenario, method: SurgeMethod, k: usize) -> Result<Self, String> {
+    pub fn at(scenario: &Scenario, method: ControllerKind, k: usize) -> Result<Self, String> {
         let mut run = Self::new(scenario, method)?;
         while run.tick < k && run.tick < run.ticks {
             run.tick_with(&mut NoClock);
@@ -102,7 +85,7 @@ impl Run {
     }
 
     /// The surge method of the run.
-    pub fn method(&self) -> SurgeMethod {
+    pub fn method(&self) -> ControllerKind {
         self.plant.method
     }
 
@@ -150,7 +133,7 @@ mod tests {
     fn run_matches_plant_simulate() {
         let mut sc = Scenario::builtin("paper-dist1").unwrap();
         sc.duration = 30.0;
-        for method in [SurgeMethod::Mbd, SurgeMethod::Smpc] {
+        for method in [ControllerKind::Mbd, ControllerKind::Smpc] {
             let reference = plant::simulate(
                 &sc,
                 SimOptions {

@@ -1,7 +1,7 @@
 //! QP sequences in the QP export format of docs/formats.md (`plant simulate
 //! --dump-qp`): recorded in-process from a closed-loop run, or read from a file.
 
-use controller::SurgeMethod;
+use controller::ControllerKind;
 use plant::{Precision, Scenario, SimOptions};
 use serde::Deserialize;
 use std::io::BufRead;
@@ -91,7 +91,7 @@ pub fn read_file(path: &str) -> Result<Vec<QpRecord>, String> {
 
 /// Runs the scenario closed-loop (f64) with the QP export on and returns every QP, heading
 /// and surge interleaved in tick order.
-pub fn record(scenario: &Scenario, method: SurgeMethod) -> Result<Vec<QpRecord>, String> {
+pub fn record(scenario: &Scenario, method: ControllerKind) -> Result<Vec<QpRecord>, String> {
     let mut buf: Vec<u8> = Vec::new();
     plant::simulate(
         scenario,

@@ -104,7 +104,7 @@ fn round3(v: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use controller::{PaperController, SurgeMethod};
+    use controller::{ControllerKind, PaperController};
 
     #[test]
     fn random_scenarios_are_valid_repeatable_and_replayable() {
@@ -113,7 +113,7 @@ mod tests {
             let s = scenario(7, i);
             assert_eq!(s, scenario(7, i));
             s.validate().unwrap();
-            for m in [SurgeMethod::Mbd, SurgeMethod::Smpc] {
+            for m in [ControllerKind::Mbd, ControllerKind::Smpc] {
                 PaperController::<f64>::new(s.controller_config(m).unwrap()).unwrap();
             }
             // The TOML written for a replay reads back as the same scenario.

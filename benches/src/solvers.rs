@@ -39,11 +39,13 @@ pub trait SequenceSolver {
     fn solve(&mut self, qp: &QpRecord, new_matrices: bool) -> Outcome;
 }
 
-/// The solver for a sequence of QPs with n variables (n = 30: heading, n = 5: surge).
+/// The solver for a sequence of QPs with n variables (n = 30: heading, n = 5: surge,
+/// n = 35: the coupled MPC).
 pub fn ours(n: usize) -> Option<Box<dyn SequenceSolver>> {
     match n {
         30 => Some(Box::new(Ours::<30>::new())),
         5 => Some(Box::new(Ours::<5>::new())),
+        35 => Some(Box::new(Ours::<35>::new())),
         _ => None,
     }
 }
@@ -53,6 +55,7 @@ pub fn ours_cold(n: usize) -> Option<Box<dyn SequenceSolver>> {
     match n {
         30 => Some(Box::new(Ours::<30>::cold())),
         5 => Some(Box::new(Ours::<5>::cold())),
+        35 => Some(Box::new(Ours::<35>::cold())),
         _ => None,
     }
 }
@@ -259,11 +262,11 @@ impl SequenceSolver for Clarabel {
 mod tests {
     use super::*;
     use crate::qpdata;
-    use controller::SurgeMethod;
+    use controller::ControllerKind;
     use plant::Scenario;
 
-    /// The solvers agree on the QPs of a short closed-loop run (a turn included), and ours
-    /// reproduces the solutions the controller used. OSQP takes part with the `osqp` feature.
+    /// The solvers agree on the QPs of a short closed-loop run (a turn included; MBD's two
+    /// and the coupled MPC's one), and ours reproduces the solutions the controller used. OSQP takes part with the `osqp` feature.
     #[test]
     fn solvers_agree_on_recorded_qps() {
         let osqp_missing = (!cfg!(feature = "osqp"))
@@ -272,8 +275,9 @@ mod tests {
         ::tests::can_run("OSQP in solvers_agree_on_recorded_qps", osqp_missing);
         let mut sc = Scenario::builtin("sharp").unwrap();
         sc.duration = 30.0;
-        let qps = qpdata::record(&sc, SurgeMethod::Mbd).unwrap();
-        for name in ["heading", "surge"] {
+        let mut qps = qpdata::record(&sc, ControllerKind::Mbd).unwrap();
+        qps.extend(qpdata::record(&sc, ControllerKind::Coupled).unwrap());
+        for name in ["heading", "surge", "coupled"] {
             let seq = qpdata::of_controller(&qps, name);
             assert_eq!(seq.len(), 300);
             let mut solvers: Vec<Box<dyn SequenceSolver>> = vec![

@@ -15,8 +15,8 @@
 
 use controller::selftest::paper_config;
 use controller::{
-    Command, Measurement, NoClock, PaperController, ParamSet, StepStatus, SurgeMethod, Vessel, VesselParams,
-    VesselState,
+    Command, ControllerKind, Measurement, NoClock, PaperController, ParamSet, StepStatus, Vessel,
+    VesselParams, VesselState,
 };
 use nalgebra::Vector3;
 
@@ -55,7 +55,7 @@ impl Plant {
 }
 
 fn main() {
-    let config = paper_config::<f64>(SurgeMethod::Mbd);
+    let config = paper_config::<f64>(ControllerKind::Mbd);
     let ts = config.ts;
     let n_waypoints = config.waypoints.len();
     let (heading_limits, surge_limits) = (config.heading, config.surge);

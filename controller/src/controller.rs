@@ -2,13 +2,14 @@
 //! One value owns every buffer; [`Controller::step`] allocates nothing and never panics on
 //! bad input: it reports a status.
 
+use crate::coupled::CoupledMpc;
 use crate::guidance::{Guidance, GuidanceConfig, GuidanceError, GuidanceOutput, MAX_WAYPOINTS};
 use crate::heading::HeadingMpc;
 use crate::model::{SurgeCoefficients, Vessel, VesselParams};
 use crate::mpc::{MpcStep, MpcTuning};
 use crate::qp::{QpInfo, QpSettings, QpStatus};
 use crate::real::Real;
-use crate::surge::{added_resistance, SurgeMethod, SurgeModelForm, SurgeMpc};
+use crate::surge::{added_resistance, SurgeModelForm, SurgeMpc};
 
 /// Plausibility limit of the measured position |x|, |y|, m (10,000 km).
 ///
@@ -56,11 +57,59 @@ pub const PAPER_NPU: usize = 30;
 /// The paper's surge control horizon Nuu = 5 samples: the number of increments dtau_x the
 /// surge QP optimizes.
 pub const PAPER_NUU: usize = 5;
+/// The coupled MPC's QP variables, [`PAPER_NU`] + [`PAPER_NUU`]: the increments of both
+/// inputs in one QP (docs/model.md, eq (C10)).
+pub const PAPER_NC: usize = PAPER_NU + PAPER_NUU;
+
+/// Which controller runs: the one choice every tool reads (the command line's
+/// `--controller`, the scenario file's `controller`, the wire protocol's config frame, the
+/// columns of `compare`, the figures and `hil`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ControllerKind {
+    /// Standard MPC: heading MPC and surge MPC apart; the added resistance is left to the
+    /// surge MPC's disturbance estimate (eq (23)).
+    Smpc,
+    /// Model-based decoupling: the added resistance predicted from the heading plan is a
+    /// known input of the surge prediction (eqs (26)-(29)).
+    Mbd,
+    /// The coupled MPC (not in the paper): one QP over both inputs, re-linearized along its
+    /// predicted trajectory every tick (docs/model.md, eqs (C1)-(C11)); the baseline.
+    Coupled,
+}
+
+impl ControllerKind {
+    /// Every controller, in the order of the tables, figures and sweeps (the two of the
+    /// paper, then the baseline).
+    pub const ALL: [ControllerKind; 3] = [ControllerKind::Smpc, ControllerKind::Mbd, ControllerKind::Coupled];
+
+    /// The command-line name (`--controller mbd|smpc|coupled`).
+    pub const fn name(self) -> &'static str {
+        match self {
+            ControllerKind::Mbd => "mbd",
+            ControllerKind::Smpc => "smpc",
+            ControllerKind::Coupled => "coupled",
+        }
+    }
+
+    /// The name in tables and figures ("MBD", "SMPC", "Coupled").
+    pub const fn label(self) -> &'static str {
+        match self {
+            ControllerKind::Mbd => "MBD",
+            ControllerKind::Smpc => "SMPC",
+            ControllerKind::Coupled => "Coupled",
+        }
+    }
+
+    /// Looks a controller up by its command-line name.
+    pub fn from_name(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|m| m.name() == s)
+    }
+}
 
 /// The controller with the paper's sizes ([`PAPER_NP`], [`PAPER_NU`], [`PAPER_NPU`],
 /// [`PAPER_NUU`]). About 27 KB in f32 and twice that in f64: box it on a host
 /// (`Box::new(PaperController::<f64>::new(config)?)`) rather than keep it on a thread's stack.
-pub type PaperController<T> = Controller<T, PAPER_NP, PAPER_NU, PAPER_NPU, PAPER_NUU>;
+pub type PaperController<T> = Controller<T, PAPER_NP, PAPER_NU, PAPER_NPU, PAPER_NUU, PAPER_NC>;
 
 /// Everything the controller is configured with. [`selftest::paper_config`](crate::selftest::paper_config)
 /// builds the paper's section 4 configuration.
@@ -72,8 +121,9 @@ pub struct ControllerConfig<T> {
     /// Sample time Ts, s (the paper: 0.1 s). The control tick, and the ZOH interval of
     /// eqs (14) and (21).
     pub ts: T,
-    /// Which surge controller runs: SMPC (eqs (21)-(25)) or MBD (eqs (26)-(29)).
-    pub method: SurgeMethod,
+    /// Which controller runs: SMPC (eqs (21)-(25)), MBD (eqs (26)-(29)) or the coupled MPC
+    /// (docs/model.md, eqs (C1)-(C11)).
+    pub method: ControllerKind,
     /// Way-points (NED, m): x north, y east. At least two, consecutive ones distinct.
     pub waypoints: heapless::Vec<[T; 2], MAX_WAYPOINTS>,
     /// Commanded speed steps [t, u_d] (s, m/s), ascending in t. The first step's u_d also
@@ -107,6 +157,8 @@ pub enum ConfigError {
     Tuning(&'static str),
     /// The heading or surge Hessian could not be set up.
     Qp(&'static str, QpStatus),
+    /// The coupled MPC's sizes do not fit together (NC = NU + NUU, NU <= NP, NUU <= NPU <= NP).
+    Sizes,
 }
 
 /// A measurement of the full state at time t: eta = [x, y, psi] and nu = [u, v, r] of
@@ -263,18 +315,24 @@ pub struct StepOutput<T> {
     pub telemetry: Telemetry<T>,
 }
 
-/// The MBD / SMPC path-following controller with heading horizons NP, NU and surge
-/// horizons NPU, NUU.
+/// The path-following controller (MBD, SMPC or the coupled MPC, [`ControllerKind`]) with
+/// heading horizons NP, NU, surge horizons NPU, NUU, and NC = NU + NUU variables of the
+/// coupled QP.
 #[derive(Clone, Debug)]
-pub struct Controller<T, const NP: usize, const NU: usize, const NPU: usize, const NUU: usize> {
+pub struct Controller<
+    T,
+    const NP: usize,
+    const NU: usize,
+    const NPU: usize,
+    const NUU: usize,
+    const NC: usize,
+> {
     config: ControllerConfig<T>,
     vessel: Vessel<T>,
     coeffs: SurgeCoefficients<T>,
     guidance: Guidance<T>,
-    heading: HeadingMpc<T, NP, NU>,
-    surge: SurgeMpc<T, NPU, NUU>,
-    /// MBD's predicted added resistance over the surge horizon.
-    pc: [T; NPU],
+    /// The state of the controller that runs (`config.method`).
+    variant: Variant<T, NP, NU, NPU, NUU, NC>,
     last: Command<T>,
     /// The speed both MPCs are linearized at.
     operating_speed: T,
@@ -284,8 +342,27 @@ pub struct Controller<T, const NP: usize, const NU: usize, const NPU: usize, con
     last_t: Option<T>,
 }
 
-impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usize>
-    Controller<T, NP, NU, NPU, NUU>
+/// The decoupled pair of the paper (SMPC and MBD share it).
+#[derive(Clone, Debug)]
+pub struct Decoupled<T, const NP: usize, const NU: usize, const NPU: usize, const NUU: usize> {
+    heading: HeadingMpc<T, NP, NU>,
+    surge: SurgeMpc<T, NPU, NUU>,
+    /// MBD's predicted added resistance over the surge horizon.
+    pc: [T; NPU],
+}
+
+/// The state of one [`ControllerKind`]: the heading and surge MPCs, or the coupled MPC.
+// Both are tens of KB, of similar size (27 KB and 40 KB in f32): boxing one would need a
+// heap the controller does not have.
+#[allow(clippy::large_enum_variant)]
+#[derive(Clone, Debug)]
+enum Variant<T, const NP: usize, const NU: usize, const NPU: usize, const NUU: usize, const NC: usize> {
+    Decoupled(Decoupled<T, NP, NU, NPU, NUU>),
+    Coupled(CoupledMpc<T, NP, NU, NPU, NUU, NC>),
+}
+
+impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usize, const NC: usize>
+    Controller<T, NP, NU, NPU, NUU, NC>
 {
     /// Builds the controller: derives the model coefficients, linearizes and discretizes at
     /// the first commanded speed, and factors both Hessians.
@@ -314,14 +391,30 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
         let coeffs = vessel.surge_coefficients();
         let guidance =
             Guidance::new(config.guidance, &config.waypoints, config.ts).map_err(ConfigError::Guidance)?;
+        let variant = match config.method {
+            ControllerKind::Smpc | ControllerKind::Mbd => Variant::Decoupled(Decoupled {
+                heading: HeadingMpc::new(config.qp),
+                surge: SurgeMpc::new(config.qp),
+                pc: [T::zero(); NPU],
+            }),
+            ControllerKind::Coupled => {
+                if !CoupledMpc::<T, NP, NU, NPU, NUU, NC>::SIZES_OK {
+                    return Err(ConfigError::Sizes);
+                }
+                Variant::Coupled(CoupledMpc::new(
+                    config.qp,
+                    config.heading,
+                    config.surge,
+                    config.ts,
+                ))
+            }
+        };
         let mut ctl = Controller {
-            heading: HeadingMpc::new(config.qp),
-            surge: SurgeMpc::new(config.qp),
+            variant,
             config,
             vessel,
             coeffs,
             guidance,
-            pc: [T::zero(); NPU],
             last: Command::default(),
             operating_speed: T::zero(),
             failed_speed: None,
@@ -332,18 +425,19 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
         Ok(ctl)
     }
 
-    /// Linearizes both MPCs at the operating speed u0 and factors their Hessians.
+    /// Linearizes both MPCs at the operating speed u0 and factors their Hessians (the
+    /// coupled MPC re-linearizes every tick instead: nothing to do).
     fn configure_models(&mut self, u0: T) -> Result<(), ConfigError> {
         let c = &self.config;
-        let s = self.heading.configure(&self.vessel, u0, c.ts, c.heading);
-        if s != QpStatus::Optimal {
-            return Err(ConfigError::Qp("heading", s));
-        }
-        let s = self
-            .surge
-            .configure(&self.coeffs, c.surge_model, u0, c.ts, c.surge);
-        if s != QpStatus::Optimal {
-            return Err(ConfigError::Qp("surge", s));
+        if let Variant::Decoupled(d) = &mut self.variant {
+            let s = d.heading.configure(&self.vessel, u0, c.ts, c.heading);
+            if s != QpStatus::Optimal {
+                return Err(ConfigError::Qp("heading", s));
+            }
+            let s = d.surge.configure(&self.coeffs, c.surge_model, u0, c.ts, c.surge);
+            if s != QpStatus::Optimal {
+                return Err(ConfigError::Qp("surge", s));
+            }
         }
         self.operating_speed = u0;
         Ok(())
@@ -364,14 +458,28 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
         &self.vessel
     }
 
-    /// The heading MPC.
-    pub fn heading(&self) -> &HeadingMpc<T, NP, NU> {
-        &self.heading
+    /// The heading MPC (SMPC and MBD; `None` for the coupled MPC).
+    pub fn heading(&self) -> Option<&HeadingMpc<T, NP, NU>> {
+        match &self.variant {
+            Variant::Decoupled(d) => Some(&d.heading),
+            Variant::Coupled(_) => None,
+        }
     }
 
-    /// The surge MPC.
-    pub fn surge(&self) -> &SurgeMpc<T, NPU, NUU> {
-        &self.surge
+    /// The surge MPC (SMPC and MBD; `None` for the coupled MPC).
+    pub fn surge(&self) -> Option<&SurgeMpc<T, NPU, NUU>> {
+        match &self.variant {
+            Variant::Decoupled(d) => Some(&d.surge),
+            Variant::Coupled(_) => None,
+        }
+    }
+
+    /// The coupled MPC (`None` for SMPC and MBD).
+    pub fn coupled(&self) -> Option<&CoupledMpc<T, NP, NU, NPU, NUU, NC>> {
+        match &self.variant {
+            Variant::Coupled(c) => Some(c),
+            Variant::Decoupled(_) => None,
+        }
     }
 
     /// The guidance.
@@ -379,9 +487,13 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
         &self.guidance
     }
 
-    /// The predicted added resistance sequence of the last MBD step.
-    pub fn added_resistance_plan(&self) -> &[T; NPU] {
-        &self.pc
+    /// The predicted added resistance sequence of the last MBD step, NPU long (empty for
+    /// the coupled MPC, which has no such sequence: its prediction holds the coupling itself).
+    pub fn added_resistance_plan(&self) -> &[T] {
+        match &self.variant {
+            Variant::Decoupled(d) => &d.pc,
+            Variant::Coupled(_) => &[],
+        }
     }
 
     /// The last command.
@@ -450,8 +562,13 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
             // tolerated: the disturbance estimate absorbs one irregular step.
             if !(dt > ts * T::of(0.5) && dt < ts * T::of(MAX_SAMPLE_GAP)) {
                 self.last_t = Some(m.t);
-                self.heading.reset();
-                self.surge.reset();
+                match &mut self.variant {
+                    Variant::Decoupled(d) => {
+                        d.heading.reset();
+                        d.surge.reset();
+                    }
+                    Variant::Coupled(c) => c.reset(),
+                }
                 out.status = StepStatus::TimeJump;
                 out.command = self.safe_command();
                 self.last = out.command;
@@ -467,7 +584,10 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
 
         // Operating point: re-linearize when the commanded speed changes.
         let u_d = out.telemetry.u_d;
-        let at_operating_point = u_d == self.heading.operating_speed() && u_d == self.surge.operating_speed();
+        let at_operating_point = match &self.variant {
+            Variant::Decoupled(d) => u_d == d.heading.operating_speed() && u_d == d.surge.operating_speed(),
+            Variant::Coupled(_) => true,
+        };
         if !at_operating_point && self.failed_speed != Some(u_d) {
             if self.configure_models(u_d).is_ok() {
                 out.telemetry.reconfigured = true;
@@ -490,9 +610,39 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
         out.telemetry.guidance = g;
         out.telemetry.waypoints_reached = self.guidance.waypoints_reached();
 
+        let d = match &mut self.variant {
+            Variant::Decoupled(d) => d,
+            Variant::Coupled(c) => {
+                // One QP over both inputs, eqs (C5)-(C11) (both QP fields report it).
+                let t0 = clock.now_ns();
+                let x = [m.u, m.v, m.r, m.psi];
+                let c = c.step(&self.vessel, &x, g.psi_d, u_d, [self.last.tau_x, self.last.tau_z]);
+                let tm = &mut out.telemetry;
+                tm.heading_solve_ns = clock.now_ns().saturating_sub(t0);
+                (tm.heading_qp, tm.surge_qp) = (c.qp, c.qp);
+                (tm.heading_fallback, tm.surge_fallback) = (c.fallback, c.fallback);
+                (tm.heading_budget_exit, tm.surge_budget_exit) = (c.budget_exit, c.budget_exit);
+                if c.fallback && out.status == StepStatus::Ok {
+                    out.status = StepStatus::QpFallback;
+                    log::warn!(
+                        "controller: QP fallback at t = {} ({:?})",
+                        m.t.as_f64(),
+                        c.qp.status
+                    );
+                } else if c.budget_exit && out.status == StepStatus::Ok {
+                    out.status = StepStatus::BudgetExit;
+                }
+                out.command = Command {
+                    tau_x: c.tau_x,
+                    tau_z: c.tau_z,
+                };
+                self.last = out.command;
+                return out;
+            }
+        };
         // Heading MPC, eqs (16)-(20).
         let t0 = clock.now_ns();
-        let h: MpcStep<T> = self.heading.step(m.v, m.r, m.psi, g.psi_d, self.last.tau_z);
+        let h: MpcStep<T> = d.heading.step(m.v, m.r, m.psi, g.psi_d, self.last.tau_z);
         let t1 = clock.now_ns();
         out.telemetry.heading_qp = h.qp;
         out.telemetry.heading_fallback = h.fallback;
@@ -501,26 +651,26 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
 
         // MBD predictor, section 3.2 steps (1)-(3).
         let pc: &[T] = match self.config.method {
-            SurgeMethod::Mbd => {
+            ControllerKind::Mbd => {
                 added_resistance(
-                    &self.heading,
+                    &d.heading,
                     &self.coeffs,
                     m.v,
                     m.r,
                     m.psi,
                     self.last.tau_z,
-                    &mut self.pc,
+                    &mut d.pc,
                 );
-                &self.pc
+                &d.pc
             }
-            SurgeMethod::Smpc => &[],
+            ControllerKind::Smpc | ControllerKind::Coupled => &[],
         };
         out.telemetry.pc = pc.first().copied().unwrap_or(T::zero());
         let t2 = clock.now_ns();
         out.telemetry.predictor_ns = t2.saturating_sub(t1);
 
         // Surge MPC, eqs (24) / (28).
-        let s = self.surge.step(m.u, u_d, self.last.tau_x, pc);
+        let s = d.surge.step(m.u, u_d, self.last.tau_x, pc);
         let t3 = clock.now_ns();
         out.telemetry.surge_qp = s.qp;
         out.telemetry.surge_fallback = s.fallback;
@@ -568,17 +718,20 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
         let Some(u) = next.filter(|&u| u != self.operating_speed && self.failed_speed != Some(u)) else {
             return false;
         };
-        match self.heading.prepared() {
+        let Variant::Decoupled(d) = &mut self.variant else {
+            return false;
+        };
+        match d.heading.prepared() {
             Some((p, true)) if p == u => false,
             Some((p, false)) if p == u => {
-                self.heading.advance(FACTOR_ROWS_PER_TICK);
+                d.heading.advance(FACTOR_ROWS_PER_TICK);
                 true
             }
             _ => {
                 let c = &self.config;
                 // A model that cannot be prepared is left to the change itself, which
                 // reports it (ReconfigureFailed); it is not tried again every tick.
-                if self.heading.prepare(&self.vessel, u, c.ts, c.heading) != QpStatus::Optimal {
+                if d.heading.prepare(&self.vessel, u, c.ts, c.heading) != QpStatus::Optimal {
                     self.failed_speed = Some(u);
                 }
                 true

@@ -6,7 +6,7 @@
 //! Pade approximant of its own.
 
 use crate::real::Real;
-use nalgebra::{Matrix3, Matrix4, SMatrix, Vector3};
+use nalgebra::{Matrix3, Matrix4, Matrix4x2, SMatrix, Vector3, Vector4};
 
 /// Pade degree; with the scaled norm below 0.5 the truncation error is far below f64 epsilon.
 const PADE_DEGREE: usize = 8;
@@ -72,6 +72,34 @@ pub fn zoh3<T: Real>(ac: &Matrix3<T>, bc: &Vector3<T>, ts: T) -> Option<(Matrix3
     let ad = Matrix3::from_fn(|i, j| e[(i, j)]);
     let bd = Vector3::new(e[(0, 3)], e[(1, 3)], e[(2, 3)]);
     Some((ad, bd))
+}
+
+/// docs/model.md eq (C4): ZOH over Ts of the coupled MPC's affine model
+/// dx/dt = f + Ac (x - xbar) + Bc (tau - taubar), 4 states and 2 inputs, from
+/// exp([[Ac, Bc, f], [0, 0, 0]] Ts) = [[Ad, Bd, g], [0, I, 0], [0, 0, 1]]: Ad = e^{Ac Ts},
+/// Bd = Gamma Bc and g = Gamma f with Gamma = int_0^Ts e^{Ac t} dt (the state's drift over
+/// the interval), one 7 x 7 exponential for the three.
+pub fn zoh_affine<T: Real>(
+    ac: &Matrix4<T>,
+    bc: &Matrix4x2<T>,
+    f: &Vector4<T>,
+    ts: T,
+) -> Option<(Matrix4<T>, Matrix4x2<T>, Vector4<T>)> {
+    let mut blk = SMatrix::<T, 7, 7>::zeros();
+    for i in 0..4 {
+        for j in 0..4 {
+            blk[(i, j)] = ac[(i, j)] * ts;
+        }
+        blk[(i, 4)] = bc[(i, 0)] * ts;
+        blk[(i, 5)] = bc[(i, 1)] * ts;
+        blk[(i, 6)] = f[i] * ts;
+    }
+    let e = expm(&blk)?;
+    Some((
+        Matrix4::from_fn(|i, j| e[(i, j)]),
+        Matrix4x2::from_fn(|i, j| e[(i, 4 + j)]),
+        Vector4::from_fn(|i, _| e[(i, 6)]),
+    ))
 }
 
 /// eq (21): ZOH of the scalar model u' = a u + b tau over Ts: A1 = e^{a Ts},

@@ -22,9 +22,9 @@
 //!
 //! ```rust
 //! use controller::selftest::paper_config;
-//! use controller::{Measurement, NoClock, PaperController, StepStatus, SurgeMethod};
+//! use controller::{Measurement, NoClock, PaperController, StepStatus, ControllerKind};
 //!
-//! let config = paper_config::<f64>(SurgeMethod::Mbd);
+//! let config = paper_config::<f64>(ControllerKind::Mbd);
 //! let (ts, heading, surge) = (config.ts, config.heading, config.surge);
 //! let mut ctl = Box::new(PaperController::<f64>::new(config).unwrap());
 //!
@@ -72,6 +72,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod controller;
+pub mod coupled;
 pub mod discretize;
 pub mod guidance;
 pub mod heading;
@@ -83,12 +84,12 @@ pub mod selftest;
 pub mod surge;
 
 pub use controller::{
-    Clock, Command, ConfigError, Controller, ControllerConfig, Measurement, NoClock, PaperController,
-    StepOutput, StepStatus, Telemetry,
+    Clock, Command, ConfigError, Controller, ControllerConfig, ControllerKind, Measurement, NoClock,
+    PaperController, StepOutput, StepStatus, Telemetry,
 };
 pub use guidance::{BetaMode, GuidanceConfig, GuidanceError};
 pub use model::{ParamSet, Vessel, VesselParams, VesselState};
 pub use mpc::MpcTuning;
 pub use qp::{QpSettings, QpStatus};
 pub use real::Real;
-pub use surge::{SurgeMethod, SurgeModelForm};
+pub use surge::SurgeModelForm;

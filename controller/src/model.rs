@@ -336,7 +336,7 @@ impl<T: Real> Vessel<T> {
     }
 
     /// Free acceleration (no actuator, no external force) at nu.
-    fn free_acceleration(&self, u: T, v: T, r: T) -> Vector3<T> {
+    pub fn free_acceleration(&self, u: T, v: T, r: T) -> Vector3<T> {
         self.acceleration(Vector3::new(u, v, r), T::zero(), T::zero(), Vector3::zeros())
     }
 
@@ -398,6 +398,32 @@ impl<T: Real> Vessel<T> {
         let ac = Matrix3::new(jv[0], jr[0], z, jv[1], jr[1], z, z, T::one(), z);
         let b = self.m_inv * self.actuator_forces(T::zero(), T::one());
         (ac, Vector3::new(b[1], b[2], z))
+    }
+
+    /// The Jacobian d nu'/d nu of eq (1b) at any nu = (u, v, r) (not only the straight line
+    /// of eq (13)), for the coupled MPC's re-linearization along its predicted trajectory
+    /// (docs/model.md, eq (C3)). Column by column with the same two-step Richardson
+    /// difference as [`sway_yaw_linearization`](Self::sway_yaw_linearization): exact for the
+    /// terms quadratic in the varied component (which all are away from a sign change of
+    /// |v|, |r|, |u|), and off by 2 X_uuu h^2 / (m - X_u') ~ 1e-6 1/s in the cubic surge term.
+    pub fn velocity_jacobian(&self, u: T, v: T, r: T) -> Matrix3<T> {
+        let h = T::of(1e-3);
+        let two = T::of(2.0);
+        let base = self.free_acceleration(u, v, r);
+        let d = |du: T, dv: T, dr: T| self.free_acceleration(u + du, v + dv, r + dr) - base;
+        let z = T::zero();
+        let ju = d(h, z, z) * (two / h) - d(two * h, z, z) / (two * h);
+        let jv = d(z, h, z) * (two / h) - d(z, two * h, z) / (two * h);
+        let jr = d(z, z, h) * (two / h) - d(z, z, two * h) / (two * h);
+        Matrix3::from_columns(&[ju, jv, jr])
+    }
+
+    /// M^-1 B of eq (5): the acceleration nu' per unit tau_x (column 0) and tau_z (column 1).
+    pub fn input_matrix(&self) -> [Vector3<T>; 2] {
+        [
+            self.m_inv * self.actuator_forces(T::one(), T::zero()),
+            self.m_inv * self.actuator_forces(T::zero(), T::one()),
+        ]
     }
 }
 

@@ -449,7 +449,7 @@ pub fn feasible_plan<T: Real, const NU: usize>(x: &[T; NU], tau_prev: T, t: &Mpc
 /// (17b)/(25b). Every command the MPC gives passes through it: the solver's plan meets the
 /// limits only to its tolerance (a few ulps), the actuator gets them exactly.
 #[inline]
-fn clamped_input<T: Real>(tau_prev: T, d: T, t: &MpcTuning<T>) -> T {
+pub(crate) fn clamped_input<T: Real>(tau_prev: T, d: T, t: &MpcTuning<T>) -> T {
     (tau_prev + d.max(-t.dtau_max).min(t.dtau_max))
         .max(-t.tau_max)
         .min(t.tau_max)
@@ -495,18 +495,27 @@ fn hessian_factor_rows<T: Real, const NP: usize, const NU: usize>(
                 *wi = sq * step_response[j - i];
             }
         }
-        for i in 0..NU {
-            if w[i] == T::zero() {
-                continue;
-            }
-            let rho = (r[i][i] * r[i][i] + w[i] * w[i]).sqrt();
-            let (c, s) = (r[i][i] / rho, w[i] / rho);
-            r[i][i] = rho;
-            for k in i + 1..NU {
-                let (a, b) = (r[i][k], w[k]);
-                r[i][k] = c * a + s * b;
-                w[k] = c * b - s * a;
-            }
+        fold_row(r, &mut w);
+    }
+}
+
+/// One row w of a Hessian's square root folded into its upper-triangular factor R with
+/// Givens rotations: afterwards R'R is the old R'R + w'w (w is used up). The heading and
+/// surge factors of eq (20) fold the rows of Theta, the coupled MPC's (docs/model.md,
+/// eq (C9)) the rows of its two output sensitivities.
+#[inline(always)]
+pub(crate) fn fold_row<T: Real, const NU: usize>(r: &mut [[T; NU]; NU], w: &mut [T; NU]) {
+    for i in 0..NU {
+        if w[i] == T::zero() {
+            continue;
+        }
+        let rho = (r[i][i] * r[i][i] + w[i] * w[i]).sqrt();
+        let (c, s) = (r[i][i] / rho, w[i] / rho);
+        r[i][i] = rho;
+        for k in i + 1..NU {
+            let (a, b) = (r[i][k], w[k]);
+            r[i][k] = c * a + s * b;
+            w[k] = c * b - s * a;
         }
     }
 }

@@ -8,13 +8,14 @@
 //! The scenario data here mirror `plant`'s built-in `paper` scenario (a test holds the two
 //! equal); the plant's RK4 runs in f64 while this one runs in T.
 
+use crate::controller::ControllerKind;
 use crate::controller::{Clock, ControllerConfig, Measurement, PaperController, StepOutput};
 use crate::guidance::{BetaMode, GuidanceConfig};
 use crate::model::{ParamSet, Vessel, VesselParams, VesselState};
 use crate::mpc::MpcTuning;
 use crate::qp::QpSettings;
 use crate::real::Real;
-use crate::surge::{SurgeMethod, SurgeModelForm};
+use crate::surge::SurgeModelForm;
 use nalgebra::Vector3;
 
 /// The paper scenario's way-points (NED, m); see docs/model.md, section Scenarios.
@@ -33,7 +34,7 @@ pub const PAPER_TICKS: usize = 4000;
 pub const RK4_SUBSTEPS: usize = 10;
 
 /// The controller configuration of the paper scenario (the tools' defaults).
-pub fn paper_config<T: Real>(method: SurgeMethod) -> ControllerConfig<T> {
+pub fn paper_config<T: Real>(method: ControllerKind) -> ControllerConfig<T> {
     let c = T::of;
     let mut waypoints = heapless::Vec::new();
     for w in PAPER_WAYPOINTS {

@@ -37,42 +37,6 @@ impl SurgeModelForm {
     }
 }
 
-/// Which surge controller runs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum SurgeMethod {
-    /// Standard MPC: the added resistance is left to the disturbance estimate (eq (23)).
-    Smpc,
-    /// Model-based decoupling: the added resistance predicted from the heading plan is a
-    /// known input of the surge prediction (eqs (26)-(29)).
-    Mbd,
-}
-
-impl SurgeMethod {
-    /// Both methods.
-    pub const ALL: [SurgeMethod; 2] = [SurgeMethod::Mbd, SurgeMethod::Smpc];
-
-    /// The command-line name (`--controller mbd|smpc`).
-    pub const fn name(self) -> &'static str {
-        match self {
-            SurgeMethod::Mbd => "mbd",
-            SurgeMethod::Smpc => "smpc",
-        }
-    }
-
-    /// The name in tables and figures ("MBD", "SMPC").
-    pub const fn label(self) -> &'static str {
-        match self {
-            SurgeMethod::Mbd => "MBD",
-            SurgeMethod::Smpc => "SMPC",
-        }
-    }
-
-    /// Looks a method up by its command-line name.
-    pub fn from_name(s: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|m| m.name() == s)
-    }
-}
-
 /// The surge MPC with prediction horizon NP and control horizon NU (the paper: 30, 5).
 #[derive(Clone, Debug)]
 pub struct SurgeMpc<T, const NP: usize, const NU: usize> {

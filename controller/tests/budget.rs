@@ -4,7 +4,7 @@
 use controller::mpc::{feasible_plan, MpcTuning};
 use controller::qp::{ActiveSetQp, QpSettings, QpStatus, RowStructure};
 use controller::selftest::paper_config;
-use controller::{Measurement, NoClock, PaperController, SurgeMethod};
+use controller::{ControllerKind, Measurement, NoClock, PaperController};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -14,9 +14,9 @@ const N: usize = 30;
 /// with the most working-set changes a single tick gives here), as (H, f, lb, ub, lbA, ubA).
 #[allow(clippy::type_complexity)]
 fn turn_qp() -> ([[f64; N]; N], [f64; N], [f64; N], [f64; N], [f64; N], [f64; N]) {
-    let mut c = PaperController::<f64>::new(paper_config(SurgeMethod::Mbd)).unwrap();
+    let mut c = PaperController::<f64>::new(paper_config(ControllerKind::Mbd)).unwrap();
     c.step(&turn_measurement(), &mut NoClock);
-    let mpc = c.heading().mpc();
+    let mpc = c.heading().expect("SMPC or MBD").mpc();
     let mut h = [[0.0; N]; N];
     mpc.hessian_into(&mut h);
     let (lb, ub, lba, uba) = mpc.bounds();
@@ -108,9 +108,12 @@ fn a_warm_resetup_rebuilds_no_more_members_than_the_budget_and_charges_them() {
         ..QpSettings::default()
     });
     let mut r = [[0.0; N]; N];
-    let mut c = PaperController::<f64>::new(paper_config(SurgeMethod::Mbd)).unwrap();
+    let mut c = PaperController::<f64>::new(paper_config(ControllerKind::Mbd)).unwrap();
     c.step(&turn_measurement(), &mut NoClock);
-    c.heading().mpc().hessian_factor_into(&mut r);
+    c.heading()
+        .expect("SMPC or MBD")
+        .mpc()
+        .hessian_factor_into(&mut r);
     assert_eq!(
         q.setup_factored_cumulative_warm(|out| *out = r),
         QpStatus::Optimal

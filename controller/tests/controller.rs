@@ -3,11 +3,11 @@
 
 use controller::controller::MAX_SPEED_STEPS;
 use controller::{
-    BetaMode, ControllerConfig, GuidanceConfig, Measurement, MpcTuning, NoClock, PaperController, ParamSet,
-    QpSettings, StepStatus, SurgeMethod, SurgeModelForm, VesselParams,
+    BetaMode, ControllerConfig, ControllerKind, GuidanceConfig, Measurement, MpcTuning, NoClock,
+    PaperController, ParamSet, QpSettings, StepStatus, SurgeModelForm, VesselParams,
 };
 
-fn config(method: SurgeMethod) -> ControllerConfig<f64> {
+fn config(method: ControllerKind) -> ControllerConfig<f64> {
     let mut waypoints = heapless::Vec::new();
     for w in [[0.0, 0.0], [15.0, 0.0], [75.0, 60.0]] {
         waypoints.push(w).unwrap();
@@ -59,7 +59,7 @@ fn meas(t: f64) -> Measurement<f64> {
 
 #[test]
 fn non_finite_measurements_give_a_status_and_a_finite_rate_limited_command() {
-    let mut c = PaperController::new(config(SurgeMethod::Mbd)).unwrap();
+    let mut c = PaperController::new(config(ControllerKind::Mbd)).unwrap();
     let ok = c.step(&meas(0.0), &mut NoClock);
     assert_eq!(ok.status, StepStatus::Ok);
     for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
@@ -81,7 +81,7 @@ fn non_finite_measurements_give_a_status_and_a_finite_rate_limited_command() {
 
 #[test]
 fn mbd_first_added_resistance_is_the_measured_one() {
-    let mut c = PaperController::new(config(SurgeMethod::Mbd)).unwrap();
+    let mut c = PaperController::new(config(ControllerKind::Mbd)).unwrap();
     let m = meas(0.0);
     let o = c.step(&m, &mut NoClock);
     let a = c.surge_coefficients();
@@ -92,14 +92,14 @@ fn mbd_first_added_resistance_is_the_measured_one() {
     assert!(c.added_resistance_plan()[1..]
         .iter()
         .any(|p| (p - want).abs() > 1e-6));
-    let mut s = PaperController::new(config(SurgeMethod::Smpc)).unwrap();
+    let mut s = PaperController::new(config(ControllerKind::Smpc)).unwrap();
     assert_eq!(s.step(&m, &mut NoClock).telemetry.pc, 0.0);
 }
 
 #[test]
 fn speed_change_relinearizes_both_mpcs() {
-    let mut c = PaperController::new(config(SurgeMethod::Mbd)).unwrap();
-    assert_eq!(c.heading().operating_speed(), 0.8);
+    let mut c = PaperController::new(config(ControllerKind::Mbd)).unwrap();
+    assert_eq!(c.heading().expect("SMPC or MBD").operating_speed(), 0.8);
     let mut reconf = 0;
     for k in 0..80 {
         let o = c.step(&meas(k as f64 * 0.1), &mut NoClock);
@@ -113,13 +113,13 @@ fn speed_change_relinearizes_both_mpcs() {
         reconf += o.telemetry.reconfigured as usize;
     }
     assert_eq!(reconf, 1, "exactly one re-linearization at t = 5 s");
-    assert_eq!(c.heading().operating_speed(), 0.6);
-    assert_eq!(c.surge().operating_speed(), 0.6);
+    assert_eq!(c.heading().expect("SMPC or MBD").operating_speed(), 0.6);
+    assert_eq!(c.surge().expect("SMPC or MBD").operating_speed(), 0.6);
 }
 
 #[test]
 fn time_jumps_give_a_status_a_safe_command_and_a_restart() {
-    let mut c = PaperController::new(config(SurgeMethod::Mbd)).unwrap();
+    let mut c = PaperController::new(config(ControllerKind::Mbd)).unwrap();
     for k in 0..20 {
         assert_eq!(c.step(&meas(k as f64 * 0.1), &mut NoClock).status, StepStatus::Ok);
     }
@@ -131,7 +131,12 @@ fn time_jumps_give_a_status_a_safe_command_and_a_restart() {
         assert!(o.command.tau_x.is_finite() && o.command.tau_z.is_finite());
         assert!(o.command.tau_z.abs() <= before.tau_z.abs() + 1e-12);
         assert!(
-            c.heading().mpc().disturbance().iter().all(|d| *d == 0.0),
+            c.heading()
+                .expect("SMPC or MBD")
+                .mpc()
+                .disturbance()
+                .iter()
+                .all(|d| *d == 0.0),
             "estimates reset"
         );
     }
@@ -146,7 +151,7 @@ fn time_jumps_give_a_status_a_safe_command_and_a_restart() {
 
 #[test]
 fn a_budget_of_one_change_per_tick_exits_within_the_limits_and_resumes_the_solve() {
-    let mut cfg = config(SurgeMethod::Mbd);
+    let mut cfg = config(ControllerKind::Mbd);
     cfg.qp.max_iter = 1;
     let mut c = PaperController::new(cfg).unwrap();
     let (mut exits, mut optimal_after_exit) = (0, 0);
@@ -208,7 +213,7 @@ fn an_infeasible_heading_qp_falls_back_to_a_clamped_command() {
 
 #[test]
 fn absurd_finite_measurements_are_refused_and_do_not_poison_later_ticks() {
-    let mut c = PaperController::new(config(SurgeMethod::Mbd)).unwrap();
+    let mut c = PaperController::new(config(ControllerKind::Mbd)).unwrap();
     assert_eq!(c.step(&meas(0.0), &mut NoClock).status, StepStatus::Ok);
     let mut m = meas(0.1);
     m.u = 1e300; // finite, absurd: would overflow the adaptive LOS integrator
@@ -222,7 +227,7 @@ fn absurd_finite_measurements_are_refused_and_do_not_poison_later_ticks() {
 
 #[test]
 fn a_refused_tick_reports_the_progress_along_the_path_not_leg_zero() {
-    let mut c = PaperController::new(config(SurgeMethod::Mbd)).unwrap();
+    let mut c = PaperController::new(config(ControllerKind::Mbd)).unwrap();
     // Past the switch point of the first leg (15 m north, switch 4 m before): leg 1.
     let mut m = meas(0.0);
     (m.x, m.y) = (12.0, 0.0);
@@ -258,7 +263,7 @@ fn guidance_parameters_out_of_range_are_refused_naming_the_field() {
         (|g| g.adaptive_gain = -0.1, "adaptive_gain"),
     ];
     for (edit, field) in cases {
-        let mut cfg = config(SurgeMethod::Smpc);
+        let mut cfg = config(ControllerKind::Smpc);
         edit(&mut cfg.guidance);
         assert_eq!(
             PaperController::new(cfg).err(),
@@ -270,8 +275,8 @@ fn guidance_parameters_out_of_range_are_refused_naming_the_field() {
 #[test]
 fn closed_sets_round_trip_through_their_names() {
     use controller::BetaMode as B;
-    for m in SurgeMethod::ALL {
-        assert_eq!(SurgeMethod::from_name(m.name()), Some(m));
+    for m in ControllerKind::ALL {
+        assert_eq!(ControllerKind::from_name(m.name()), Some(m));
     }
     for f in SurgeModelForm::ALL {
         assert_eq!(SurgeModelForm::from_name(f.name()), Some(f));
@@ -282,13 +287,13 @@ fn closed_sets_round_trip_through_their_names() {
     for p in ParamSet::ALL {
         assert_eq!(ParamSet::from_name(p.name()), Some(p));
     }
-    assert_eq!(SurgeMethod::from_name("MBD"), None, "names are exact");
+    assert_eq!(ControllerKind::from_name("MBD"), None, "names are exact");
 }
 
 #[test]
 fn a_lookahead_whose_square_underflows_is_refused() {
     use controller::{ConfigError, GuidanceError};
-    let mut cfg = config(SurgeMethod::Mbd);
+    let mut cfg = config(ControllerKind::Mbd);
     cfg.guidance.delta = 1e-200;
     assert_eq!(
         PaperController::new(cfg).err(),
@@ -302,7 +307,7 @@ fn a_lookahead_whose_square_underflows_is_refused() {
 #[test]
 fn a_scheduled_speed_change_is_prepared_over_the_ticks_before_it() {
     use controller::controller::{FACTOR_ROWS_PER_TICK, PAPER_NP, PREPARE_AHEAD_TICKS};
-    let mut c = PaperController::new(config(SurgeMethod::Mbd)).unwrap();
+    let mut c = PaperController::new(config(ControllerKind::Mbd)).unwrap();
     let (mut preparing, mut reconf_at) = (Vec::new(), None);
     for k in 0..80 {
         let o = c.step(&meas(k as f64 * 0.1), &mut NoClock);

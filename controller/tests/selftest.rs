@@ -1,13 +1,13 @@
 //! The self-test closes the loop in both float types, and its digest is reproducible.
 
 use controller::selftest::{paper_config, run_paper, PAPER_TICKS};
-use controller::{NoClock, PaperController, SurgeMethod};
+use controller::{ControllerKind, NoClock, PaperController};
 
 #[test]
 fn selftest_closes_the_loop_in_f64_and_f32() {
     let mut d64 = None;
     for _ in 0..2 {
-        let mut c = Box::new(PaperController::<f64>::new(paper_config(SurgeMethod::Mbd)).unwrap());
+        let mut c = Box::new(PaperController::<f64>::new(paper_config(ControllerKind::Mbd)).unwrap());
         let d = run_paper(&mut c, PAPER_TICKS, &mut NoClock, |_, _, _| {});
         eprintln!("f64: {d:?}");
         assert_eq!(d.ticks, 4000);
@@ -20,7 +20,7 @@ fn selftest_closes_the_loop_in_f64_and_f32() {
         }
         d64 = Some(d);
     }
-    let mut c = Box::new(PaperController::<f32>::new(paper_config(SurgeMethod::Mbd)).unwrap());
+    let mut c = Box::new(PaperController::<f32>::new(paper_config(ControllerKind::Mbd)).unwrap());
     let d = run_paper(&mut c, PAPER_TICKS, &mut NoClock, |_, _, _| {});
     eprintln!("f32: {d:?}");
     assert_eq!(d.waypoints_reached, 4);

@@ -27,7 +27,7 @@ use crate::error::PlantError;
 use crate::scenario::Scenario;
 use crate::sim::{Precision, Row};
 use controller::controller::PAPER_NPU;
-use controller::{Measurement, NoClock, PaperController, Real, SurgeMethod, Vessel, VesselParams};
+use controller::{ControllerKind, Measurement, NoClock, PaperController, Real, Vessel, VesselParams};
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -85,7 +85,7 @@ pub struct Track<'a> {
     /// "SMPC" or "MBD" (legend text).
     pub label: &'a str,
     pub rows: &'a [Row],
-    pub method: SurgeMethod,
+    pub method: ControllerKind,
     /// The controller's float type (for re-running it to recover the MBD prediction).
     pub precision: Precision,
 }
@@ -98,6 +98,7 @@ static FONT_BYTES: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 
 const SMPC_COLOR: RGBColor = RGBColor(31, 119, 180);
 const MBD_COLOR: RGBColor = RGBColor(230, 85, 13);
+const COUPLED_COLOR: RGBColor = RGBColor(44, 160, 44);
 const REF_COLOR: RGBColor = RGBColor(0, 0, 0);
 const MARK_COLOR: RGBColor = RGBColor(150, 150, 150);
 const BOUND_COLOR: RGBColor = RGBColor(200, 0, 0);
@@ -259,7 +260,7 @@ type Prediction<'t> = (&'t str, Vec<[f64; PAPER_NPU]>);
 fn mbd_prediction<'t>(sc: &Scenario, tracks: &[Track<'t>]) -> Result<Option<Prediction<'t>>, PlantError> {
     tracks
         .iter()
-        .find(|t| t.method == SurgeMethod::Mbd)
+        .find(|t| t.method == ControllerKind::Mbd)
         .map(|t| -> Result<_, PlantError> { Ok((t.label, predicted_plans(sc, t)?)) })
         .transpose()
 }
@@ -293,7 +294,7 @@ fn predicted_plans(sc: &Scenario, track: &Track<'_>) -> Result<Vec<[f64; PAPER_N
 
 fn replay_plans<T: Real>(sc: &Scenario, rows: &[Row]) -> Result<Vec<[f64; PAPER_NPU]>, PlantError> {
     let config = sc
-        .controller_config::<T>(SurgeMethod::Mbd)
+        .controller_config::<T>(ControllerKind::Mbd)
         .map_err(PlantError::usage)?;
     let mut ctl = Box::new(
         PaperController::<T>::new(config)
@@ -758,8 +759,9 @@ fn titled<'a>(root: &Area<'a>, title: &str) -> Result<Area<'a>, Box<dyn Error>> 
 
 fn color_of(t: &Track<'_>) -> RGBColor {
     match t.method {
-        SurgeMethod::Smpc => SMPC_COLOR,
-        SurgeMethod::Mbd => MBD_COLOR,
+        ControllerKind::Smpc => SMPC_COLOR,
+        ControllerKind::Mbd => MBD_COLOR,
+        ControllerKind::Coupled => COUPLED_COLOR,
     }
 }
 
@@ -772,11 +774,13 @@ fn reference_color_of(t: &Track<'_>) -> RGBColor {
 }
 
 /// The dash pattern of a run's own reference: long dashes for SMPC, short ones for MBD,
-/// so that the two tell apart where they run together.
+/// dash-dot-like long-short for the coupled MPC, so that they tell apart where they run
+/// together.
 fn reference_dash_of(t: &Track<'_>) -> (u32, u32) {
     match t.method {
-        SurgeMethod::Smpc => (10, 4),
-        SurgeMethod::Mbd => (3, 3),
+        ControllerKind::Smpc => (10, 4),
+        ControllerKind::Mbd => (3, 3),
+        ControllerKind::Coupled => (6, 2),
     }
 }
 

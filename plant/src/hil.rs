@@ -11,7 +11,7 @@ use crate::metrics::violation_slack;
 use crate::scenario::Scenario;
 use crate::sim::{Precision, SimResult, Timing};
 use crate::stepping::{run_loop, ControlPort, Exchange, RowSink, TickTelemetry};
-use controller::{SurgeMethod, VesselState};
+use controller::{ControllerKind, VesselState};
 use serde::Serialize;
 use shm_bridge::clock::monotonic_ns;
 use shm_bridge::signals::StopFlag;
@@ -148,7 +148,7 @@ pub struct HilOptions {
     /// Paced, node firmware: the MCU keeps the period itself (SysTick) instead of answering
     /// each state when it comes.
     pub mcu_clock: bool,
-    pub method: SurgeMethod,
+    pub method: ControllerKind,
     pub mode: HilMode,
     /// Paced: the 10 Hz loop runs at rate-scale times real time.
     pub rate_scale: f64,
@@ -1364,7 +1364,7 @@ mod tests {
             link: LinkSpec::Iceoryx,
             inject_bit_flips: None,
             mcu_clock: false,
-            method: SurgeMethod::Mbd,
+            method: ControllerKind::Mbd,
             mode: HilMode::Paced,
             rate_scale,
             wait: WaitMode::Poll,

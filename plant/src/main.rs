@@ -1,7 +1,7 @@
 //! `plant`: the CyberShip II simulator and the paper's experiment (see `plant --help`).
 
 use clap::{Parser, Subcommand, ValueEnum};
-use controller::{ParamSet, SurgeMethod, VesselParams, VesselState};
+use controller::{ControllerKind, ParamSet, VesselParams, VesselState};
 use plant::figures::{write_figures, Track, FIGURES};
 use plant::hil::{run_hil, HilMode, HilOptions, LinkSpec, OnFault, LOCKSTEP_DEADLINE};
 use plant::metrics::{summarize, Summary};
@@ -60,9 +60,9 @@ enum Command {
         /// A built-in scenario name or a TOML scenario file.
         #[arg(long, value_name = "NAME|FILE.toml")]
         scenario: String,
-        /// The surge controller: mbd (model-based decoupling) or smpc (standard MPC).
-        #[arg(long, value_parser = named::<SurgeMethod>())]
-        controller: SurgeMethod,
+        /// The controller: mbd (model-based decoupling), smpc (standard MPC) or coupled (one MPC over both inputs, the baseline).
+        #[arg(long, value_parser = named::<ControllerKind>())]
+        controller: ControllerKind,
         /// Float type of the controller (the plant stays f64).
         #[arg(long, value_parser = named::<Precision>(), default_value = "f64")]
         precision: Precision,
@@ -79,7 +79,7 @@ enum Command {
         #[arg(long)]
         plot: bool,
     },
-    /// Run SMPC and MBD on the same scenario: a table of their metrics (table.md, table.csv) and PNG figures.
+    /// Run SMPC, MBD and the coupled MPC on the same scenario: a table of their metrics (table.md, table.csv) and PNG figures.
     Compare {
         /// A built-in scenario name or a TOML scenario file.
         #[arg(
@@ -109,9 +109,9 @@ enum Command {
         /// A built-in scenario name or a TOML scenario file.
         #[arg(long, value_name = "NAME|FILE.toml")]
         scenario: String,
-        /// The surge controller: mbd (model-based decoupling) or smpc (standard MPC).
-        #[arg(long, value_parser = named::<SurgeMethod>())]
-        controller: SurgeMethod,
+        /// The controller: mbd (model-based decoupling), smpc (standard MPC) or coupled (one MPC over both inputs, the baseline).
+        #[arg(long, value_parser = named::<ControllerKind>())]
+        controller: ControllerKind,
         /// lockstep: each tick waits for its command (the trajectory equals `simulate`'s);
         /// paced: a fixed wall-clock tick of Ts / rate-scale.
         #[arg(long, value_enum)]
@@ -280,7 +280,8 @@ fn run(cli: Cli) -> Result<(), PlantError> {
                 let out = out.unwrap_or_else(|| PathBuf::from("out/compare-all"));
                 let _lock = claim_dir(&out)?;
                 remove_owned(&out, &["report.md"])?;
-                let mut report = String::from("# SMPC against MBD on every built-in scenario\n\n");
+                let mut report =
+                    String::from("# SMPC, MBD and the coupled MPC on every built-in scenario\n\n");
                 report += "Each scenario's directory holds `table.md`, `table.csv`, the figures, and \
                            `smpc/` and `mbd/` with `trajectory.csv` and `summary.json`.\n\n";
                 let progress = progress_bar(BUILTIN.len() as u64, "scenarios");
@@ -584,7 +585,7 @@ fn parse_x0(s: &str) -> Result<VesselState<f64>, PlantError> {
 
 fn simulate_to(
     sc: &Scenario,
-    controller: SurgeMethod,
+    controller: ControllerKind,
     precision: Precision,
     seed: Option<u64>,
     out: &Path,
@@ -654,7 +655,7 @@ struct Comparison {
     failures: Vec<String>,
 }
 
-/// Runs SMPC and MBD into DIR/smpc and DIR/mbd and writes DIR/table.md, DIR/table.csv and
+/// Runs every controller (SMPC, MBD, coupled) into DIR/smpc, DIR/mbd, DIR/coupled and writes DIR/table.md, DIR/table.csv and
 /// the figures. A run that ends early is reported, not fatal: what it computed is written.
 fn compare_to(
     sc: &Scenario,
@@ -664,8 +665,8 @@ fn compare_to(
 ) -> Result<Comparison, PlantError> {
     let _lock = claim_dir(out)?;
     remove_owned(out, &["table.md", "table.csv"])?;
-    let mut done: Vec<(SurgeMethod, Summary, SimResult)> = Vec::new();
-    for method in [SurgeMethod::Smpc, SurgeMethod::Mbd] {
+    let mut done: Vec<(ControllerKind, Summary, SimResult)> = Vec::new();
+    for method in ControllerKind::ALL {
         let (summary, run) = simulate_to(
             sc,
             method,

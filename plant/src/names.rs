@@ -4,7 +4,7 @@
 //! (clap), with an error that lists the valid names, never a silent fallback.
 
 use crate::sim::Precision;
-use controller::{BetaMode, ParamSet, SurgeMethod, SurgeModelForm};
+use controller::{BetaMode, ControllerKind, ParamSet, SurgeModelForm};
 
 /// An enum with a fixed set of names.
 pub trait Named: Copy + Send + Sync + 'static {
@@ -39,7 +39,7 @@ macro_rules! named {
     )*};
 }
 
-named!(ParamSet, BetaMode, SurgeModelForm, SurgeMethod, Precision);
+named!(ParamSet, BetaMode, SurgeModelForm, ControllerKind, Precision);
 
 /// A clap value parser for a [`Named`] enum: `--help` lists the names, a wrong one is an
 /// error that lists them.

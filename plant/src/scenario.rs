@@ -11,8 +11,8 @@ use controller::controller::{
 };
 use controller::guidance::MAX_WAYPOINTS;
 use controller::{
-    BetaMode, ConfigError, ControllerConfig, GuidanceConfig, GuidanceError, MpcTuning, PaperController,
-    ParamSet, QpSettings, Real, SurgeMethod, SurgeModelForm, VesselParams, VesselState,
+    BetaMode, ConfigError, ControllerConfig, ControllerKind, GuidanceConfig, GuidanceError, MpcTuning,
+    PaperController, ParamSet, QpSettings, Real, SurgeModelForm, VesselParams, VesselState,
 };
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -428,7 +428,7 @@ impl Scenario {
     /// [`validate`]: Scenario::validate
     pub fn check(&self, precision: Precision) -> Result<(), String> {
         self.validate()?;
-        for method in [SurgeMethod::Mbd, SurgeMethod::Smpc] {
+        for method in ControllerKind::ALL {
             match precision {
                 Precision::F64 => drop(self.build_controller::<f64>(method)?),
                 Precision::F32 => drop(self.build_controller::<f32>(method)?),
@@ -441,7 +441,10 @@ impl Scenario {
     /// in f32 and 54 KB in f64). It is also built once at each later commanded speed, where
     /// the running controller re-linearizes, so that every operating point of the schedule
     /// is known to set up. Errors name the field.
-    pub fn build_controller<T: Real>(&self, method: SurgeMethod) -> Result<Box<PaperController<T>>, String> {
+    pub fn build_controller<T: Real>(
+        &self,
+        method: ControllerKind,
+    ) -> Result<Box<PaperController<T>>, String> {
         let config = self.controller_config::<T>(method)?;
         let at_speed = |u: f64| {
             let mut c = config.clone();
@@ -478,6 +481,7 @@ impl Scenario {
             ConfigError::Guidance(g) => format!("`waypoints`: {g:?}"),
             ConfigError::Model => format!("`params` \"{}\": singular mass matrix", self.params.name()),
             ConfigError::SampleTime => "`ts` is out of range".into(),
+            ConfigError::Sizes => "the coupled MPC's horizons do not fit together".into(),
             ConfigError::SpeedSchedule => "`speed` is out of range".into(),
             ConfigError::Tuning(sec) => {
                 format!("`{sec}.q`/`{sec}.r`/`{sec}.tau_max`/`{sec}.dtau_max` are out of range")
@@ -706,7 +710,7 @@ impl Scenario {
 
     /// The controller configuration of this scenario in float type T. A value that T cannot
     /// hold (1e300 in f32 is infinite) is an error naming the field.
-    pub fn controller_config<T: Real>(&self, method: SurgeMethod) -> Result<ControllerConfig<T>, String> {
+    pub fn controller_config<T: Real>(&self, method: ControllerKind) -> Result<ControllerConfig<T>, String> {
         self.validate()?;
         let c = |field: &str, v: f64| -> Result<T, String> {
             let t = T::of(v);

@@ -6,7 +6,7 @@ use crate::scenario::{Disturbance, Scenario};
 use crate::stepping::{run_loop, ControlPort, Exchange, RowSink, Stopped, TickTelemetry};
 use controller::qp::QpStatus;
 use controller::{
-    Clock, Measurement, PaperController, Real, StepOutput, StepStatus, SurgeMethod, Vessel, VesselParams,
+    Clock, ControllerKind, Measurement, PaperController, Real, StepOutput, StepStatus, Vessel, VesselParams,
     VesselState,
 };
 use nalgebra::Vector3;
@@ -100,7 +100,7 @@ pub struct SimResult {
 
 /// Options of one run.
 pub struct SimOptions<'a> {
-    pub method: SurgeMethod,
+    pub method: ControllerKind,
     pub precision: Precision,
     /// Overrides the disturbance seed of the scenario.
     pub seed: Option<u64>,
@@ -118,7 +118,7 @@ impl Default for SimOptions<'_> {
     /// MBD in f64, the scenario's seed, rows kept, nothing written, no signal watched.
     fn default() -> Self {
         SimOptions {
-            method: SurgeMethod::Mbd,
+            method: ControllerKind::Mbd,
             precision: Precision::F64,
             seed: None,
             dump_qp: None,
@@ -384,7 +384,8 @@ fn to_mat<T: Real, const N: usize>(m: &[[T; N]]) -> Vec<Vec<f64>> {
     m.iter().map(|r| to_vec(r)).collect()
 }
 
-/// Writes the two QPs of tick k (heading, surge) as JSON lines.
+/// Writes the QPs of tick k as JSON lines: heading and surge (SMPC, MBD), or the coupled
+/// MPC's one.
 fn dump_qps<T: Real>(
     w: &mut dyn Write,
     ctl: &PaperController<T>,
@@ -419,19 +420,31 @@ fn dump_qps<T: Real>(
         }};
     }
     let tm = &out.telemetry;
-    record!(
-        "heading",
-        ctl.heading().mpc(),
-        tm.heading_qp,
-        tm.heading_solve_ns,
-        controller::controller::PAPER_NU
-    );
-    record!(
-        "surge",
-        ctl.surge().mpc(),
-        tm.surge_qp,
-        tm.surge_solve_ns,
-        controller::controller::PAPER_NUU
-    );
+    match (ctl.heading(), ctl.surge(), ctl.coupled()) {
+        (Some(heading), Some(surge), _) => {
+            record!(
+                "heading",
+                heading.mpc(),
+                tm.heading_qp,
+                tm.heading_solve_ns,
+                controller::controller::PAPER_NU
+            );
+            record!(
+                "surge",
+                surge.mpc(),
+                tm.surge_qp,
+                tm.surge_solve_ns,
+                controller::controller::PAPER_NUU
+            );
+        }
+        (_, _, Some(coupled)) => record!(
+            "coupled",
+            coupled,
+            tm.heading_qp,
+            tm.heading_solve_ns,
+            controller::controller::PAPER_NC
+        ),
+        _ => {}
+    }
     Ok(())
 }

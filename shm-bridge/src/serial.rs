@@ -678,7 +678,7 @@ impl ByteStream for SerialDevice {
 mod tests {
     use super::*;
     use crate::messages::STATE_RUN;
-    use controller::{ParamSet, SurgeMethod};
+    use controller::{ControllerKind, ParamSet};
 
     /// A node in memory: answers a configuration with READY and a state with its command,
     /// as the firmware does, with faults on order.
@@ -778,7 +778,7 @@ mod tests {
     }
 
     fn link(node: MockNode) -> SerialPlant<MockNode> {
-        let c = controller::selftest::paper_config::<f64>(SurgeMethod::Mbd);
+        let c = controller::selftest::paper_config::<f64>(ControllerKind::Mbd);
         SerialPlant::new(node, &ConfigMsg::encode(7, ParamSet::Cs2, &c), None).unwrap()
     }
 

@@ -256,10 +256,10 @@ fn closed_sets_are_listed_and_checked_by_name() {
         text.contains("--controller") && text.contains("model-based decoupling"),
         "{text}"
     );
-    assert!(text.contains("[possible values: mbd, smpc]"), "{text}");
+    assert!(text.contains("[possible values: smpc, mbd, coupled]"), "{text}");
     let o = plant(&["simulate", "--scenario", "paper", "--controller", "MBD"]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("mbd, smpc"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("smpc, mbd, coupled"), "{}", stderr(&o));
     let o = plant(&["replay", "--inputs", "x.csv", "--out", "y.csv", "--params", "cs3"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("cs2-table-literal"), "{}", stderr(&o));

@@ -1,11 +1,11 @@
 //! The closed loop on the paper's scenarios: every way-point reached, zero constraint
 //! violations, the cross-track error at the end of each leg below 0.1 m.
 
-use controller::SurgeMethod;
+use controller::ControllerKind;
 use plant::metrics::{summarize, Summary};
 use plant::{simulate, Precision, Scenario, SimOptions};
 
-fn run(name: &str, method: SurgeMethod) -> Summary {
+fn run(name: &str, method: ControllerKind) -> Summary {
     let sc = Scenario::builtin(name).expect("built-in scenario");
     let res = simulate(
         &sc,
@@ -16,7 +16,7 @@ fn run(name: &str, method: SurgeMethod) -> Summary {
         },
     )
     .expect("simulation runs");
-    let label = if method == SurgeMethod::Mbd { "mbd" } else { "smpc" };
+    let label = method.name();
     let s = summarize(&sc, label, "f64", &res, false);
     eprintln!(
         "{name} {label}: reached {} dips {:?} overshoots {:?} y_e end-of-leg {:?} violations {} qp max {:?}",
@@ -63,25 +63,38 @@ fn assert_follows_path(s: &Summary, waypoints_after_start: usize) {
 
 #[test]
 fn paper_smpc_follows_the_path() {
-    assert_follows_path(&run("paper", SurgeMethod::Smpc), 4);
+    assert_follows_path(&run("paper", ControllerKind::Smpc), 4);
 }
 
 #[test]
 fn paper_mbd_follows_the_path() {
-    assert_follows_path(&run("paper", SurgeMethod::Mbd), 4);
+    assert_follows_path(&run("paper", ControllerKind::Mbd), 4);
 }
 
 #[test]
 fn sharp_mbd_follows_the_path() {
-    assert_follows_path(&run("sharp", SurgeMethod::Mbd), 4);
+    assert_follows_path(&run("sharp", ControllerKind::Mbd), 4);
 }
 
 #[test]
 fn disturbed_runs_follow_the_path() {
     for name in ["paper-dist1", "paper-dist2"] {
-        for m in [SurgeMethod::Smpc, SurgeMethod::Mbd] {
+        for m in [ControllerKind::Smpc, ControllerKind::Mbd] {
             assert_follows_path(&run(name, m), 4);
         }
+    }
+}
+
+/// The coupled MPC (the baseline, docs/model.md eqs (C1)-(C11)) on every built-in scenario:
+/// every way-point reached, no limit violated, no loop, every QP optimal, each leg ended on
+/// the line.
+#[test]
+fn coupled_follows_every_builtin_path() {
+    for name in plant::scenario::BUILTIN {
+        let sc = Scenario::builtin(name).expect("built-in scenario");
+        let s = run(name, ControllerKind::Coupled);
+        assert_follows_path(&s, sc.waypoints.len() - 1);
+        assert_eq!(s.loops, 0, "{name} coupled: loops");
     }
 }
 
@@ -93,7 +106,7 @@ fn mbd_predicts_added_resistance_in_turns() {
     let res = simulate(
         &sc,
         SimOptions {
-            method: SurgeMethod::Mbd,
+            method: ControllerKind::Mbd,
             precision: Precision::F64,
             ..SimOptions::default()
         },
@@ -110,7 +123,7 @@ fn mbd_predicts_added_resistance_in_turns() {
     let smpc = simulate(
         &sc,
         SimOptions {
-            method: SurgeMethod::Smpc,
+            method: ControllerKind::Smpc,
             precision: Precision::F64,
             ..SimOptions::default()
         },

@@ -428,10 +428,10 @@ fn scenario_file_errors_name_the_file() {
 // What the figures draw, from the pixels and lines of figures drawn in memory.
 
 /// The runs of a scenario with both controllers, in the order `compare` draws them.
-fn both_runs(sc: &Scenario) -> Vec<(&'static str, controller::SurgeMethod, Vec<Row>)> {
+fn both_runs(sc: &Scenario) -> Vec<(&'static str, controller::ControllerKind, Vec<Row>)> {
     [
-        ("SMPC", controller::SurgeMethod::Smpc),
-        ("MBD", controller::SurgeMethod::Mbd),
+        ("SMPC", controller::ControllerKind::Smpc),
+        ("MBD", controller::ControllerKind::Mbd),
     ]
     .into_iter()
     .map(|(label, method)| {
@@ -448,7 +448,7 @@ fn both_runs(sc: &Scenario) -> Vec<(&'static str, controller::SurgeMethod, Vec<R
     .collect()
 }
 
-fn tracks<'a>(runs: &'a [(&'static str, controller::SurgeMethod, Vec<Row>)]) -> Vec<Track<'a>> {
+fn tracks<'a>(runs: &'a [(&'static str, controller::ControllerKind, Vec<Row>)]) -> Vec<Track<'a>> {
     runs.iter()
         .map(|(label, method, rows)| Track {
             label,

@@ -6,7 +6,7 @@
 //! without them it says on one line that it skipped (a failure under `CI=true`).
 
 use controller::selftest::{paper_config, run_paper, PAPER_TICKS};
-use controller::{NoClock, PaperController, SurgeMethod};
+use controller::{ControllerKind, NoClock, PaperController};
 use std::path::Path;
 use std::process::Command;
 
@@ -45,7 +45,7 @@ fn firmware_digest_under_qemu_matches_the_host_f32_run() {
     let checksum = u64::from_str_radix(f[1], 16).unwrap();
     let field = |s: &str, key: &str| s.strip_prefix(key).unwrap().parse::<u32>().unwrap();
 
-    let mut ctl = Box::new(PaperController::<f32>::new(paper_config(SurgeMethod::Mbd)).unwrap());
+    let mut ctl = Box::new(PaperController::<f32>::new(paper_config(ControllerKind::Mbd)).unwrap());
     let host = run_paper(&mut ctl, PAPER_TICKS, &mut NoClock, |_, _, _| {});
     assert_eq!(field(f[2], "ticks="), host.ticks);
     assert_eq!(field(f[3], "waypoints="), host.waypoints_reached);

@@ -3,7 +3,7 @@
 //! (With Table 1 as printed, SMPC loses the `sharp` path in f64 as in f32: that run is
 //! compared by its way-points only; its metrics after the loss are chaos, not precision.)
 
-use controller::SurgeMethod;
+use controller::ControllerKind;
 use plant::metrics::summarize;
 use plant::scenario::BUILTIN;
 use plant::{simulate, Precision, Scenario, SimOptions};
@@ -13,7 +13,7 @@ fn rms(v: Option<f64>) -> f64 {
     v.expect("an RMS over a 400 s run")
 }
 
-fn run(sc: &Scenario, method: SurgeMethod, precision: Precision) -> plant::metrics::Summary {
+fn run(sc: &Scenario, method: ControllerKind, precision: Precision) -> plant::metrics::Summary {
     let res = simulate(
         sc,
         SimOptions {
@@ -30,7 +30,7 @@ fn run(sc: &Scenario, method: SurgeMethod, precision: Precision) -> plant::metri
 fn f32_closes_the_loop_within_5_percent_of_f64() {
     for name in BUILTIN {
         let sc = Scenario::builtin(name).unwrap();
-        for method in [SurgeMethod::Smpc, SurgeMethod::Mbd] {
+        for method in [ControllerKind::Smpc, ControllerKind::Mbd] {
             let a = run(&sc, method, Precision::F64);
             let b = run(&sc, method, Precision::F32);
             let label = format!("{name} {method:?}");
@@ -118,7 +118,7 @@ fn f32_closes_the_loop_within_5_percent_of_f64() {
 #[test]
 fn selftest_scenario_is_the_builtin_paper() {
     let sc = Scenario::builtin("paper").unwrap();
-    for m in [SurgeMethod::Smpc, SurgeMethod::Mbd] {
+    for m in [ControllerKind::Smpc, ControllerKind::Mbd] {
         assert_eq!(
             sc.controller_config::<f64>(m).unwrap(),
             controller::selftest::paper_config::<f64>(m)

@@ -10,7 +10,7 @@
 
 use controller::qp::{ActiveSetQp, QpSettings, QpStatus, RowStructure};
 use controller::selftest::paper_config;
-use controller::{Measurement, NoClock, PaperController, SurgeMethod};
+use controller::{ControllerKind, Measurement, NoClock, PaperController};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -354,7 +354,7 @@ fn qp_properties_agree_with_clarabel_on_a_sample() {
 fn step_on_arbitrary_measurements_never_panics_and_stays_in_limits() {
     let n = cases(100_000);
     let mut rng = ChaCha8Rng::seed_from_u64(5);
-    let mut ctl = Box::new(PaperController::<f64>::new(paper_config(SurgeMethod::Mbd)).unwrap());
+    let mut ctl = Box::new(PaperController::<f64>::new(paper_config(ControllerKind::Mbd)).unwrap());
     let mut prev = ctl.last_command();
     let mut t = 0.0;
     let specials = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e300, -1e300, 0.0];
@@ -362,7 +362,7 @@ fn step_on_arbitrary_measurements_never_panics_and_stays_in_limits() {
     let mut qp_why = std::collections::BTreeMap::new();
     for k in 0..n {
         if rng.random_bool(0.001) {
-            *ctl = PaperController::<f64>::new(paper_config(SurgeMethod::Mbd)).unwrap();
+            *ctl = PaperController::<f64>::new(paper_config(ControllerKind::Mbd)).unwrap();
             prev = ctl.last_command();
             restarts += 1;
         }

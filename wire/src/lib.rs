@@ -25,8 +25,8 @@
 use controller::controller::MAX_SPEED_STEPS;
 use controller::guidance::MAX_WAYPOINTS;
 use controller::{
-    BetaMode, ControllerConfig, GuidanceConfig, MpcTuning, ParamSet, QpSettings, Real, StepOutput,
-    StepStatus, SurgeMethod, SurgeModelForm, VesselParams,
+    BetaMode, ControllerConfig, ControllerKind, GuidanceConfig, MpcTuning, ParamSet, QpSettings, Real,
+    StepOutput, StepStatus, SurgeModelForm, VesselParams,
 };
 use crc::{Crc, CRC_32_ISCSI};
 use postcard::ser_flavors::crc::CrcModifier;
@@ -140,8 +140,10 @@ pub struct Command {
 /// What the messages mean, as a number both ends compare at the handshake (a node's READY
 /// carries it): a node and a plant built from different sources refuse each other instead of
 /// running with different meanings. 1: the first protocol; 2: status 5, `BudgetExit`, and a
-/// QP budget that the node applies. Raise it with any change of what a field means.
-pub const PROTOCOL: u32 = 2;
+/// QP budget that the node applies; 3: method 2, the coupled MPC (a node of protocol 2 would
+/// refuse it as a bad field rather than as another build). Raise it with any change of what
+/// a field means.
+pub const PROTOCOL: u32 = 3;
 
 /// The `CommandMsg::status` code of a controller status (the same codes as shm-bridge's).
 pub const fn step_status_code(s: StepStatus) -> u32 {
@@ -270,8 +272,9 @@ impl Config {
             plant_pid,
             ts: c.ts,
             method: match c.method {
-                SurgeMethod::Smpc => 0,
-                SurgeMethod::Mbd => 1,
+                ControllerKind::Smpc => 0,
+                ControllerKind::Mbd => 1,
+                ControllerKind::Coupled => 2,
             },
             param_set: match set {
                 ParamSet::Cs2 => 0,
@@ -327,8 +330,9 @@ impl Config {
             params: VesselParams::<f64>::named(set).cast(),
             ts: T::of(self.ts),
             method: match self.method {
-                0 => SurgeMethod::Smpc,
-                1 => SurgeMethod::Mbd,
+                0 => ControllerKind::Smpc,
+                1 => ControllerKind::Mbd,
+                2 => ControllerKind::Coupled,
                 _ => return Err("method"),
             },
             waypoints,
@@ -580,12 +584,37 @@ mod tests {
 
     #[test]
     fn papers_configuration_is_one_short_frame_and_decodes_as_it_was() {
-        let c = controller::selftest::paper_config::<f64>(SurgeMethod::Mbd);
+        let c = controller::selftest::paper_config::<f64>(ControllerKind::Mbd);
         let cfg = Config::encode(u64::MAX, u32::MAX, ParamSet::Cs2, &c);
         assert_eq!(frame(&Message::Config(cfg.clone())).len(), 247);
         let back: ControllerConfig<f64> = cfg.decode().unwrap();
         assert_eq!(back.waypoints, c.waypoints);
         assert_eq!(back.speed, c.speed);
+    }
+
+    #[test]
+    fn every_controller_kind_round_trips_through_the_config_frame_and_an_unknown_one_is_refused() {
+        for kind in ControllerKind::ALL {
+            let c = controller::selftest::paper_config::<f64>(kind);
+            let cfg = Config::encode(7, 1, ParamSet::Cs2, &c);
+            let Message::Config(got) = decode_all(&frame(&Message::Config(cfg.clone())))[0]
+                .clone()
+                .unwrap()
+            else {
+                panic!("not a config");
+            };
+            assert_eq!(got, cfg);
+            let back: ControllerConfig<f64> = got.decode().unwrap();
+            assert_eq!(back.method, kind);
+        }
+        let mut bad = Config::encode(
+            7,
+            1,
+            ParamSet::Cs2,
+            &controller::selftest::paper_config::<f64>(ControllerKind::Coupled),
+        );
+        bad.method = 3;
+        assert_eq!(bad.decode::<f64>().map(|c| c.method), Err("method"));
     }
 
     #[test]

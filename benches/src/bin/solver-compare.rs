@@ -14,11 +14,11 @@
 //! (J(x) - J(x_ours)) / max(1, |J(x_ours)|) (negative everywhere would mean a better optimum
 //! than ours).
 
-use benches::closed_loop::{method_from_name, method_name};
 use benches::qpdata::{self, QpRecord};
 use benches::solvers::{self, Clarabel, SequenceSolver};
 use benches::stats::quantile_sorted;
 use clap::Parser;
+use controller::ControllerKind;
 use plant::Scenario;
 use serde_json::{json, Value};
 
@@ -97,12 +97,13 @@ fn run() -> Result<(), String> {
              cargo run --release -p benches --features osqp --bin solver-compare)"
         );
     }
-    let method = method_from_name(&args.controller).ok_or("--controller must be mbd or smpc")?;
+    let method =
+        ControllerKind::from_name(&args.controller).ok_or("--controller must be mbd, smpc or coupled")?;
     let mut sequences: Vec<(String, Vec<QpRecord>)> = Vec::new();
     if args.qp.is_empty() {
         for name in ["paper", "sharp"] {
             let sc = Scenario::builtin(name).ok_or("built-in scenario")?;
-            eprintln!("solver-compare: recording {name} ({})", method_name(method));
+            eprintln!("solver-compare: recording {name} ({})", method.name());
             sequences.push((name.into(), qpdata::record(&sc, method)?));
         }
     } else {
@@ -113,7 +114,7 @@ fn run() -> Result<(), String> {
 
     let mut report = serde_json::Map::new();
     let mut table = Vec::new();
-    for controller in ["heading", "surge"] {
+    for controller in ["heading", "surge", "coupled"] {
         let seqs: Vec<Vec<QpRecord>> = sequences
             .iter()
             .map(|(_, qps)| qpdata::of_controller(qps, controller))
@@ -238,7 +239,7 @@ fn run() -> Result<(), String> {
             .map(|s| s.0.as_str())
             .collect::<Vec<_>>()
             .join(", "),
-        method_name(method),
+        method.name(),
         args.reps.max(1)
     );
     println!(

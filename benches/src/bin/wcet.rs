@@ -13,11 +13,11 @@
 //! `replay_median_ns` are the tick's own cost, the maximum as measured is what a loop saw.
 //! The worst tick is the candidate with the largest replayed median.
 
-use benches::closed_loop::{method_from_name, method_name, Run, WallClock};
+use benches::closed_loop::{Run, WallClock};
 use benches::random;
 use benches::stats::{summary, Summary};
 use clap::Parser;
-use controller::{Clock, QpStatus, SurgeMethod, Telemetry};
+use controller::{Clock, ControllerKind, QpStatus, Telemetry};
 use plant::scenario::BUILTIN;
 use plant::Scenario;
 use serde_json::{json, Value};
@@ -76,7 +76,7 @@ struct Sample {
 
 struct Case {
     scenario: Scenario,
-    method: SurgeMethod,
+    method: ControllerKind,
     random: bool,
 }
 
@@ -117,10 +117,10 @@ impl Stage {
         }
     }
     /// The sample's value for this stage, if the stage applies to it.
-    fn value(self, s: &Sample, method: SurgeMethod) -> Option<u64> {
+    fn value(self, s: &Sample, method: ControllerKind) -> Option<u64> {
         match self {
             Stage::Heading => Some(s.heading),
-            Stage::Predictor => (method == SurgeMethod::Mbd).then_some(s.predictor),
+            Stage::Predictor => (method == ControllerKind::Mbd).then_some(s.predictor),
             Stage::Surge => Some(s.surge),
             Stage::Tick => Some(s.tick),
             Stage::TickSteady => (!s.reconfigured).then_some(s.tick),
@@ -171,7 +171,7 @@ struct Replay {
     median: Sample,
 }
 
-fn replay(scenario: &Scenario, method: SurgeMethod, k: usize, reps: usize) -> Result<Replay, String> {
+fn replay(scenario: &Scenario, method: ControllerKind, k: usize, reps: usize) -> Result<Replay, String> {
     let run = Run::at(scenario, method, k)?;
     let m = run.measurement();
     let mut clock = WallClock::new();
@@ -241,7 +241,8 @@ fn load(name_or_file: &str) -> Result<Scenario, String> {
 fn run_replay(args: &Args) -> Result<(), String> {
     let path = args.replay.as_deref().unwrap_or_default();
     let scenario = load(path)?;
-    let method = method_from_name(&args.controller).ok_or("--controller must be mbd or smpc")?;
+    let method =
+        ControllerKind::from_name(&args.controller).ok_or("--controller must be mbd, smpc or coupled")?;
     if args.tick >= scenario.ticks() {
         return Err(format!(
             "--tick {} is past the run's {} ticks",
@@ -253,7 +254,7 @@ fn run_replay(args: &Args) -> Result<(), String> {
     println!(
         "{} {} tick {} (t = {:.1} s): heading QP {} iterations, surge QP {}, re-linearized: {}",
         scenario.name,
-        method_name(method),
+        method.name(),
         args.tick,
         args.tick as f64 * scenario.ts,
         r.min.h_iter,
@@ -367,7 +368,7 @@ fn budget_effect(
         if q.waypoints != base.waypoints {
             waypoints_lost += usize::from(q.waypoints < base.waypoints);
             changed.push(json!({
-                "run": format!("{} {}", case.scenario.name, method_name(case.method)),
+                "run": format!("{} {}", case.scenario.name, case.method.name()),
                 "waypoints": q.waypoints,
                 "waypoints_without_budget": base.waypoints,
                 "budget_exits": exits[ci],
@@ -378,7 +379,7 @@ fn budget_effect(
     for c in &changed {
         println!("  way-points reached changed: {c}");
     }
-    let name = |ci: usize| format!("{} {}", cases[ci].scenario.name, method_name(cases[ci].method));
+    let name = |ci: usize| format!("{} {}", cases[ci].scenario.name, cases[ci].method.name());
     let rms_rel_mean = rms_rel_sum / cases.len().max(1) as f64;
     println!(
         "  against no budget: cross-track RMS change mean {:+.3} %, largest increase {:+.4} m ({}); largest |y_e| increase {:+.4} m ({}); runs that reached fewer way-points: {waypoints_lost}",
@@ -412,7 +413,7 @@ fn sweep(args: &Args) -> Result<(), String> {
         let mut scenario = Scenario::builtin(name).ok_or("built-in scenario")?;
         scenario.qp_budget = budget;
         scenario.validate()?;
-        for method in [SurgeMethod::Smpc, SurgeMethod::Mbd] {
+        for method in [ControllerKind::Smpc, ControllerKind::Mbd] {
             cases.push(Case {
                 scenario: scenario.clone(),
                 method,
@@ -423,7 +424,7 @@ fn sweep(args: &Args) -> Result<(), String> {
     for i in 0..args.random {
         let mut scenario = random::scenario(args.seed, i);
         scenario.qp_budget = budget;
-        for method in [SurgeMethod::Smpc, SurgeMethod::Mbd] {
+        for method in [ControllerKind::Smpc, ControllerKind::Mbd] {
             cases.push(Case {
                 scenario: scenario.clone(),
                 method,
@@ -561,7 +562,7 @@ fn sweep(args: &Args) -> Result<(), String> {
         };
         json!({
             "scenario": c.scenario.name,
-            "controller": method_name(c.method),
+            "controller": c.method.name(),
             "tick": k,
             "t": k as f64 * c.scenario.ts,
             "measured_ns": measured,
@@ -626,7 +627,7 @@ fn sweep(args: &Args) -> Result<(), String> {
             r.iter_max.map_or("-".to_string(), |m| m.to_string()),
             "",
             c.scenario.name,
-            method_name(c.method),
+            c.method.name(),
             k,
             stage_value(*stage, &rep.median) as f64 / 1e3
         );
@@ -639,7 +640,7 @@ fn sweep(args: &Args) -> Result<(), String> {
                 "  {} iteration max {m}: {} {} tick {} (replayed median {:.2} us)",
                 stage.key(),
                 c.scenario.name,
-                method_name(c.method),
+                c.method.name(),
                 k,
                 stage_value(*stage, &replays[&(ci, k)].median) as f64 / 1e3
             );
@@ -652,7 +653,7 @@ fn sweep(args: &Args) -> Result<(), String> {
             "worst tick (largest replayed median of {} candidates: the slowest, the maxima, the most iterations): {} {} tick {} (t = {:.1} s): measured {:.2} us, replayed min {:.2} / median {:.2} us, heading {} + surge {} iterations, re-linearized: {}",
             wanted.len(),
             c.scenario.name,
-            method_name(c.method),
+            c.method.name(),
             worst.1,
             worst.1 as f64 * c.scenario.ts,
             samples[worst.0][worst.1].tick as f64 / 1e3,

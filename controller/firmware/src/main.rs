@@ -8,7 +8,7 @@
 #![no_main]
 
 use controller::selftest::{paper_config, run_paper, PAPER_TICKS};
-use controller::{Clock, PaperController, SurgeMethod};
+use controller::{Clock, PaperController, ControllerKind};
 use core::mem::{size_of, MaybeUninit};
 use cortex_m::peripheral::syst::SystClkSource;
 use cortex_m_rt::entry;
@@ -59,7 +59,7 @@ fn main() -> ! {
         PAPER_TICKS
     );
     let per_count = calibrate();
-    let ctl = match PaperController::<f32>::new(paper_config(SurgeMethod::Mbd)) {
+    let ctl = match PaperController::<f32>::new(paper_config(ControllerKind::Mbd)) {
         Ok(c) => c,
         Err(_) => fail("controller configuration refused"),
     };
