@@ -107,7 +107,7 @@ impl ControllerKind {
 }
 
 /// The controller with the paper's sizes ([`PAPER_NP`], [`PAPER_NU`], [`PAPER_NPU`],
-/// [`PAPER_NUU`]). About 27 KB in f32 and twice that in f64: box it on a host
+/// [`PAPER_NUU`]). About 43 KB in f32 and twice that in f64 (the largest variant, the coupled MPC): box it on a host
 /// (`Box::new(PaperController::<f64>::new(config)?)`) rather than keep it on a thread's stack.
 pub type PaperController<T> = Controller<T, PAPER_NP, PAPER_NU, PAPER_NPU, PAPER_NUU, PAPER_NC>;
 
@@ -352,7 +352,7 @@ pub struct Decoupled<T, const NP: usize, const NU: usize, const NPU: usize, cons
 }
 
 /// The state of one [`ControllerKind`]: the heading and surge MPCs, or the coupled MPC.
-// Both are tens of KB, of similar size (27 KB and 40 KB in f32): boxing one would need a
+// Both are tens of KB, of similar size (30 KB and 42 KB in f32): boxing one would need a
 // heap the controller does not have.
 #[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug)]

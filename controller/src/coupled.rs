@@ -147,11 +147,7 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
         // The reference of eq (16) with the error wrapped, as the heading MPC has it.
         let psi_ref = x[PSI] + wrap_angle(psi_d - x[PSI]);
         // eq (C5): the nominal increments, the last plan shifted by one tick in each block.
-        let mut nominal = [z; NC];
-        for c in 0..NC {
-            let block_end = c + 1 == NU || c + 1 == NC;
-            nominal[c] = if block_end { z } else { self.plan[c + 1] };
-        }
+        let nominal = self.shifted_plan();
         // eq (C9): R starts as R^(1/2) = diag(sqrt(r_z) I, sqrt(r_x) I), f at zero.
         let (sr_z, sr_x) = (self.heading.r.sqrt(), self.surge.r.sqrt());
         for (i, row) in self.r.iter_mut().enumerate() {
@@ -280,6 +276,18 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
         fold_row(&mut self.r, &mut w);
     }
 
+    /// The last plan shifted by one tick in each input's block, its last increment 0.
+    fn shifted_plan(&self) -> [T; NC] {
+        core::array::from_fn(|c| {
+            let block_end = c + 1 == NU || c + 1 == NC;
+            if block_end {
+                T::zero()
+            } else {
+                self.plan[c + 1]
+            }
+        })
+    }
+
     /// The fallback: the previous plan shifted by one tick in each block, clamped to the
     /// limits; the working set and the disturbance's previous sample forgotten.
     fn fail(&mut self, status: QpStatus) -> CoupledStep<T> {
@@ -288,12 +296,7 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
         let next = |v: T| if v.is_finite() { v } else { z };
         let cz = if NU > 1 { next(self.plan[1]) } else { z };
         let cx = if NUU > 1 { next(self.plan[NU + 1]) } else { z };
-        let mut shifted = [z; NC];
-        for c in 0..NC {
-            let block_end = c + 1 == NU || c + 1 == NC;
-            shifted[c] = if block_end { z } else { self.plan[c + 1] };
-        }
-        self.plan = shifted;
+        self.plan = self.shifted_plan();
         self.qp.clear_working_set();
         self.have_prev = false;
         CoupledStep {

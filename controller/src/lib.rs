@@ -17,7 +17,7 @@
 //! [`selftest::paper_config`]), then once every Ts hand it a [`Measurement`] of the state and
 //! apply the [`Command`] it returns until the next tick. The plant is the caller's; here a
 //! deliberately crude one (kinematics, first-order surge and yaw rate, no sway). The
-//! controller is big (27 KB in f32, 54 KB in f64), so on a host it is boxed.
+//! controller is big (43 KB in f32, 86 KB in f64), so on a host it is boxed.
 //! `examples/own_plant.rs` runs the whole scenario against the full vessel model.
 //!
 //! ```rust

@@ -22,7 +22,7 @@ use std::time::Duration;
 #[command(
     name = "plant",
     version,
-    about = "CyberShip II path following with MPC: standard surge MPC (SMPC) against model-based decoupling (MBD)"
+    about = "CyberShip II path following with MPC: standard surge MPC (SMPC) against model-based decoupling (MBD), and a coupled MPC as the baseline"
 )]
 struct Cli {
     #[command(subcommand)]
@@ -72,7 +72,7 @@ enum Command {
         /// Output directory [default: out/<scenario>-<controller>].
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
-        /// Write every QP (heading and surge, each tick) as JSON lines to FILE.
+        /// Write every QP (heading and surge, or the coupled one, each tick) as JSON lines to FILE.
         #[arg(long, value_name = "FILE")]
         dump_qp: Option<PathBuf>,
         /// Also draw the figures of the run (PNG: path, surge, cross-track, heading, added resistance).
@@ -283,7 +283,7 @@ fn run(cli: Cli) -> Result<(), PlantError> {
                 let mut report =
                     String::from("# SMPC, MBD and the coupled MPC on every built-in scenario\n\n");
                 report += "Each scenario's directory holds `table.md`, `table.csv`, the figures, and \
-                           `smpc/` and `mbd/` with `trajectory.csv` and `summary.json`.\n\n";
+                           `smpc/`, `mbd/` and `coupled/` with `trajectory.csv` and `summary.json`.\n\n";
                 let progress = progress_bar(BUILTIN.len() as u64, "scenarios");
                 let stop = stop_flag()?;
                 let mut failures = Vec::new();

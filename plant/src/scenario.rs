@@ -437,8 +437,8 @@ impl Scenario {
         Ok(())
     }
 
-    /// The controller of this scenario in float type T (boxed: it holds every buffer, 27 KB
-    /// in f32 and 54 KB in f64). It is also built once at each later commanded speed, where
+    /// The controller of this scenario in float type T (boxed: it holds every buffer, 43 KB
+    /// in f32 and 86 KB in f64). It is also built once at each later commanded speed, where
     /// the running controller re-linearizes, so that every operating point of the schedule
     /// is known to set up. Errors name the field.
     pub fn build_controller<T: Real>(

@@ -179,6 +179,37 @@ fn qemu_lockstep_is_byte_identical_to_an_f32_simulate_with_the_targets_tick_cost
     }
 }
 
+/// The coupled MPC (the baseline) built by the node firmware from the run's configuration
+/// fits the emulated MCU and runs: lockstep through QEMU byte-identical to `simulate
+/// --precision f32`, through the first turn of `sharp`; its ticks are far over the decoupled
+/// controllers' budget but each fits a sample time at 168 MHz (16.8 M instructions).
+#[test]
+fn qemu_lockstep_runs_the_coupled_mpc_byte_identical_to_an_f32_simulate() {
+    let Some(elf) = node_elf("QEMU lockstep of the coupled MPC") else {
+        return;
+    };
+    let dir = scratch("mcu-coupled");
+    let sc = scenario(&dir, "sharp", 25.0);
+    let (sim, hil) = (dir.join("sim"), dir.join("qemu"));
+    simulate_f32(&sc, "coupled", &sim);
+    let o = hil_qemu(&sc, "coupled", &hil, &["--firmware", elf.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(
+        std::fs::read(sim.join("trajectory.csv")).unwrap(),
+        std::fs::read(hil.join("trajectory.csv")).unwrap(),
+        "the QEMU run's trajectory.csv differs from simulate --precision f32"
+    );
+    let tc = &summary(&hil)["ipc"]["target_cost"];
+    let max = tc["max"].as_u64().unwrap();
+    assert!(tc["p50"].as_u64().unwrap() > TICK_BUDGET_INSTRUCTIONS, "{tc}");
+    assert!(
+        max < 16_800_000,
+        "worst coupled tick {max} instructions: more than Ts at 168 MHz"
+    );
+}
+
 #[test]
 fn qemu_killed_mid_run_is_died_within_3_ticks_with_the_files_written() {
     let Some(elf) = node_elf("QEMU killed mid-run") else {

@@ -30,7 +30,7 @@ fn run(sc: &Scenario, method: ControllerKind, precision: Precision) -> plant::me
 fn f32_closes_the_loop_within_5_percent_of_f64() {
     for name in BUILTIN {
         let sc = Scenario::builtin(name).unwrap();
-        for method in [ControllerKind::Smpc, ControllerKind::Mbd] {
+        for method in ControllerKind::ALL {
             let a = run(&sc, method, Precision::F64);
             let b = run(&sc, method, Precision::F32);
             let label = format!("{name} {method:?}");
@@ -118,7 +118,7 @@ fn f32_closes_the_loop_within_5_percent_of_f64() {
 #[test]
 fn selftest_scenario_is_the_builtin_paper() {
     let sc = Scenario::builtin("paper").unwrap();
-    for m in [ControllerKind::Smpc, ControllerKind::Mbd] {
+    for m in ControllerKind::ALL {
         assert_eq!(
             sc.controller_config::<f64>(m).unwrap(),
             controller::selftest::paper_config::<f64>(m)

@@ -8,13 +8,13 @@
 #![no_main]
 
 use controller::selftest::{paper_config, run_paper, PAPER_TICKS};
-use controller::{Clock, PaperController, ControllerKind};
+use controller::{Clock, ControllerKind, PaperController};
 use core::mem::{size_of, MaybeUninit};
 use cortex_m::peripheral::syst::SystClkSource;
 use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
 
-/// The controller lives in a static: its ~20 KiB never sit on the stack during a tick.
+/// The controller lives in a static: its ~43 KiB never sit on the stack during a tick.
 static mut CONTROLLER: MaybeUninit<PaperController<f32>> = MaybeUninit::uninit();
 
 /// Bytes below the stack pointer painted before the run to find the stack high-water mark.

@@ -283,7 +283,7 @@ impl<U: NodeUart, M: CostMeter> Node<U, M> {
 
 /// Serves runs over `uart` for ever. `syst`: SysTick at the core clock, `systick_hz` its
 /// rate (the paced mode's period); `meter`: the tick's cost; `slot`: where the controller
-/// lives (a static: ~31 KB never on the stack during a tick).
+/// lives (a static: ~43 KB never on the stack during a tick).
 pub fn run<U: NodeUart, M: CostMeter>(
     uart: U,
     mut syst: SYST,
