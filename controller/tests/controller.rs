@@ -375,3 +375,68 @@ fn preparing_ahead_gives_the_same_bits_as_configuring_at_once() {
     assert_eq!(at_once.mpc().plan(), ahead.mpc().plan());
     assert!(a.qp.iterations > 0, "a constrained solve: {:?}", a.qp);
 }
+
+/// The coupled MPC needs NC = NU + NUU QP variables: a controller of other sizes is refused
+/// with a status, not built wrong (SMPC and MBD, which do not use NC, are still built).
+#[test]
+fn a_coupled_controller_of_inconsistent_sizes_is_refused() {
+    use controller::{ConfigError, Controller};
+    type Odd = Controller<f64, 70, 30, 30, 5, 34>;
+    assert_eq!(
+        Odd::new(config(ControllerKind::Coupled)).err(),
+        Some(ConfigError::Sizes)
+    );
+    assert!(Odd::new(config(ControllerKind::Mbd)).is_ok());
+    assert!(PaperController::new(config(ControllerKind::Coupled)).is_ok());
+}
+
+/// The coupled MPC from a hostile start (90 deg off the leg, 3 m beside it, swaying and
+/// yawing, a budget of 1 working-set change): every command meets both inputs' limits
+/// (eqs (17), (25)), the budget exits are reported, a NaN measurement gets a safe command,
+/// and a time jump resets the estimator (the next tick is a regular one).
+#[test]
+fn the_coupled_mpc_meets_every_limit_from_a_hostile_start_on_a_budget_of_one() {
+    let mut cfg = config(ControllerKind::Coupled);
+    cfg.qp.max_iter = 1;
+    let (h, s) = (cfg.heading, cfg.surge);
+    let mut c = Box::new(PaperController::new(cfg).unwrap());
+    let mut prev = c.last_command();
+    let mut state = [2.0, 3.0, 1.5, 0.2, 0.3, -0.4];
+    let mut budget_exits = 0;
+    for k in 0..60 {
+        let out = c.step(&Measurement::of_state(k as f64 * 0.1, state), &mut NoClock);
+        assert!(
+            matches!(out.status, StepStatus::Ok | StepStatus::BudgetExit),
+            "{k}: {:?}",
+            out.status
+        );
+        budget_exits += usize::from(out.status == StepStatus::BudgetExit);
+        let cmd = out.command;
+        assert!(
+            cmd.tau_z.abs() <= h.tau_max && cmd.tau_x.abs() <= s.tau_max,
+            "{k}: {cmd:?}"
+        );
+        assert!((cmd.tau_z - prev.tau_z).abs() <= h.dtau_max + 1e-12, "{k}");
+        assert!((cmd.tau_x - prev.tau_x).abs() <= s.dtau_max + 1e-12, "{k}");
+        assert_eq!(
+            out.telemetry.heading_qp, out.telemetry.surge_qp,
+            "one QP, reported twice"
+        );
+        prev = cmd;
+        // A crude plant: the command turns and pushes the hull.
+        state[2] += 0.1 * state[5];
+        state[5] += 0.1 * (-state[5] - 0.4 * cmd.tau_z);
+        state[3] += 0.1 * (0.0775 * cmd.tau_x - 0.22 * state[3]);
+    }
+    assert!(budget_exits > 0, "a budget of one change is used up somewhere");
+    let bad = c.step(&Measurement::of_state(6.0, [f64::NAN; 6]), &mut NoClock);
+    assert_eq!(bad.status, StepStatus::InvalidMeasurement);
+    let jump = c.step(&Measurement::of_state(100.0, state), &mut NoClock);
+    assert_eq!(jump.status, StepStatus::TimeJump);
+    let next = c.step(&Measurement::of_state(100.1, state), &mut NoClock);
+    assert!(
+        matches!(next.status, StepStatus::Ok | StepStatus::BudgetExit),
+        "{:?}",
+        next.status
+    );
+}
