@@ -197,8 +197,10 @@ fn compare_writes_figures_and_tables_holding_the_summaries() {
 
     let smpc = summary(&out.join("smpc/summary.json"));
     let mbd = summary(&out.join("mbd/summary.json"));
+    let coupled = summary(&out.join("coupled/summary.json"));
     assert_eq!(smpc["controller"], "smpc");
     assert_eq!(mbd["controller"], "mbd");
+    assert_eq!(coupled["controller"], "coupled");
     assert_eq!(smpc["ticks"], 600);
     assert!(
         smpc["turn_times"].as_array().is_some_and(|t| !t.is_empty()),
@@ -213,8 +215,11 @@ fn compare_writes_figures_and_tables_holding_the_summaries() {
     let turns = smpc["turn_times"].as_array().unwrap().len();
     assert!(header.contains(&format!("speed_dip_turn{turns}")));
     let rows: Vec<csv::StringRecord> = rd.records().map(Result::unwrap).collect();
-    assert_eq!(rows.len(), 2, "one row per controller");
-    for (row, (label, s)) in rows.iter().zip([("SMPC", &smpc), ("MBD", &mbd)]) {
+    assert_eq!(rows.len(), 3, "one row per controller");
+    for (row, (label, s)) in rows
+        .iter()
+        .zip([("SMPC", &smpc), ("MBD", &mbd), ("Coupled", &coupled)])
+    {
         assert_eq!(&row[0], label);
         for (col, cell) in header.iter().zip(row.iter()).skip(1) {
             assert!(
@@ -225,14 +230,19 @@ fn compare_writes_figures_and_tables_holding_the_summaries() {
         }
     }
     let md = std::fs::read_to_string(out.join("table.md")).unwrap();
-    for ((name, vs), (_, vm)) in expected_rows(&smpc).iter().zip(&expected_rows(&mbd)) {
-        let line = format!("| {name} | {vs} | {vm} |");
+    let (es, em, ec) = (expected_rows(&smpc), expected_rows(&mbd), expected_rows(&coupled));
+    for (((name, vs), (_, vm)), (_, vc)) in es.iter().zip(&em).zip(&ec) {
+        let line = format!("| {name} | {vs} | {vm} | {vc} |");
         assert!(md.contains(&line), "table.md lacks `{line}`:\n{md}");
     }
     // The headline numbers differ between the controllers, so a swapped column would show.
     assert_ne!(
         format!("{:.4}", f(&smpc, "speed_dip_max")),
         format!("{:.4}", f(&mbd, "speed_dip_max"))
+    );
+    assert_ne!(
+        format!("{:.4}", f(&mbd, "speed_dip_max")),
+        format!("{:.4}", f(&coupled, "speed_dip_max"))
     );
 }
 
