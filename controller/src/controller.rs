@@ -1,5 +1,6 @@
-//! The whole controller of Figure 1: guidance, heading MPC, MBD predictor, surge MPC.
-//! One value owns every buffer; [`Controller::step`] allocates nothing and never panics on
+//! The whole controller of Figure 1: guidance, heading MPC, MBD predictor, surge MPC; or,
+//! as the baseline ([`ControllerKind::Coupled`]), guidance and the coupled MPC of
+//! [`coupled`](crate::coupled). One value owns every buffer; [`Controller::step`] allocates nothing and never panics on
 //! bad input: it reports a status.
 
 use crate::coupled::CoupledMpc;
