@@ -440,3 +440,44 @@ fn the_coupled_mpc_meets_every_limit_from_a_hostile_start_on_a_budget_of_one() {
         next.status
     );
 }
+
+/// The coupled MPC's one-step model (docs/model.md eqs (C3)-(C7)) is the vessel's: closed
+/// on the controller's own model (eq (1b), RK4 at Ts/10, no disturbance) through a turn,
+/// its disturbance estimate, the one-step residual of the linearized prediction, stays at
+/// the level of the linearization error over one tick, far below the residual of the
+/// straight-line models of SMPC and MBD (which it has to absorb the coupling with).
+#[test]
+fn the_coupled_prediction_is_the_vessel_model_to_first_order_through_a_turn() {
+    use controller::Vessel;
+    use nalgebra::Vector3;
+    let vessel = Vessel::new(VesselParams::named(ParamSet::Cs2)).unwrap();
+    let residual = |method: ControllerKind| -> f64 {
+        let mut c = Box::new(PaperController::new(config(method)).unwrap());
+        let mut s = controller::VesselState {
+            u: 0.8,
+            ..Default::default()
+        };
+        let mut worst = 0.0f64;
+        for k in 0..600 {
+            let out = c.step(&Measurement::of_state(k as f64 * 0.1, s.to_array()), &mut NoClock);
+            assert_eq!(out.status, StepStatus::Ok, "{method:?} tick {k}");
+            let d: &[f64] = match c.coupled() {
+                Some(cp) => &cp.disturbance()[..3],
+                None => &c.heading().expect("SMPC or MBD").mpc().disturbance()[..2],
+            };
+            if k > 1 {
+                worst = d.iter().fold(worst, |m, v| m.max(v.abs()));
+            }
+            for _ in 0..10 {
+                s = vessel.rk4_step(&s, out.command.tau_x, out.command.tau_z, Vector3::zeros(), 0.01);
+            }
+        }
+        assert!(s.y > 5.0, "{method:?}: the run turned onto the second leg: {s:?}");
+        worst
+    };
+    let coupled = residual(ControllerKind::Coupled);
+    let mbd = residual(ControllerKind::Mbd);
+    eprintln!("largest one-step residual of v, r (and u): coupled {coupled:e}, MBD's heading model {mbd:e}");
+    assert!(coupled < 1e-4, "coupled residual {coupled}");
+    assert!(coupled < mbd / 10.0, "coupled {coupled} against MBD {mbd}");
+}
