@@ -5,7 +5,8 @@
 //! Modules follow the paper's order: [`model`] (section 2.1, eqs (1)-(6)), [`guidance`]
 //! (section 2.2, eqs (7)-(12)), [`discretize`] (eq (14)), [`heading`] (section 3.1, eqs
 //! (13)-(20)), [`surge`] (section 3.2, eqs (21)-(29)), on top of the shared incremental MPC
-//! ([`mpc`]) and the active-set QP solver ([`qp`]); [`controller`] wires them into one tick.
+//! ([`mpc`]) and the active-set QP solver ([`qp`]); [`coupled`] is this project's baseline,
+//! one MPC over both inputs (not in the paper); [`controller`] wires them into one tick.
 //! [`selftest`] closes the loop on the paper's scenario wherever the controller runs.
 //!
 //! How each equation is read, and where the code departs from the print, is in the
@@ -17,14 +18,14 @@
 //! [`selftest::paper_config`]), then once every Ts hand it a [`Measurement`] of the state and
 //! apply the [`Command`] it returns until the next tick. The plant is the caller's; here a
 //! deliberately crude one (kinematics, first-order surge and yaw rate, no sway). The
-//! controller is big (27 KB in f32, 54 KB in f64), so on a host it is boxed.
+//! controller is big (43 KB in f32, 86 KB in f64), so on a host it is boxed.
 //! `examples/own_plant.rs` runs the whole scenario against the full vessel model.
 //!
 //! ```rust
 //! use controller::selftest::paper_config;
-//! use controller::{Measurement, NoClock, PaperController, StepStatus, SurgeMethod};
+//! use controller::{Measurement, NoClock, PaperController, StepStatus, ControllerKind};
 //!
-//! let config = paper_config::<f64>(SurgeMethod::Mbd);
+//! let config = paper_config::<f64>(ControllerKind::Mbd);
 //! let (ts, heading, surge) = (config.ts, config.heading, config.surge);
 //! let mut ctl = Box::new(PaperController::<f64>::new(config).unwrap());
 //!
@@ -72,6 +73,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod controller;
+pub mod coupled;
 pub mod discretize;
 pub mod guidance;
 pub mod heading;
@@ -83,12 +85,12 @@ pub mod selftest;
 pub mod surge;
 
 pub use controller::{
-    Clock, Command, ConfigError, Controller, ControllerConfig, Measurement, NoClock, PaperController,
-    StepOutput, StepStatus, Telemetry,
+    Clock, Command, ConfigError, Controller, ControllerConfig, ControllerKind, Measurement, NoClock,
+    PaperController, StepOutput, StepStatus, Telemetry,
 };
 pub use guidance::{BetaMode, GuidanceConfig, GuidanceError};
 pub use model::{ParamSet, Vessel, VesselParams, VesselState};
 pub use mpc::MpcTuning;
 pub use qp::{QpSettings, QpStatus};
 pub use real::Real;
-pub use surge::{SurgeMethod, SurgeModelForm};
+pub use surge::SurgeModelForm;

@@ -3,11 +3,11 @@
 
 use controller::controller::MAX_SPEED_STEPS;
 use controller::{
-    BetaMode, ControllerConfig, GuidanceConfig, Measurement, MpcTuning, NoClock, PaperController, ParamSet,
-    QpSettings, StepStatus, SurgeMethod, SurgeModelForm, VesselParams,
+    BetaMode, ControllerConfig, ControllerKind, GuidanceConfig, Measurement, MpcTuning, NoClock,
+    PaperController, ParamSet, QpSettings, StepStatus, SurgeModelForm, VesselParams,
 };
 
-fn config(method: SurgeMethod) -> ControllerConfig<f64> {
+fn config(method: ControllerKind) -> ControllerConfig<f64> {
     let mut waypoints = heapless::Vec::new();
     for w in [[0.0, 0.0], [15.0, 0.0], [75.0, 60.0]] {
         waypoints.push(w).unwrap();
@@ -60,7 +60,7 @@ fn meas(t: f64) -> Measurement<f64> {
 
 #[test]
 fn non_finite_measurements_give_a_status_and_a_finite_rate_limited_command() {
-    let mut c = PaperController::new(config(SurgeMethod::Mbd)).unwrap();
+    let mut c = PaperController::new(config(ControllerKind::Mbd)).unwrap();
     let ok = c.step(&meas(0.0), &mut NoClock);
     assert_eq!(ok.status, StepStatus::Ok);
     for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
@@ -82,7 +82,7 @@ fn non_finite_measurements_give_a_status_and_a_finite_rate_limited_command() {
 
 #[test]
 fn mbd_first_added_resistance_is_the_measured_one() {
-    let mut c = PaperController::new(config(SurgeMethod::Mbd)).unwrap();
+    let mut c = PaperController::new(config(ControllerKind::Mbd)).unwrap();
     let m = meas(0.0);
     let o = c.step(&m, &mut NoClock);
     let a = c.surge_coefficients();
@@ -93,14 +93,14 @@ fn mbd_first_added_resistance_is_the_measured_one() {
     assert!(c.added_resistance_plan()[1..]
         .iter()
         .any(|p| (p - want).abs() > 1e-6));
-    let mut s = PaperController::new(config(SurgeMethod::Smpc)).unwrap();
+    let mut s = PaperController::new(config(ControllerKind::Smpc)).unwrap();
     assert_eq!(s.step(&m, &mut NoClock).telemetry.pc, 0.0);
 }
 
 #[test]
 fn speed_change_relinearizes_both_mpcs() {
-    let mut c = PaperController::new(config(SurgeMethod::Mbd)).unwrap();
-    assert_eq!(c.heading().operating_speed(), 0.8);
+    let mut c = PaperController::new(config(ControllerKind::Mbd)).unwrap();
+    assert_eq!(c.heading().expect("SMPC or MBD").operating_speed(), 0.8);
     let mut reconf = 0;
     for k in 0..80 {
         let o = c.step(&meas(k as f64 * 0.1), &mut NoClock);
@@ -114,13 +114,13 @@ fn speed_change_relinearizes_both_mpcs() {
         reconf += o.telemetry.reconfigured as usize;
     }
     assert_eq!(reconf, 1, "exactly one re-linearization at t = 5 s");
-    assert_eq!(c.heading().operating_speed(), 0.6);
-    assert_eq!(c.surge().operating_speed(), 0.6);
+    assert_eq!(c.heading().expect("SMPC or MBD").operating_speed(), 0.6);
+    assert_eq!(c.surge().expect("SMPC or MBD").operating_speed(), 0.6);
 }
 
 #[test]
 fn time_jumps_give_a_status_a_safe_command_and_a_restart() {
-    let mut c = PaperController::new(config(SurgeMethod::Mbd)).unwrap();
+    let mut c = PaperController::new(config(ControllerKind::Mbd)).unwrap();
     for k in 0..20 {
         assert_eq!(c.step(&meas(k as f64 * 0.1), &mut NoClock).status, StepStatus::Ok);
     }
@@ -132,7 +132,12 @@ fn time_jumps_give_a_status_a_safe_command_and_a_restart() {
         assert!(o.command.tau_x.is_finite() && o.command.tau_z.is_finite());
         assert!(o.command.tau_z.abs() <= before.tau_z.abs() + 1e-12);
         assert!(
-            c.heading().mpc().disturbance().iter().all(|d| *d == 0.0),
+            c.heading()
+                .expect("SMPC or MBD")
+                .mpc()
+                .disturbance()
+                .iter()
+                .all(|d| *d == 0.0),
             "estimates reset"
         );
     }
@@ -147,7 +152,7 @@ fn time_jumps_give_a_status_a_safe_command_and_a_restart() {
 
 #[test]
 fn a_budget_of_one_change_per_tick_exits_within_the_limits_and_resumes_the_solve() {
-    let mut cfg = config(SurgeMethod::Mbd);
+    let mut cfg = config(ControllerKind::Mbd);
     cfg.qp.max_iter = 1;
     let mut c = PaperController::new(cfg).unwrap();
     let (mut exits, mut optimal_after_exit) = (0, 0);
@@ -209,7 +214,7 @@ fn an_infeasible_heading_qp_falls_back_to_a_clamped_command() {
 
 #[test]
 fn absurd_finite_measurements_are_refused_and_do_not_poison_later_ticks() {
-    let mut c = PaperController::new(config(SurgeMethod::Mbd)).unwrap();
+    let mut c = PaperController::new(config(ControllerKind::Mbd)).unwrap();
     assert_eq!(c.step(&meas(0.0), &mut NoClock).status, StepStatus::Ok);
     let mut m = meas(0.1);
     m.u = 1e300; // finite, absurd: would overflow the adaptive LOS integrator
@@ -223,7 +228,7 @@ fn absurd_finite_measurements_are_refused_and_do_not_poison_later_ticks() {
 
 #[test]
 fn a_refused_tick_reports_the_progress_along_the_path_not_leg_zero() {
-    let mut c = PaperController::new(config(SurgeMethod::Mbd)).unwrap();
+    let mut c = PaperController::new(config(ControllerKind::Mbd)).unwrap();
     // Past the switch point of the first leg (15 m north, switch 4 m before): leg 1.
     let mut m = meas(0.0);
     (m.x, m.y) = (12.0, 0.0);
@@ -259,7 +264,7 @@ fn guidance_parameters_out_of_range_are_refused_naming_the_field() {
         (|g| g.adaptive_gain = -0.1, "adaptive_gain"),
     ];
     for (edit, field) in cases {
-        let mut cfg = config(SurgeMethod::Smpc);
+        let mut cfg = config(ControllerKind::Smpc);
         edit(&mut cfg.guidance);
         assert_eq!(
             PaperController::new(cfg).err(),
@@ -271,8 +276,8 @@ fn guidance_parameters_out_of_range_are_refused_naming_the_field() {
 #[test]
 fn closed_sets_round_trip_through_their_names() {
     use controller::BetaMode as B;
-    for m in SurgeMethod::ALL {
-        assert_eq!(SurgeMethod::from_name(m.name()), Some(m));
+    for m in ControllerKind::ALL {
+        assert_eq!(ControllerKind::from_name(m.name()), Some(m));
     }
     for f in SurgeModelForm::ALL {
         assert_eq!(SurgeModelForm::from_name(f.name()), Some(f));
@@ -283,13 +288,13 @@ fn closed_sets_round_trip_through_their_names() {
     for p in ParamSet::ALL {
         assert_eq!(ParamSet::from_name(p.name()), Some(p));
     }
-    assert_eq!(SurgeMethod::from_name("MBD"), None, "names are exact");
+    assert_eq!(ControllerKind::from_name("MBD"), None, "names are exact");
 }
 
 #[test]
 fn a_lookahead_whose_square_underflows_is_refused() {
     use controller::{ConfigError, GuidanceError};
-    let mut cfg = config(SurgeMethod::Mbd);
+    let mut cfg = config(ControllerKind::Mbd);
     cfg.guidance.delta = 1e-200;
     assert_eq!(
         PaperController::new(cfg).err(),
@@ -303,7 +308,7 @@ fn a_lookahead_whose_square_underflows_is_refused() {
 #[test]
 fn a_scheduled_speed_change_is_prepared_over_the_ticks_before_it() {
     use controller::controller::{FACTOR_ROWS_PER_TICK, PAPER_NP, PREPARE_AHEAD_TICKS};
-    let mut c = PaperController::new(config(SurgeMethod::Mbd)).unwrap();
+    let mut c = PaperController::new(config(ControllerKind::Mbd)).unwrap();
     let (mut preparing, mut reconf_at) = (Vec::new(), None);
     for k in 0..80 {
         let o = c.step(&meas(k as f64 * 0.1), &mut NoClock);
@@ -371,4 +376,110 @@ fn preparing_ahead_gives_the_same_bits_as_configuring_at_once() {
     assert_eq!(a.tau.to_bits(), b.tau.to_bits());
     assert_eq!(at_once.mpc().plan(), ahead.mpc().plan());
     assert!(a.qp.iterations > 0, "a constrained solve: {:?}", a.qp);
+}
+
+/// The coupled MPC needs NC = NU + NUU QP variables: a controller of other sizes is refused
+/// with a status, not built wrong (SMPC and MBD, which do not use NC, are still built).
+#[test]
+fn a_coupled_controller_of_inconsistent_sizes_is_refused() {
+    use controller::{ConfigError, Controller};
+    type Odd = Controller<f64, 70, 30, 30, 5, 34>;
+    assert_eq!(
+        Odd::new(config(ControllerKind::Coupled)).err(),
+        Some(ConfigError::Sizes)
+    );
+    assert!(Odd::new(config(ControllerKind::Mbd)).is_ok());
+    assert!(PaperController::new(config(ControllerKind::Coupled)).is_ok());
+}
+
+/// The coupled MPC from a hostile start (90 deg off the leg, 3 m beside it, swaying and
+/// yawing, a budget of 1 working-set change): every command meets both inputs' limits
+/// (eqs (17), (25)), the budget exits are reported, a NaN measurement gets a safe command,
+/// and a time jump resets the estimator (the next tick is a regular one).
+#[test]
+fn the_coupled_mpc_meets_every_limit_from_a_hostile_start_on_a_budget_of_one() {
+    let mut cfg = config(ControllerKind::Coupled);
+    cfg.qp.max_iter = 1;
+    let (h, s) = (cfg.heading, cfg.surge);
+    let mut c = Box::new(PaperController::new(cfg).unwrap());
+    let mut prev = c.last_command();
+    let mut state = [2.0, 3.0, 1.5, 0.2, 0.3, -0.4];
+    let mut budget_exits = 0;
+    for k in 0..60 {
+        let out = c.step(&Measurement::of_state(k as f64 * 0.1, state), &mut NoClock);
+        assert!(
+            matches!(out.status, StepStatus::Ok | StepStatus::BudgetExit),
+            "{k}: {:?}",
+            out.status
+        );
+        budget_exits += usize::from(out.status == StepStatus::BudgetExit);
+        let cmd = out.command;
+        assert!(
+            cmd.tau_z.abs() <= h.tau_max && cmd.tau_x.abs() <= s.tau_max,
+            "{k}: {cmd:?}"
+        );
+        assert!((cmd.tau_z - prev.tau_z).abs() <= h.dtau_max + 1e-12, "{k}");
+        assert!((cmd.tau_x - prev.tau_x).abs() <= s.dtau_max + 1e-12, "{k}");
+        assert_eq!(
+            out.telemetry.heading_qp, out.telemetry.surge_qp,
+            "one QP, reported twice"
+        );
+        prev = cmd;
+        // A crude plant: the command turns and pushes the hull.
+        state[2] += 0.1 * state[5];
+        state[5] += 0.1 * (-state[5] - 0.4 * cmd.tau_z);
+        state[3] += 0.1 * (0.0775 * cmd.tau_x - 0.22 * state[3]);
+    }
+    assert!(budget_exits > 0, "a budget of one change is used up somewhere");
+    let bad = c.step(&Measurement::of_state(6.0, [f64::NAN; 6]), &mut NoClock);
+    assert_eq!(bad.status, StepStatus::InvalidMeasurement);
+    let jump = c.step(&Measurement::of_state(100.0, state), &mut NoClock);
+    assert_eq!(jump.status, StepStatus::TimeJump);
+    let next = c.step(&Measurement::of_state(100.1, state), &mut NoClock);
+    assert!(
+        matches!(next.status, StepStatus::Ok | StepStatus::BudgetExit),
+        "{:?}",
+        next.status
+    );
+}
+
+/// The coupled MPC's one-step model (docs/model.md eqs (C3)-(C7)) is the vessel's: closed
+/// on the controller's own model (eq (1b), RK4 at Ts/10, no disturbance) through a turn,
+/// its disturbance estimate, the one-step residual of the linearized prediction, stays at
+/// the level of the linearization error over one tick, far below the residual of the
+/// straight-line models of SMPC and MBD (which it has to absorb the coupling with).
+#[test]
+fn the_coupled_prediction_is_the_vessel_model_to_first_order_through_a_turn() {
+    use controller::Vessel;
+    use nalgebra::Vector3;
+    let vessel = Vessel::new(VesselParams::named(ParamSet::Cs2)).unwrap();
+    let residual = |method: ControllerKind| -> f64 {
+        let mut c = Box::new(PaperController::new(config(method)).unwrap());
+        let mut s = controller::VesselState {
+            u: 0.8,
+            ..Default::default()
+        };
+        let mut worst = 0.0f64;
+        for k in 0..600 {
+            let out = c.step(&Measurement::of_state(k as f64 * 0.1, s.to_array()), &mut NoClock);
+            assert_eq!(out.status, StepStatus::Ok, "{method:?} tick {k}");
+            let d: &[f64] = match c.coupled() {
+                Some(cp) => &cp.disturbance()[..3],
+                None => &c.heading().expect("SMPC or MBD").mpc().disturbance()[..2],
+            };
+            if k > 1 {
+                worst = d.iter().fold(worst, |m, v| m.max(v.abs()));
+            }
+            for _ in 0..10 {
+                s = vessel.rk4_step(&s, out.command.tau_x, out.command.tau_z, Vector3::zeros(), 0.01);
+            }
+        }
+        assert!(s.y > 5.0, "{method:?}: the run turned onto the second leg: {s:?}");
+        worst
+    };
+    let coupled = residual(ControllerKind::Coupled);
+    let mbd = residual(ControllerKind::Mbd);
+    eprintln!("largest one-step residual of v, r (and u): coupled {coupled:e}, MBD's heading model {mbd:e}");
+    assert!(coupled < 1e-4, "coupled residual {coupled}");
+    assert!(coupled < mbd / 10.0, "coupled {coupled} against MBD {mbd}");
 }

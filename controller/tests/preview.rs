@@ -5,12 +5,12 @@
 use controller::heading::HeadingMpc;
 use controller::selftest::paper_config;
 use controller::{
-    Measurement, NoClock, PaperController, ParamSet, QpSettings, SurgeMethod, Vessel, VesselParams,
+    ControllerKind, Measurement, NoClock, PaperController, ParamSet, QpSettings, Vessel, VesselParams,
 };
 
 fn mpc() -> HeadingMpc<f64, 70, 30> {
     let vessel = Vessel::new(VesselParams::<f64>::named(ParamSet::Cs2)).unwrap();
-    let tuning = paper_config::<f64>(SurgeMethod::Mbd).heading;
+    let tuning = paper_config::<f64>(ControllerKind::Mbd).heading;
     let mut h = HeadingMpc::new(QpSettings::default());
     assert_eq!(
         h.configure(&vessel, 0.8, 0.1, tuning),
@@ -66,7 +66,7 @@ fn a_switch_now_is_the_next_legs_reference_and_one_ahead_turns_earlier() {
 
 #[test]
 fn the_controller_previews_only_when_asked_and_turns_before_the_switch() {
-    let mut cfg = paper_config::<f64>(SurgeMethod::Mbd);
+    let mut cfg = paper_config::<f64>(ControllerKind::Mbd);
     let (mut off, mut on) = (PaperController::new(cfg.clone()).unwrap(), {
         cfg.guidance.preview = true;
         PaperController::new(cfg).unwrap()

@@ -6,7 +6,7 @@ use controller::heading::HeadingMpc;
 use controller::qp::{ActiveSetQp, QpSettings, QpSetup, QpStatus, RowStructure, SetupStage};
 use controller::selftest::paper_config;
 use controller::{
-    Measurement, MpcTuning, NoClock, PaperController, ParamSet, SurgeMethod, Vessel, VesselParams,
+    ControllerKind, Measurement, MpcTuning, NoClock, PaperController, ParamSet, Vessel, VesselParams,
 };
 
 const N: usize = 30;
@@ -17,7 +17,7 @@ type Data = ([f64; N], [f64; N], [f64; N], [f64; N], [f64; N]);
 /// A turn's heading QP (the MPC's Hessian factor at 0.8 m/s, its data) and the factor of
 /// another operating point (0.4 m/s).
 fn turn() -> ([[f64; N]; N], [[f64; N]; N], Data) {
-    let mut c = PaperController::<f64>::new(paper_config(SurgeMethod::Mbd)).unwrap();
+    let mut c = PaperController::<f64>::new(paper_config(ControllerKind::Mbd)).unwrap();
     c.step(
         &Measurement {
             u: 0.8,
@@ -26,7 +26,7 @@ fn turn() -> ([[f64; N]; N], [[f64; N]; N], Data) {
         },
         &mut NoClock,
     );
-    let mpc = c.heading().mpc();
+    let mpc = c.heading().expect("decoupled").mpc();
     let mut r = [[0.0; N]; N];
     mpc.hessian_factor_into(&mut r);
     let (lb, ub, lba, uba) = mpc.bounds();

@@ -25,8 +25,8 @@
 use controller::controller::MAX_SPEED_STEPS;
 use controller::guidance::MAX_WAYPOINTS;
 use controller::{
-    BetaMode, ControllerConfig, GuidanceConfig, MpcTuning, ParamSet, QpSettings, Real, StepOutput,
-    StepStatus, SurgeMethod, SurgeModelForm, VesselParams,
+    BetaMode, ControllerConfig, ControllerKind, GuidanceConfig, MpcTuning, ParamSet, QpSettings, Real,
+    StepOutput, StepStatus, SurgeModelForm, VesselParams,
 };
 use crc::{Crc, CRC_32_ISCSI};
 use postcard::ser_flavors::crc::CrcModifier;
@@ -140,9 +140,10 @@ pub struct Command {
 /// What the messages mean, as a number both ends compare at the handshake (a node's READY
 /// carries it): a node and a plant built from different sources refuse each other instead of
 /// running with different meanings. 1: the first protocol; 2: status 5, `BudgetExit`, and a
-/// QP budget that the node applies; 3: `Config::flags` (the heading preview). Raise it with
-/// any change of what a field means.
-pub const PROTOCOL: u32 = 3;
+/// QP budget that the node applies; 3: method 2, the coupled MPC (a node of protocol 2 would
+/// refuse it as a bad field rather than as another build); 4: `Config::flags` (the heading
+/// preview). Raise it with any change of what a field means.
+pub const PROTOCOL: u32 = 4;
 
 /// [`Config::flags`]: the heading preview of the next leg.
 pub const FLAG_PREVIEW: u32 = 1;
@@ -277,8 +278,9 @@ impl Config {
             plant_pid,
             ts: c.ts,
             method: match c.method {
-                SurgeMethod::Smpc => 0,
-                SurgeMethod::Mbd => 1,
+                ControllerKind::Smpc => 0,
+                ControllerKind::Mbd => 1,
+                ControllerKind::Coupled => 2,
             },
             param_set: match set {
                 ParamSet::Cs2 => 0,
@@ -335,8 +337,9 @@ impl Config {
             params: VesselParams::<f64>::named(set).cast(),
             ts: T::of(self.ts),
             method: match self.method {
-                0 => SurgeMethod::Smpc,
-                1 => SurgeMethod::Mbd,
+                0 => ControllerKind::Smpc,
+                1 => ControllerKind::Mbd,
+                2 => ControllerKind::Coupled,
                 _ => return Err("method"),
             },
             waypoints,
@@ -594,7 +597,7 @@ mod tests {
 
     #[test]
     fn papers_configuration_is_one_short_frame_and_decodes_as_it_was() {
-        let c = controller::selftest::paper_config::<f64>(SurgeMethod::Mbd);
+        let c = controller::selftest::paper_config::<f64>(ControllerKind::Mbd);
         let cfg = Config::encode(u64::MAX, u32::MAX, ParamSet::Cs2, &c);
         assert_eq!(frame(&Message::Config(cfg.clone())).len(), 248);
         let back: ControllerConfig<f64> = cfg.decode().unwrap();
@@ -605,14 +608,14 @@ mod tests {
     #[test]
     fn the_heading_preview_crosses_the_link_and_an_unknown_flag_is_refused() {
         for preview in [false, true] {
-            let mut c = controller::selftest::paper_config::<f64>(SurgeMethod::Mbd);
+            let mut c = controller::selftest::paper_config::<f64>(ControllerKind::Mbd);
             c.guidance.preview = preview;
             let cfg = Config::encode(1, 2, ParamSet::Cs2, &c);
             assert_eq!(cfg.flags, u32::from(preview));
             let back: ControllerConfig<f32> = cfg.decode().unwrap();
             assert_eq!(back.guidance.preview, preview);
         }
-        let c = controller::selftest::paper_config::<f64>(SurgeMethod::Mbd);
+        let c = controller::selftest::paper_config::<f64>(ControllerKind::Mbd);
         for flags in [2, 3, 1 << 31] {
             let cfg = Config {
                 flags,
@@ -620,6 +623,31 @@ mod tests {
             };
             assert_eq!(cfg.decode::<f64>().err(), Some("flags"), "{flags:#x}");
         }
+    }
+
+    #[test]
+    fn every_controller_kind_round_trips_through_the_config_frame_and_an_unknown_one_is_refused() {
+        for kind in ControllerKind::ALL {
+            let c = controller::selftest::paper_config::<f64>(kind);
+            let cfg = Config::encode(7, 1, ParamSet::Cs2, &c);
+            let Message::Config(got) = decode_all(&frame(&Message::Config(cfg.clone())))[0]
+                .clone()
+                .unwrap()
+            else {
+                panic!("not a config");
+            };
+            assert_eq!(got, cfg);
+            let back: ControllerConfig<f64> = got.decode().unwrap();
+            assert_eq!(back.method, kind);
+        }
+        let mut bad = Config::encode(
+            7,
+            1,
+            ParamSet::Cs2,
+            &controller::selftest::paper_config::<f64>(ControllerKind::Coupled),
+        );
+        bad.method = 3;
+        assert_eq!(bad.decode::<f64>().map(|c| c.method), Err("method"));
     }
 
     #[test]

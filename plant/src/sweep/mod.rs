@@ -31,7 +31,7 @@ use std::sync::Mutex;
 /// The controller variants a sweep runs, by their [`Named`] names (`plant simulate
 /// --controller`). Every per-controller part of the sweep (rows, report, figures) goes over
 /// the spec's list of these, so another variant is one more name in a spec.
-pub type Controller = controller::SurgeMethod;
+pub type Controller = controller::ControllerKind;
 
 /// The controller the relative figures compare every other one against.
 pub const REFERENCE: &str = "smpc";

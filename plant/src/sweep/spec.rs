@@ -29,7 +29,7 @@ pub const MAX_AXIS_VALUES: usize = 1000;
 pub const MAX_CASES: usize = 100_000;
 
 /// The names of the built-in specs, in listing order.
-pub const BUILTIN_SPECS: [&str; 2] = ["quick", "default"];
+pub const BUILTIN_SPECS: [&str; 3] = ["quick", "default", "coupled"];
 
 /// A disturbance of a case: none, or section 4's disturbance 1 or 2 with a seed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
@@ -287,6 +287,19 @@ impl SpecFile {
                 }),
                 random: None,
             }),
+            // The undisturbed cases of `default` (10 angles x 7 speeds x 2 parameter sets =
+            // 140) with the coupled MPC beside SMPC and MBD: the coupled MPC re-linearizes
+            // every tick, about 90 times a decoupled tick's work, so it has a spec of its own
+            // rather than making `default` last half an hour.
+            "coupled" => {
+                let mut spec = Self::builtin("default")?;
+                spec.name = name.into();
+                spec.description = "the undisturbed cases of default (15-150 deg, 0.3-1.2 m/s, both parameter sets) with smpc, mbd and the coupled MPC".into();
+                spec.controllers = all(&["smpc", "mbd", "coupled"]);
+                spec.disturbances = all(&["none"]);
+                spec.seeds = vec![1];
+                Some(spec)
+            }
             _ => None,
         }
     }
