@@ -1021,8 +1021,16 @@ impl<L: PlantLink> ControlPort for HilPort<'_, L> {
                     peer = self.peer();
                 }
                 let timed_out = !paced;
-                self.monitor
-                    .missed(k, t, late, peer, timed_out, self.opts.stall_ticks);
+                // A paced tick the plant itself began at or past its deadline (catching up
+                // after the plant was paused, or a late start on a loaded machine) gave the
+                // node no time: the miss is the plant's, not the node's silence. (Counting it
+                // as silence declared a node `stalled` after a 1 s SIGSTOP of the plant when
+                // the node's late answers did not come in 5 of the catch-up ticks.)
+                let plant_late = paced && sent_ns >= deadline_ns;
+                if !plant_late || peer == Peer::Gone {
+                    self.monitor
+                        .missed(k, t, late, peer, timed_out, self.opts.stall_ticks);
+                }
                 // Otherwise: zero-order hold of the last command.
             }
         }

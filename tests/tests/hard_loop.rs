@@ -107,14 +107,27 @@ fn sigint_and_sigterm_stop_a_paced_run_with_its_rows_and_summary() {
             .arg(&out)
             .spawn()
             .unwrap();
-        std::thread::sleep(Duration::from_secs(3));
+        // Signal once the run is under way (at least 100 rows on disk): a fixed sleep from
+        // the spawn left 54 ticks on a loaded machine, where the start took 2.5 s.
+        let on_disk = |dir: &std::path::Path| {
+            std::fs::read(dir.join("trajectory.csv"))
+                .map(|b| b.iter().filter(|c| **c == b'\n').count().saturating_sub(1))
+                .unwrap_or(0)
+        };
+        let t0 = std::time::Instant::now();
+        while on_disk(&out) < 100 && t0.elapsed() < Duration::from_secs(120) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let seen = on_disk(&out);
+        assert!(seen >= 100, "the run started: {seen} rows");
         signal(&plant, sig);
         let o = plant.wait_with_output().unwrap();
         assert_eq!(o.status.code(), Some(code), "SIG{sig}: {}", text(&o));
         let s = summary(&out);
         assert_eq!(s["stopped"]["signal"], format!("SIG{sig}"), "{s}");
         let tick = s["stopped"]["tick"].as_u64().unwrap() as usize;
-        assert!((200..=400).contains(&tick), "about 3 s at 100 Hz: {tick}");
+        // Stopped where it was, not run to its end (4,000 ticks at 100 Hz: 40 s).
+        assert!((seen..3000).contains(&tick), "stopped after {seen} rows: {tick}");
         assert_eq!(rows(&out).len(), tick, "every tick run is on disk");
         assert_eq!(s["ipc"]["ticks"], tick);
         // The node of this run is gone (reaped by the plant).
