@@ -17,6 +17,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod closed_loop;
+pub mod maros_meszaros;
 #[cfg(feature = "osqp")]
 pub mod osqp_solver;
 pub mod qpdata;
