@@ -78,7 +78,7 @@ impl<const N: usize> Sequence<N> {
 
 /// A solver set up as the MPC sets up its own, from the factor `fill` writes.
 fn solver<const N: usize>(fill: impl FnOnce(&mut [[f64; N]; N])) -> ActiveSetQp<f64, N, N> {
-    let mut qp = ActiveSetQp::new(QpSettings::default());
+    let mut qp = ActiveSetQp::new(QpSettings::mpc());
     assert_eq!(qp.setup_factored_cumulative(fill), QpStatus::Optimal);
     qp
 }

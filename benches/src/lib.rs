@@ -7,6 +7,10 @@
 //! the same QPs (`python3 benches/scripts/daqp-compare.py`; README, "The heading QP against
 //! DAQP").
 //!
+//! `maros-meszaros` runs the solver and DAQP on qpbenchmark's Maros-Meszaros dense positive
+//! definite subset ([`maros_meszaros`]: the vendored problems, qpbenchmark's residuals and
+//! success criteria, clarabel as the reference of the test `tests/maros_meszaros.rs`).
+//!
 //! The library holds what those share: a closed loop that can be stopped at any tick
 //! ([`closed_loop::Run`], the loop of `plant simulate` step by step), the QP records of the
 //! QP export ([`qpdata`]), the randomized scenarios ([`random`]), the solver adapters

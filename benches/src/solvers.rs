@@ -68,7 +68,7 @@ pub struct Ours<const N: usize> {
 impl<const N: usize> Ours<N> {
     pub fn new() -> Self {
         Ours {
-            qp: Box::new(ActiveSetQp::new(QpSettings::default())),
+            qp: Box::new(ActiveSetQp::new(QpSettings::mpc())),
             ok: false,
             warm: true,
         }

@@ -69,7 +69,7 @@ pub fn paper_config<T: Real>(method: SurgeMethod) -> ControllerConfig<T> {
             dtau_max: c(5.0),
         },
         surge_model: SurgeModelForm::Jacobian,
-        qp: QpSettings::default(),
+        qp: QpSettings::mpc(),
     }
 }
 

@@ -99,9 +99,9 @@ pub const MIN_DELTA: f64 = 0.01;
 /// See [`MIN_DELTA`].
 pub const MAX_DELTA: f64 = 1.0e5;
 
-/// The largest `qp_budget`: the solver's default budget (a safety net the controller's
-/// problems do not reach), above which a budget bounds nothing the default does not.
-pub const MAX_QP_BUDGET: u16 = 400;
+/// The largest `qp_budget`: the MPCs' budget (`QpSettings::mpc`, a safety net the
+/// controller's problems do not reach), above which a budget bounds nothing it does not.
+pub const MAX_QP_BUDGET: u16 = controller::qp::MPC_MAX_ITER;
 
 /// The largest scenario file, bytes (a full file with 32 way-points is about 2 KiB).
 pub const MAX_FILE_BYTES: u64 = 1 << 20;
@@ -760,7 +760,7 @@ impl Scenario {
             surge_model: self.surge.model.unwrap_or(SurgeModelForm::Jacobian),
             qp: QpSettings {
                 max_iter: self.qp_budget,
-                ..QpSettings::default()
+                ..QpSettings::mpc()
             },
         })
     }

@@ -2272,12 +2272,25 @@ fn non_convex_and_invalid_inputs() {
             QpStatus::NotSetUp
         );
     }
-    // Singular (positive semidefinite, not strictly convex).
-    let mut qp = ActiveSetQp::<f64, 3, 1>::new(QpSettings::default());
+    // Singular (positive semidefinite, not strictly convex): refused without proximal
+    // iterations (the MPCs' settings), solved with them (the default).
+    let mut qp = ActiveSetQp::<f64, 3, 1>::new(QpSettings::mpc());
     let h_psd = [[1.0, 1.0, 0.0], [1.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
     assert_eq!(qp.setup(&h_psd, &a, RowStructure::Dense), QpStatus::NonConvex);
+    let mut prox = ActiveSetQp::<f64, 3, 1>::new(QpSettings::default());
+    assert_eq!(prox.setup(&h_psd, &a, RowStructure::Dense), QpStatus::Optimal);
+    let info = prox.solve(&f, &lb, &ub, &lba, &uba, false);
+    assert_eq!(info.status, QpStatus::Optimal, "{info:?}");
+    // Stationarity of the original problem (H, not H + eps I): H x + f + mu_b + A' mu_a = 0.
+    let x = *prox.solution();
+    let (mut mu_b, mut mu_a) = ([0.0; 3], [0.0; 1]);
+    prox.multipliers(&mut mu_b, &mut mu_a);
+    for i in 0..3 {
+        let g: f64 = (0..3).map(|j| h_psd[i][j] * x[j]).sum::<f64>() + f[i] + mu_b[i] + a[0][i] * mu_a[0];
+        assert!(g.abs() <= 1e-9, "stationarity {i}: {g}");
+    }
     // A failed setup after a good one leaves the solver not set up.
-    let mut qp = ActiveSetQp::<f64, 3, 1>::new(QpSettings::default());
+    let mut qp = ActiveSetQp::<f64, 3, 1>::new(QpSettings::mpc());
     assert_eq!(qp.setup(&ok_h, &a, RowStructure::Dense), QpStatus::Optimal);
     assert_eq!(
         qp.solve(&f, &lb, &ub, &lba, &uba, false).status,

@@ -321,7 +321,7 @@ impl Config {
         }
         let qp = QpSettings {
             max_iter: u16::try_from(self.qp_max_iter).map_err(|_| "qp_max_iter")?,
-            ..QpSettings::default()
+            ..QpSettings::mpc()
         };
         Ok(ControllerConfig {
             params: VesselParams::<f64>::named(set).cast(),

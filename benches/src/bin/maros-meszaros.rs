@@ -6,8 +6,8 @@
 //!
 //!     cargo run --release -p benches --bin maros-meszaros [-- --reps 5 --max-iter 400 --no-daqp]
 //!
-//! Each problem is solved cold (empty working set) with default settings (`--max-iter`
-//! changes the budget only): set up and solved `--reps` times on one solver after one
+//! Each problem is solved cold (empty working set) with default settings (`--max-iter`,
+//! `--adds-per-step`, `--bland-after`, `--pivot-tol` change those of ours, for experiments): set up and solved `--reps` times on one solver after one
 //! untimed round (a fresh solver's first touch of its memory); a time is its minimum over
 //! the repetitions. DAQP runs in benches/scripts/maros-meszaros-daqp.py on the same
 //! files (its own C timers, default settings, also the minimum of `--reps` solves).
@@ -38,6 +38,15 @@ struct Args {
     /// Our budget of working-set changes (default: the solver's default, 400).
     #[arg(long)]
     max_iter: Option<u16>,
+    /// Our `adds_per_step` (default: the solver's default).
+    #[arg(long)]
+    adds_per_step: Option<u16>,
+    /// Our `bland_after` (default: the solver's default).
+    #[arg(long)]
+    bland_after: Option<u16>,
+    /// Our `pivot_tol` (default: the solver's default).
+    #[arg(long)]
+    pivot_tol: Option<f64>,
     /// Leave DAQP out.
     #[arg(long)]
     no_daqp: bool,
@@ -75,6 +84,15 @@ fn run() -> Result<(), String> {
     let mut settings = QpSettings::<f64>::default();
     if let Some(k) = args.max_iter {
         settings.max_iter = k;
+    }
+    if let Some(k) = args.adds_per_step {
+        settings.adds_per_step = k;
+    }
+    if let Some(k) = args.bland_after {
+        settings.bland_after = k;
+    }
+    if let Some(v) = args.pivot_tol {
+        settings.pivot_tol = v;
     }
     let ours: Vec<Solution> = problems
         .iter()

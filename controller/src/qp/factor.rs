@@ -87,6 +87,26 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         self.fwd_len = self.fwd_len.min(p);
     }
 
+    /// Rebuilds the factor of the working set from its rows, member by member in the
+    /// working set's order (one that became dependent on those before it leaves), with
+    /// every multiplier 0: the restart after a sequence of updates whose rounding spoiled
+    /// the factor or the multipliers (see `certified_infeasible`). Any multipliers >= 0 are
+    /// dual feasible, so the method may go on from there. Returns the members re-appended
+    /// (each a factor update, counted as a working-set change).
+    #[inline(never)]
+    pub(super) fn refactor(&mut self) -> u16 {
+        let (n, ids, signs, rhs) = (self.nw, self.w_id, self.w_sign, self.w_rhs);
+        self.nw = 0;
+        self.fwd_len = 0;
+        for k in 0..n {
+            if self.try_append(ids[k], signs[k], T::zero()) {
+                self.w_rhs[self.nw - 1] = rhs[k];
+            }
+        }
+        self.clear_skips();
+        n as u16
+    }
+
     /// Solves G_W y = b in place with the LDL' factor of the working set's Gram matrix.
     pub(super) fn ldl_solve(&self, b: &mut [T; N]) {
         let n = self.nw;

@@ -6,6 +6,18 @@
 //! ```
 //!
 //! with H symmetric positive definite and fixed between ticks (only f and the bounds change).
+//! It is a dense QP solver of its own, usable for any MPC (or any small dense QP): sizes
+//! at compile time (`ActiveSetQp<T, N, M>`, N variables, M general rows, T = f32 or f64),
+//! every buffer inside the value (no heap, no_std, no unsafe), a status for every failure
+//! (example: `cargo run -p controller --example dense_qp`; README, "On its own"). Its
+//! limits: a positive semidefinite H only through proximal-point iterations
+//! ([`QpSettings::eps_prox`], on by default), an indefinite one refused; O(N^3) per
+//! Hessian and O(N^2) per working-set change, so it is meant for N and M up to a few
+//! hundred; about 8 (4 N^2 + 3 M N) bytes in f64. [`QpSettings::default`] is for a QP of
+//! any origin, [`QpSettings::mpc`] what this controller's MPCs run with. On the
+//! Maros-Meszaros problems of qpbenchmark's dense positive definite subset it solves all
+//! 19 at qpbenchmark's "default" criterion (`cargo run --release -p benches --bin
+//! maros-meszaros`).
 //!
 //! The method is the dual active-set method of Goldfarb and Idnani in the form DAQP uses
 //! (Arnstrom, Bemporad, Axehill 2022): with the Cholesky factor H = R'R, the substitution
@@ -36,7 +48,11 @@
 //!
 //! Degeneracy: a constraint that is linearly dependent on the working set is brought in by
 //! exchanging it against the working-set member that its dual ray blocks first; a dual ray
-//! with no blocking member proves the problem infeasible. After a run of zero-length dual
+//! with no blocking member is checked against the rows themselves before it counts as a
+//! proof of infeasibility (a ray spoiled by rounding restarts the solve from the working
+//! set with a fresh factor instead; see `certified_infeasible`). An equality (both sides
+//! equal) has a multiplier free in sign: a cold solve takes the equalities in first, and
+//! they never leave. After a run of zero-length dual
 //! steps the entering rule switches from "most violated" to "lowest index" (Bland's rule),
 //! which cannot cycle. An iteration cap bounds the work in any case. Every failure is a
 //! [`QpStatus`], never a panic.
@@ -118,14 +134,20 @@ pub struct QpSettings<T> {
     /// from that iterate made feasible (the budget exit of `IncrementalMpc::step`). Since a
     /// change costs at most a bounded amount of work, the budget bounds the solve's cost: it
     /// is how a deployed controller states its worst tick (README, "A budget per tick").
-    /// The default, 400, is a safety net that the controller's problems do not reach.
+    /// The MPCs' budget ([`QpSettings::mpc`]), 400, is a safety net that the controller's
+    /// problems do not reach; the default for a problem of any other origin, 10,000, is
+    /// DAQP's (the Maros-Meszaros problems of the benchmark need up to about 500).
     pub max_iter: u16,
     /// Largest accepted constraint violation, in the normalized (u-space) metric.
     pub primal_tol: T,
     /// A multiplier below -dual_tol counts as negative.
     pub dual_tol: T,
     /// A new working-set row whose squared distance from the span of the others is below
-    /// this is linearly dependent.
+    /// this is linearly dependent (the rows are normalized: 1 is the distance of an
+    /// orthogonal one). The default, 1e-8 (f64; 1e3 eps in f32), keeps the Gram matrix's
+    /// factor away from rows dependent to rounding, whose multipliers grow by the inverse
+    /// of the pivot (a Maros-Meszaros problem, QPCBOEI1, drove them to 1e16 with 1e3 eps);
+    /// the MPCs keep 1e3 eps ([`QpSettings::mpc`]).
     pub pivot_tol: T,
     /// Zero-length dual steps in a row after which the entering rule turns to Bland's.
     pub bland_after: u16,
@@ -136,18 +158,47 @@ pub struct QpSettings<T> {
     /// update between them; each is still one working-set change, counted against
     /// `max_iter`. 1 is the textbook method. Under Bland's rule one at a time.
     pub adds_per_step: u16,
+    /// Positive semidefinite Hessians: if the Cholesky factorization of H fails in
+    /// [`setup`](ActiveSetQp::setup) and this is positive, H + eps_prox I is factored instead
+    /// and each solve is a sequence of proximal-point iterations (each a warm solve of
+    /// `min 0.5 x'Hx + f'x + eps_prox/2 |x - x_k|^2`, until x stops moving; see
+    /// [`solve`](ActiveSetQp::solve)); 0 refuses such an H as [`QpStatus::NonConvex`].
+    /// A Hessian that factors takes the plain path whatever this is. Default 1e-6 (f64;
+    /// 1e2 eps in f32), as DAQP's automatic proximal regularization; the MPCs 0.
+    pub eps_prox: T,
 }
 
+/// The MPCs' budget of working-set changes per solve ([`QpSettings::mpc`]).
+pub const MPC_MAX_ITER: u16 = 400;
+
 impl<T: Real> Default for QpSettings<T> {
+    /// The settings for a QP of any origin: the MPCs' ([`QpSettings::mpc`]) with the budget
+    /// 10,000, the pivot tolerance 1e-8 and proximal-point iterations for a semidefinite H.
     fn default() -> Self {
+        QpSettings {
+            max_iter: 10_000,
+            pivot_tol: (T::EPS * T::of(1e3)).max(T::of(1e-8)),
+            eps_prox: (T::EPS * T::of(1e2)).max(T::of(1e-6)),
+            ..Self::mpc()
+        }
+    }
+}
+
+impl<T: Real> QpSettings<T> {
+    /// The settings the controller's MPCs run with (the heading and surge QPs, positive
+    /// definite, factored by the MPCs themselves): budget [`MPC_MAX_ITER`], the pivot
+    /// tolerance 1e3 eps, no proximal iterations. Their instruction counts and trajectories
+    /// are recorded with these.
+    pub fn mpc() -> Self {
         let sqrt_eps = T::EPS.sqrt();
         QpSettings {
-            max_iter: 400,
+            max_iter: MPC_MAX_ITER,
             primal_tol: sqrt_eps * T::of(1e-2),
             dual_tol: sqrt_eps * T::of(1e-2),
             pivot_tol: T::EPS * T::of(1e3),
             bland_after: 8,
             adds_per_step: 4,
+            eps_prox: T::zero(),
         }
     }
 }
@@ -172,6 +223,10 @@ type ConstraintId = u16;
 #[derive(Clone, Debug)]
 pub struct ActiveSetQp<T, const N: usize, const M: usize> {
     settings: QpSettings<T>,
+    /// The proximal weight the setup regularized H with (H + prox I factored, H only
+    /// semidefinite), 0 for a positive definite H; a positive one makes `solve` run
+    /// proximal-point iterations.
+    prox: T,
     /// What is derived from H and the row structure once per Hessian (setup.rs).
     setup: QpSetup<T, N, M>,
     /// The general rows A (kept for A x in the dense case).
@@ -228,6 +283,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         let z = T::zero();
         ActiveSetQp {
             settings,
+            prox: z,
             setup: QpSetup::new(),
             a: [[z; N]; M],
             lb: [z; N],
@@ -294,11 +350,14 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
 
     /// The working set: (constraint id, side) pairs, bound ids first-come.
     /// Id `i < N` is the bound on x_i, `N + j` the general row j; side +1 is upper.
+    /// An equality (both sides equal) is on both sides; its side here is the one its
+    /// multiplier's sign points to (free in sign in the working set).
     pub fn working_set(&self) -> impl Iterator<Item = (usize, i8)> + '_ {
-        self.w_id[..self.nw]
-            .iter()
-            .zip(self.w_sign[..self.nw].iter())
-            .map(|(i, s)| (*i as usize, *s))
+        (0..self.nw).map(move |k| {
+            let (id, s) = (self.w_id[k], self.w_sign[k]);
+            let flip = self.lam[k] < T::zero() && self.is_equality(id);
+            (id as usize, if flip { -s } else { s })
+        })
     }
 
     /// Forgets the working set (the next warm solve starts cold).

@@ -266,17 +266,25 @@ impl<T: Real, const N: usize, const M: usize> QpSetup<T, N, M> {
         }
     }
 
-    /// Dense rows (not yet normalized): A R^-1.
+    /// Dense rows (not yet normalized): A R^-1, row i as the sum over k of A[i][k] times
+    /// row k of R^-1 (axpy form over contiguous memory; entry j takes its terms k = 0..=j in
+    /// ascending order, as the dot product with column j would), skipping the zeros of A:
+    /// the general rows of a sparse problem (Maros-Meszaros QPCBOEI1: 384 variables, 351
+    /// rows of a few nonzeros each) cost their nonzeros times N, not N^2 each.
     #[inline(always)]
     fn dense_rows(&mut self, a: &[[T; N]; M]) {
         for i in 0..M {
-            for j in 0..N {
-                let mut s = T::zero();
-                for k in 0..=j {
-                    s += a[i][k] * self.rinv[k][j];
+            let mut row = [T::zero(); N];
+            for k in 0..N {
+                let aik = a[i][k];
+                if aik == T::zero() {
+                    continue;
                 }
-                self.mrow[i][j] = s;
+                for (o, x) in row[k..].iter_mut().zip(self.rinv[k][k..].iter()) {
+                    *o += aik * *x;
+                }
             }
+            self.mrow[i] = row;
         }
     }
 
@@ -318,8 +326,18 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         if let Err(status) = self.store_rows(a) {
             return status;
         }
-        let Some(r) = cholesky(h) else {
-            return QpStatus::NonConvex;
+        let r = match cholesky(h, T::zero()) {
+            Some(r) => r,
+            // Semidefinite (or indefinite): H + eps_prox I, solved by proximal-point
+            // iterations; an indefinite H fails here too, or in the solve (no convergence).
+            None if self.settings.eps_prox > T::zero() => match cholesky(h, self.settings.eps_prox) {
+                Some(r) => {
+                    self.prox = self.settings.eps_prox;
+                    r
+                }
+                None => return QpStatus::NonConvex,
+            },
+            None => return QpStatus::NonConvex,
         };
         self.setup.r = r;
         self.setup.finish(&self.a)
@@ -411,6 +429,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
 
     /// A new setup starts: not ready, no working set, nothing charged to the next solve.
     fn begin_setup(&mut self, structure: RowStructure) {
+        self.prox = T::zero();
         self.setup.stage = SetupStage::Factor;
         self.nw = 0;
         self.charged = 0;
@@ -440,13 +459,13 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     }
 }
 
-/// Cholesky H = R'R (upper R; the upper triangle of H is used); `None` if H is not positive
-/// definite.
+/// Cholesky H + shift I = R'R (upper R; the upper triangle of H is used); `None` if that
+/// is not positive definite.
 #[inline(always)]
-fn cholesky<T: Real, const N: usize>(h: &[[T; N]; N]) -> Option<[[T; N]; N]> {
+fn cholesky<T: Real, const N: usize>(h: &[[T; N]; N], shift: T) -> Option<[[T; N]; N]> {
     let mut r = [[T::zero(); N]; N];
     for j in 0..N {
-        let mut s = h[j][j];
+        let mut s = h[j][j] + shift;
         for k in 0..j {
             s -= r[k][j] * r[k][j];
         }

@@ -10,6 +10,17 @@ use crate::real::Real;
 impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     /// Solves for a new linear term and new bounds. `warm` starts from the working set of
     /// the previous solve (with its factorization); otherwise from the empty set.
+    ///
+    /// If the setup regularized a semidefinite H (see [`QpSettings::eps_prox`]), the solve
+    /// is a sequence of proximal-point iterations: x_{k+1} solves the QP with H + eps I and
+    /// the linear term f - eps x_k (from x_0 = 0, or the last solution if `warm`), each
+    /// warm-started from the one before (only the linear term changes, so the factor
+    /// stays), until eps |x_{k+1} - x_k|_inf <= dual_tol: the stationarity error of the
+    /// original problem at x_{k+1} with the last multipliers is exactly eps (x_k - x_{k+1}).
+    /// The working-set changes of all of them count against one budget (each iteration at
+    /// least one).
+    ///
+    /// [`QpSettings::eps_prox`]: super::QpSettings::eps_prox
     pub fn solve(
         &mut self,
         f: &[T; N],
@@ -19,12 +30,68 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         uba: &[T; M],
         warm: bool,
     ) -> QpInfo {
+        if self.prox > T::zero() {
+            return self.solve_proximal(f, lb, ub, lba, uba, warm);
+        }
+        self.solve_once(f, lb, ub, lba, uba, warm, self.settings.max_iter)
+    }
+
+    /// The proximal-point iterations of [`solve`](Self::solve) for a semidefinite H.
+    #[inline(never)]
+    fn solve_proximal(
+        &mut self,
+        f: &[T; N],
+        lb: &[T; N],
+        ub: &[T; N],
+        lba: &[T; M],
+        uba: &[T; M],
+        warm: bool,
+    ) -> QpInfo {
+        let eps = self.prox;
+        let mut xk = if warm { self.x } else { [T::zero(); N] };
+        let mut fk = [T::zero(); N];
+        let mut spent: u16 = 0;
+        let mut warm_k = warm;
+        loop {
+            for i in 0..N {
+                fk[i] = f[i] - eps * xk[i];
+            }
+            let left = self.settings.max_iter.saturating_sub(spent);
+            let mut info = self.solve_once(&fk, lb, ub, lba, uba, warm_k, left);
+            spent = spent.saturating_add(info.iterations.max(1));
+            info.iterations = spent.min(self.settings.max_iter);
+            info.early_exit = false;
+            if info.status != QpStatus::Optimal {
+                return info;
+            }
+            let dx = (0..N).fold(T::zero(), |m, i| m.max((self.x[i] - xk[i]).abs()));
+            if eps * dx <= self.settings.dual_tol {
+                return info;
+            }
+            if spent >= self.settings.max_iter {
+                info.status = QpStatus::IterationLimit;
+                return info;
+            }
+            xk = self.x;
+            warm_k = true;
+        }
+    }
+
+    /// One solve of the QP as set up, within `max_iter` working-set changes.
+    #[allow(clippy::too_many_arguments)]
+    fn solve_once(
+        &mut self,
+        f: &[T; N],
+        lb: &[T; N],
+        ub: &[T; N],
+        lba: &[T; M],
+        uba: &[T; M],
+        warm: bool,
+        max_iter: u16,
+    ) -> QpInfo {
         let mut info = QpInfo::default();
         // What a warm re-setup spent of this solve's budget (see `setup_factored_cumulative_warm`).
-        let budget = self
-            .settings
-            .max_iter
-            .saturating_sub(core::mem::take(&mut self.charged));
+        let budget = max_iter.saturating_sub(core::mem::take(&mut self.charged));
         if self.setup.stage != SetupStage::Done {
             info.status = QpStatus::NotSetUp;
             return info;
@@ -43,6 +110,9 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             return info;
         }
         self.warm_start();
+        if !warm {
+            info.iterations = self.add_equalities(budget);
+        }
 
         let mut degeneracy = Degeneracy::default();
         info.status = loop {
@@ -66,8 +136,17 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
                 break QpStatus::Optimal;
             };
             info.iterations += 1;
-            if let Err(status) = self.add_constraint(id, sign, false, &mut degeneracy) {
-                break status;
+            match self.add_constraint(id, sign, false, &mut degeneracy) {
+                Err(status) => break status,
+                Ok(AddOutcome::Restarted) => {
+                    // Re-appending the members is a change each, within the budget.
+                    if usize::from(info.iterations) + self.nw > usize::from(budget) {
+                        break QpStatus::IterationLimit;
+                    }
+                    info.iterations += self.refactor();
+                    continue;
+                }
+                Ok(_) => {}
             }
             if let Err(status) = self.add_more(bland, budget, &mut info, &mut degeneracy) {
                 break status;
@@ -170,12 +249,45 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             let d = self.rhs(self.w_id[k], self.w_sign[k]);
             if d.is_finite() {
                 self.w_rhs[k] = d;
-                self.lam[k] = self.lam[k].max(T::zero());
+                if !self.is_equality(self.w_id[k]) {
+                    self.lam[k] = self.lam[k].max(T::zero());
+                }
                 k += 1;
             } else {
                 self.remove_from_working_set(k);
             }
         }
+    }
+
+    /// A cold start takes every equality in first (multiplier 0, free in sign),
+    /// as DAQP does with its equality constraints: they are active at the optimum whatever
+    /// else is, and once in they never leave (see `is_equality`). One whose row is dependent
+    /// on those before is left to the iteration (entering as the most violated, it is
+    /// exchanged or found satisfied). Returns the working-set changes made (within `budget`).
+    #[inline(never)]
+    fn add_equalities(&mut self, budget: u16) -> u16 {
+        let mut added = 0u16;
+        // The sides compared directly: a scan of a few instructions per constraint (the
+        // MPCs solve warm and do not pay even that).
+        for id in 0..N + M {
+            let equal = if id < N {
+                self.lb[id] == self.ub[id]
+            } else {
+                self.lba[id - N] == self.uba[id - N]
+            };
+            if !equal {
+                continue;
+            }
+            if added >= budget || self.nw >= N {
+                break;
+            }
+            let id = id as ConstraintId;
+            if self.is_equality(id) && self.try_append(id, 1, T::zero()) {
+                self.w_rhs[self.nw - 1] = self.rhs(id, 1);
+                added += 1;
+            }
+        }
+        added
     }
 
     /// The dual tolerance for lambda*: the setting plus the rounding error the multipliers
@@ -196,7 +308,8 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         *alpha = T::one();
         let dual_tol = self.dual_tolerance();
         for k in 0..self.nw {
-            if self.lam_star[k] < -dual_tol {
+            // An equality's multiplier is free in sign: it never blocks.
+            if self.lam_star[k] < -dual_tol && !self.is_equality(self.w_id[k]) {
                 let denom = self.lam[k] - self.lam_star[k];
                 let ak = if denom > T::zero() {
                     self.lam[k] / denom
@@ -232,7 +345,12 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     #[inline(always)]
     fn full_step(&mut self) {
         for k in 0..self.nw {
-            self.lam[k] = self.lam_star[k].max(T::zero());
+            let l = self.lam_star[k];
+            self.lam[k] = if l < T::zero() && !self.is_equality(self.w_id[k]) {
+                T::zero()
+            } else {
+                l
+            };
         }
         self.update_primal();
     }
@@ -276,8 +394,17 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
                 break;
             };
             info.iterations += 1;
-            if self.add_constraint(id, sign, true, degeneracy)? == AddOutcome::Satisfied {
-                break;
+            match self.add_constraint(id, sign, true, degeneracy)? {
+                AddOutcome::Satisfied => break,
+                AddOutcome::Restarted => {
+                    if usize::from(info.iterations) + self.nw > usize::from(budget) {
+                        info.iterations = budget;
+                    } else {
+                        info.iterations += self.refactor();
+                    }
+                    break;
+                }
+                _ => {}
             }
         }
         Ok(())
@@ -303,7 +430,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         match outcome {
             AddOutcome::Exchanged(zero_step) => degeneracy.exchanged(zero_step),
             AddOutcome::Infeasible => return Err(QpStatus::Infeasible),
-            AddOutcome::Added | AddOutcome::Satisfied => {}
+            AddOutcome::Added | AddOutcome::Satisfied | AddOutcome::Restarted => {}
         }
         Ok(outcome)
     }

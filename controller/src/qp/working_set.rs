@@ -6,6 +6,19 @@
 use super::{ActiveSetQp, ConstraintId, RowStructure};
 use crate::real::Real;
 
+/// What the check of a dual ray found (see `certified_infeasible`).
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub(super) enum Certificate {
+    /// The rows combine to zero and the right-hand sides to a violation beyond the
+    /// tolerances: the problem is infeasible.
+    Infeasible,
+    /// The rows combine to zero, the right-hand sides within the tolerances: the entering
+    /// constraint is met (to the tolerance) wherever the working set is.
+    Consistent,
+    /// The combination from the factor does not reproduce the row: rounding spoiled it.
+    Spoiled,
+}
+
 /// What adding a constraint to the working set did.
 #[derive(Clone, Copy, PartialEq, Eq)]
 pub(super) enum AddOutcome {
@@ -14,7 +27,13 @@ pub(super) enum AddOutcome {
     Satisfied,
     /// Added after exchanging out dependent members; true if the exchange was a zero step.
     Exchanged(bool),
+    /// Dependent with no member to exchange, and the dual ray checked against the rows
+    /// proves the problem infeasible (`certified_infeasible`).
     Infeasible,
+    /// Dependent with no member to exchange, but the ray did not survive the check: the
+    /// factor or the multipliers are spoiled by rounding, and the caller restarts from the
+    /// working set with a fresh factor (`refactor`), not a verdict.
+    Restarted,
 }
 
 /// The state of the entering rule over one solve: the run of zero-length dual steps (after
@@ -91,6 +110,22 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     pub(super) fn clear_skips(&mut self) {
         self.skip_bound = [false; N];
         self.skip_row = [false; M];
+    }
+
+    /// Whether constraint id is an equality (both sides equal and finite): in the working
+    /// set its multiplier is free in sign (it never blocks a dual step and never leaves),
+    /// where a two-sided inequality would leave on one side and enter on the other.
+    pub(super) fn is_equality(&self, id: ConstraintId) -> bool {
+        let id = id as usize;
+        let (lo, hi) = if id < N {
+            (self.lb[id], self.ub[id])
+        } else {
+            match (self.lba.get(id - N), self.uba.get(id - N)) {
+                (Some(lo), Some(hi)) => (*lo, *hi),
+                _ => return false,
+            }
+        };
+        lo == hi && lo.is_finite()
     }
 
     /// Constraint id is not a candidate until the working set shrinks.
@@ -215,7 +250,8 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             let mut blocking: Option<usize> = None;
             let mut t = T::zero();
             for k in 0..n {
-                if self.tmp_p[k] > self.settings.pivot_tol {
+                // An equality's multiplier is free in sign: it never blocks.
+                if self.tmp_p[k] > self.settings.pivot_tol && !self.is_equality(self.w_id[k]) {
                     let tk = self.lam[k] / self.tmp_p[k];
                     if blocking.is_none() || tk < t {
                         t = tk;
@@ -224,7 +260,16 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
                 }
             }
             let Some(kb) = blocking else {
-                return AddOutcome::Infeasible;
+                return match self.certified_infeasible(id, sign) {
+                    Certificate::Infeasible => AddOutcome::Infeasible,
+                    Certificate::Consistent => {
+                        if set_aside {
+                            self.skip(id);
+                        }
+                        AddOutcome::Satisfied
+                    }
+                    Certificate::Spoiled => AddOutcome::Restarted,
+                };
             };
             for k in 0..n {
                 self.lam[k] -= t * self.tmp_p[k];
@@ -234,7 +279,69 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             exchanged = Some((carried + t, t <= T::EPS));
             self.remove_from_working_set(kb);
         }
-        AddOutcome::Infeasible
+        // More exchanges than the set can have members: rounding, not a verdict.
+        AddOutcome::Restarted
+    }
+
+    /// After [`add_to_working_set`](Self::add_to_working_set) found constraint (id, sign)
+    /// dependent on the working set with no member to exchange it against (`tmp_p` holds
+    /// the combination p from the factor, s_j a_j = sum p_k s_k a_k): what that dual ray is
+    /// worth, checked against the rows themselves rather than taken from the factor.
+    /// It proves the problem infeasible (Farkas) if p_k <= 0 on every inequality member,
+    /// the rows combine to zero, r = s_j a_j - sum p_k s_k a_k = 0, and the right-hand sides
+    /// do not, sum p_k d_k > d_j: then any u that meets the members has s_j a_j u =
+    /// sum p_k s_k a_k u >= sum p_k d_k > d_j. Here r is recomputed from the rows and
+    /// allowed what the dependence test lets through, sqrt(pivot_tol), plus the rounding
+    /// of the sum, 1e3 eps (|p|_1 + 1), and p_k > 0 up to the pivot tolerance (which the
+    /// ratio test takes for 0); beyond that the factor (or the multipliers it moved) is spoiled by rounding over many
+    /// updates, and the solve restarts from the working set with a fresh factor instead of
+    /// a verdict ([`Certificate::Spoiled`]). The violation must exceed what the tolerances
+    /// allow the combination, primal_tol (|p|_1 + 1) (each member may be violated by
+    /// primal_tol) plus the rounding of the sum; within that the constraint is met to the
+    /// tolerance wherever the members are ([`Certificate::Consistent`]). QPCBOEI1 of the
+    /// Maros-Meszaros set was reported infeasible by the unchecked ray after its multipliers
+    /// had grown to 1e16: its ray has |r| = 1.6e-11 but a violation of 2e-8 against
+    /// |p|_1 = 964, an inconsistency of 2e-11 per unit of p, below primal_tol.
+    #[inline(never)]
+    pub(super) fn certified_infeasible(&self, id: ConstraintId, sign: i8) -> Certificate {
+        let n = self.nw;
+        let mut r = [T::zero(); N];
+        self.sub_row(id, -T::of(sign as f64), &mut r);
+        let d_j = self.rhs(id, sign);
+        let p_size = self.tmp_p[..n].iter().fold(T::one(), |s, v| s + v.abs());
+        let rounding = T::of(1e3) * T::EPS * p_size;
+        // A row counts as dependent when its squared distance from the members' span is
+        // below pivot_tol (the rows have unit length): r may be up to sqrt(pivot_tol).
+        let r_tol = rounding + self.settings.pivot_tol.sqrt();
+        let mut combo = T::zero();
+        let mut size = d_j.abs();
+        // Farkas needs p_k <= 0 on every inequality: one above the pivot tolerance (below
+        // it the ratio test takes it for 0) voids the proof.
+        let mut signs_hold = true;
+        for k in 0..n {
+            let pk = self.tmp_p[k];
+            if pk > self.settings.pivot_tol && !self.is_equality(self.w_id[k]) {
+                signs_hold = false;
+            }
+            self.sub_row(self.w_id[k], pk * T::of(self.w_sign[k] as f64), &mut r);
+            combo += pk * self.w_rhs[k];
+            size += (pk * self.w_rhs[k]).abs();
+        }
+        let r_size = r.iter().fold(T::zero(), |m, v| m.max(v.abs()));
+        if r_size > r_tol {
+            return Certificate::Spoiled;
+        }
+        // Each constraint of the combination may be violated by primal_tol: an inconsistency
+        // within primal_tol (|p|_1 + 1), or within the rounding of the sum, is none (and
+        // needs no sign condition: with the members active, a_j u = sum p_k d_k).
+        let violation = combo - d_j;
+        if violation <= self.settings.primal_tol * p_size + T::of(64.0) * T::EPS * size {
+            Certificate::Consistent
+        } else if signs_hold {
+            Certificate::Infeasible
+        } else {
+            Certificate::Spoiled
+        }
     }
 
     /// Removes working-set member p: its row and column leave the LDL' factor (a rank-one
