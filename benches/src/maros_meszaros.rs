@@ -345,10 +345,45 @@ pub fn solve_ours(p: &Problem, settings: QpSettings<f64>, reps: usize) -> Soluti
         .expect("the solver's thread")
 }
 
+/// The sizes (n, m) the solver is instantiated at: those of the vendored problems.
+macro_rules! sizes {
+    ($mac:ident) => {
+        $mac!(
+            (85, 1),
+            (96, 1),
+            (111, 1),
+            (75, 1),
+            (9, 215),
+            (8, 278),
+            (15, 17),
+            (2, 1),
+            (5, 5),
+            (3, 1),
+            (4, 3),
+            (83, 74),
+            (384, 351),
+            (143, 166),
+            (467, 356),
+            (2, 2),
+        )
+    };
+}
+
+/// Whether [`solve_ours`] can solve a problem of n variables and m rows (the solver is
+/// instantiated at each size of the vendored set, and no other).
+pub fn instantiated(n: usize, m: usize) -> bool {
+    macro_rules! check {
+        ($(($n:literal, $m:literal)),* $(,)?) => {
+            matches!((n, m), $(($n, $m))|*)
+        };
+    }
+    sizes!(check)
+}
+
 /// The solver instantiated at the problem's exact size (one instantiation per size of the
 /// set; another size is not one of the vendored problems).
 fn dispatch(p: &Problem, settings: QpSettings<f64>, reps: usize) -> Solution {
-    macro_rules! sizes {
+    macro_rules! run_at {
         ($(($n:literal, $m:literal)),* $(,)?) => {
             match (p.n(), p.m()) {
                 $(($n, $m) => run::<$n, $m>(p, settings, reps),)*
@@ -359,24 +394,7 @@ fn dispatch(p: &Problem, settings: QpSettings<f64>, reps: usize) -> Solution {
             }
         };
     }
-    sizes!(
-        (85, 1),
-        (96, 1),
-        (111, 1),
-        (75, 1),
-        (9, 215),
-        (8, 278),
-        (15, 17),
-        (2, 1),
-        (5, 5),
-        (3, 1),
-        (4, 3),
-        (83, 74),
-        (384, 351),
-        (143, 166),
-        (467, 356),
-        (2, 2),
-    )
+    sizes!(run_at)
 }
 
 /// A Vec of N rows into a boxed array, without an N x N value on the stack.

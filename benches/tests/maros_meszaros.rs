@@ -139,3 +139,21 @@ fn a_malformed_problem_file_is_refused_with_its_line() {
     assert!(mm::parse("T", short).unwrap_err().contains("end of file"));
     assert!(mm::parse("T", "hello\n").is_err());
 }
+
+#[test]
+fn the_solver_is_instantiated_at_every_size_of_the_set_and_no_size_is_silently_skipped() {
+    let dir = mm::data_dir();
+    for name in mm::names(&dir).unwrap() {
+        let p = mm::read(&dir, &name).unwrap();
+        assert!(mm::instantiated(p.n(), p.m()), "{name}");
+    }
+    assert!(!mm::instantiated(3, 0));
+    // Asked anyway, the answer is no solution (infinite residuals), not a panic.
+    let p = mm::parse(
+        "X",
+        "maros-meszaros X\nn 1\nm 0\nP 1\n0 0 1.0\nq\n1.0\nC 0\nl\nu\nlb\n0\nub\n1\n",
+    )
+    .unwrap();
+    let s = mm::solve_ours(&p, QpSettings::default(), 1);
+    assert!(!s.found && s.status.contains("no instantiation"), "{}", s.status);
+}

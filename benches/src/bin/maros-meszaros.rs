@@ -81,6 +81,15 @@ fn run() -> Result<(), String> {
         .iter()
         .map(|n| mm::read(&dir, n))
         .collect::<Result<_, _>>()?;
+    if let Some(p) = problems.iter().find(|p| !mm::instantiated(p.n(), p.m())) {
+        return Err(format!(
+            "{}: n = {}, m = {} is not a size the solver is instantiated at (those of the \
+             vendored set; add it in benches::maros_meszaros)",
+            p.name,
+            p.n(),
+            p.m()
+        ));
+    }
     let mut settings = QpSettings::<f64>::default();
     if let Some(k) = args.max_iter {
         settings.max_iter = k;
