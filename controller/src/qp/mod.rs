@@ -156,7 +156,8 @@ pub struct QpSettings<T> {
     /// 0; the next dual step drops any that should not stay). Where many constraints become
     /// active at once, at a turn's onset, this saves the multiplier solve and the primal
     /// update between them; each is still one working-set change, counted against
-    /// `max_iter`. 1 is the textbook method. Under Bland's rule one at a time.
+    /// `max_iter`. 1 is the textbook method, and the default; the MPCs take 4
+    /// ([`QpSettings::mpc`]). Under Bland's rule one at a time.
     pub adds_per_step: u16,
     /// Positive semidefinite Hessians: if the Cholesky factorization of H fails in
     /// [`setup`](ActiveSetQp::setup) and this is positive, H + eps_prox I is factored instead
@@ -173,10 +174,14 @@ pub const MPC_MAX_ITER: u16 = 400;
 
 impl<T: Real> Default for QpSettings<T> {
     /// The settings for a QP of any origin: the MPCs' ([`QpSettings::mpc`]) with the budget
-    /// 10,000, the pivot tolerance 1e-8 and proximal-point iterations for a semidefinite H.
+    /// 10,000, the pivot tolerance 1e-8, one constraint added per step (the extras pay at
+    /// the MPCs' turn onsets; on the Maros-Meszaros set they cost changes: DUALC1 23
+    /// against 9, QPCBLEND 148 against 131) and proximal-point iterations for a
+    /// semidefinite H.
     fn default() -> Self {
         QpSettings {
             max_iter: 10_000,
+            adds_per_step: 1,
             pivot_tol: (T::EPS * T::of(1e3)).max(T::of(1e-8)),
             eps_prox: (T::EPS * T::of(1e2)).max(T::of(1e-6)),
             ..Self::mpc()
