@@ -71,7 +71,7 @@ pub fn paper_config<T: Real>(method: ControllerKind) -> ControllerConfig<T> {
             dtau_max: c(5.0),
         },
         surge_model: SurgeModelForm::Jacobian,
-        qp: QpSettings::default(),
+        qp: QpSettings::mpc(),
     }
 }
 
