@@ -646,11 +646,11 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
         let preview = if self.config.guidance.preview {
             self.guidance
                 .preview(&g, (m.u * m.u + m.v * m.v).sqrt())
-                .and_then(|(time, psi_d)| {
+                .and_then(|(time, step)| {
                     // The switch within the horizon (NP predicted headings): at the tick
                     // ceil(time / Ts) from now.
                     let ticks = (time / self.config.ts).ceil();
-                    (ticks <= T::of(NP as f64)).then(|| (ticks.as_f64() as usize, psi_d))
+                    (ticks <= T::of(NP as f64)).then(|| (ticks.as_f64() as usize, step))
                 })
         } else {
             None

@@ -197,9 +197,12 @@ impl<T: Real> Guidance<T> {
 
     /// The next leg ahead of the switch (for [`GuidanceConfig::preview`]): `out` this tick's
     /// output at speed over ground `speed`; returns the time until the leg switch, s, if the
-    /// vessel keeps its speed along the leg, and the LOS heading of eq (12) on the next leg
-    /// at the switch point (the point on this leg `switch_distance` before its end, with
-    /// this tick's beta). None on the final leg, or at a speed too low to predict from.
+    /// vessel keeps its speed along the leg, and the step of the heading reference there:
+    /// from this tick's psi_d to the LOS heading of eq (12) on the next leg at the switch
+    /// point (the point on this leg `switch_distance` before its end, with this tick's beta),
+    /// taken within half a turn of the path's own turn (gamma_{k+1} - gamma_k), so that a
+    /// U-turn keeps its direction whatever the sign of a small psi_d. None on the final leg,
+    /// or at a speed too low to predict from.
     pub fn preview(&self, out: &GuidanceOutput<T>, speed: T) -> Option<(T, T)> {
         let last_leg = self.waypoints.len().checked_sub(2)?;
         if self.finished || out.leg >= last_leg || !(speed > T::of(1e-3)) {
@@ -215,8 +218,14 @@ impl<T: Real> Guidance<T> {
             p0[1] + along * out.gamma_p.sin(),
         ];
         let (_, y_e, gamma, _) = self.leg_frame(out.leg + 1, point[0], point[1]);
-        let psi_d = wrap_angle(gamma - out.beta - (y_e / self.config.delta).atan());
-        psi_d.is_finite().then_some((time, psi_d))
+        let psi_d = gamma - out.beta - (y_e / self.config.delta).atan();
+        // The path turns by `turn` (in (-pi, pi], a U-turn +pi); the reference's step is the
+        // one within (turn - pi, turn + pi]. Wrapping the step alone picked its direction by
+        // the sign of psi_d on a U-turn, which flipped from tick to tick (82-93 changes in a
+        // tick against 30 held, a reviewer's 180 deg path).
+        let turn = wrap_angle(gamma - out.gamma_p);
+        let step = turn + wrap_angle(psi_d - out.psi_d - turn);
+        step.is_finite().then_some((time, step))
     }
 
     /// One guidance tick at position (x, y) with body velocities (u, v): the leg switch, the

@@ -96,21 +96,21 @@ impl<T: Real, const NP: usize, const NU: usize> HeadingMpc<T, NP, NU> {
     }
 
     /// [`step`](Self::step) with a preview of the next leg: from the `ticks`-th predicted
-    /// heading on, the reference is `psi_d_next` (wrapped by its difference to psi_d, so the
-    /// reference turns the shorter way between the two legs).
+    /// heading on, the reference is psi_d + `step` (rad; [`Guidance::preview`](crate::guidance::Guidance::preview)
+    /// gives the step of the next leg).
     pub fn step_with_preview(
         &mut self,
         v: T,
         r: T,
         psi: T,
         psi_d: T,
-        (ticks, psi_d_next): (usize, T),
+        (ticks, step): (usize, T),
         tau_z_prev: T,
     ) -> MpcStep<T> {
         let value = psi + wrap_angle(psi_d - psi);
         let reference = Reference {
             value,
-            next: value + wrap_angle(psi_d_next - psi_d),
+            next: value + step,
             from: ticks.saturating_sub(1),
         };
         self.mpc.step_to(&[v, r, psi], tau_z_prev, reference, &[])

@@ -157,6 +157,9 @@ struct Ahead<T, const NS: usize, const NP: usize, const NU: usize> {
     setup: QpSetup<T, NU, NU>,
     /// Rows of Theta folded into the factor so far (NP: the factor is complete).
     rows_done: usize,
+    /// A preparation is under way or finished and not yet adopted (an adopted one is spent:
+    /// its slot then holds the setup swapped out, which must not be adopted back).
+    pending: bool,
 }
 
 impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<T, NS, NP, NU> {
@@ -197,6 +200,7 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
                 step_response: [z; NP],
                 setup: QpSetup::new(),
                 rows_done: 0,
+                pending: false,
             },
         }
     }
@@ -234,6 +238,7 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
         }
         hessian_factor_start(&a.tuning, a.setup.begin_cumulative());
         a.rows_done = 0;
+        a.pending = true;
     }
 
     /// The next slice of the preparation: up to `rows` more rows of Theta folded into the
@@ -242,6 +247,9 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
     /// left to do (the setup complete, or its factor refused: [`adopt`](Self::adopt) says).
     pub fn advance(&mut self, rows: usize) -> bool {
         let a = &mut self.ahead;
+        if !a.pending {
+            return true;
+        }
         if a.rows_done < NP {
             let end = (a.rows_done + rows.max(1)).min(NP);
             hessian_factor_rows(
@@ -258,7 +266,8 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
 
     /// Whether the preparation is finished (see [`advance`](Self::advance)).
     pub fn prepared_complete(&self) -> bool {
-        self.ahead.rows_done == NP
+        self.ahead.pending
+            && self.ahead.rows_done == NP
             && !matches!(
                 self.ahead.setup.stage(),
                 SetupStage::Factor | SetupStage::Inverted
@@ -267,8 +276,13 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
 
     /// Switches to the prepared model (completing its preparation first, if it is not) and
     /// its QP setup, keeping the working set (see [`configure`](Self::configure)). If the
-    /// prepared factor is refused, the MPC is left as it was and the status says why.
+    /// prepared factor is refused, the MPC is left as it was and the status says why; with
+    /// nothing prepared (or a preparation already adopted) it is [`QpStatus::NotSetUp`] and
+    /// the MPC is left as it was.
     pub fn adopt(&mut self) -> QpStatus {
+        if !self.ahead.pending {
+            return QpStatus::NotSetUp;
+        }
         // The factor's rows, then the setup's two stages: at most four calls.
         for _ in 0..4 {
             if self.advance(NP) {
@@ -278,6 +292,7 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
         let a = &mut self.ahead;
         let status = self.qp.adopt_setup_warm(&mut a.setup);
         if status == QpStatus::Optimal {
+            a.pending = false;
             self.model = a.model;
             self.tuning = a.tuning;
             self.step_response = a.step_response;

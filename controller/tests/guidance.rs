@@ -133,11 +133,14 @@ fn the_preview_predicts_the_switch_time_and_the_next_legs_heading() {
     let mut g = Guidance::new(cfg(BetaMode::Zero), &wps, 0.1).unwrap();
     let out = g.step(50.0, 2.0, 1.0, 0.0);
     assert_eq!(out.leg, 0);
-    let (time, psi_d) = g.preview(&out, 2.0).unwrap();
+    let (time, step) = g.preview(&out, 2.0).unwrap();
     // (L - R - x_e) / U = (100 - 4 - 50) / 2.
     assert!((time - 23.0).abs() < 1e-12, "{time}");
-    // The switch point (96, 0) is 4 m west of the east leg: y_e = +4, psi_d' = pi/2 - atan(4/8).
-    assert!((psi_d - (FRAC_PI_2 - 0.5f64.atan())).abs() < 1e-12, "{psi_d}");
+    // The switch point (96, 0) is 4 m west of the east leg: y_e = +4, psi_d' = pi/2 - atan(4/8);
+    // this tick's psi_d = -atan(2/8).
+    let expected = (FRAC_PI_2 - 0.5f64.atan()) - (-(0.25f64).atan());
+    assert!((step - expected).abs() < 1e-12, "{step}");
+    assert!((out.psi_d + 0.25f64.atan()).abs() < 1e-12);
     // Just before the switch point: half a metre at 1 m/s.
     let out = g.step(95.5, 0.0, 1.0, 0.0);
     assert_eq!(out.leg, 0);
@@ -148,4 +151,24 @@ fn the_preview_predicts_the_switch_time_and_the_next_legs_heading() {
     let out = g.step(150.0, 100.0, 1.0, 0.0);
     assert_eq!(out.leg, 2);
     assert_eq!(g.preview(&out, 1.0), None);
+}
+
+/// A U-turn's previewed step keeps its direction whatever the sign of a small psi_d (it is
+/// taken within half a turn of the path's own turn, +pi): wrapping the step alone flipped it
+/// between +pi and -pi from one tick to the next.
+#[test]
+fn a_u_turns_preview_keeps_its_direction() {
+    let wps = [[0.0, 0.0], [60.0, 0.0], [0.0, 0.0], [60.0, 0.0]];
+    let mut steps = Vec::new();
+    for y in [-0.01, -0.0001, 0.0, 0.0001, 0.01] {
+        let mut g = Guidance::new(cfg(BetaMode::Zero), &wps, 0.1).unwrap();
+        let out = g.step(40.0, y, 1.0, 0.0);
+        assert_eq!(out.leg, 0);
+        let (_, step) = g.preview(&out, 1.0).unwrap();
+        steps.push(step);
+    }
+    for s in &steps {
+        assert!(*s > 0.0 && *s < 2.0 * PI, "one direction: {steps:?}");
+        assert!((*s - PI).abs() < 0.6, "about half a turn: {steps:?}");
+    }
 }

@@ -26,7 +26,7 @@ fn a_switch_beyond_the_horizon_is_the_held_reference_bit_for_bit() {
         for k in 0..5 {
             let psi = 0.01 * k as f64;
             let a = held.step(0.01, 0.002, psi, 0.3, 0.1);
-            let b = previewed.step_with_preview(0.01, 0.002, psi, 0.3, (ticks, 1.9), 0.1);
+            let b = previewed.step_with_preview(0.01, 0.002, psi, 0.3, (ticks, 1.6), 0.1);
             assert_eq!(a.tau.to_bits(), b.tau.to_bits(), "ticks {ticks}");
         }
         assert_eq!(held.mpc().plan(), previewed.mpc().plan());
@@ -41,10 +41,10 @@ fn a_switch_now_is_the_next_legs_reference_and_one_ahead_turns_earlier() {
     let a = now.step_with_preview(0.0, 0.0, 0.0, 0.0, (1, 0.8), 0.0);
     let b = next_leg.step(0.0, 0.0, 0.0, 0.8, 0.0);
     assert!((a.tau - b.tau).abs() < 1e-9, "{} {}", a.tau, b.tau);
-    // The reference steps the short way round: from 3.0 rad to -3.0 rad is +0.28 rad.
+    // The step is added to the wrapped reference: from psi_d = 3.0 by +0.28 rad.
     let (mut wrap, mut short) = (mpc(), mpc());
-    let w = wrap.step_with_preview(0.0, 0.0, 3.0, 3.0, (1, -3.0), 0.0);
-    let s = short.step(0.0, 0.0, 3.0, 3.0 + (2.0 * std::f64::consts::PI - 6.0), 0.0);
+    let w = wrap.step_with_preview(0.0, 0.0, 3.0, 3.0, (1, 0.28), 0.0);
+    let s = short.step(0.0, 0.0, 3.0, 3.28, 0.0);
     assert!((w.tau - s.tau).abs() < 1e-9, "{} {}", w.tau, s.tau);
     // A turn to port 2 s ahead (20 ticks, within the 7 s horizon): the MPC starts turning
     // now, toward it (a negative yaw moment command: tau_z > 0 turns to port, B's yaw arm is

@@ -178,3 +178,23 @@ fn a_refused_operating_point_leaves_the_heading_mpc_on_its_old_model() {
     assert_eq!(a.tau.to_bits(), b.tau.to_bits());
     assert!(before.tau.is_finite());
 }
+
+/// An adopted preparation is spent: a second `adopt` without a `prepare` does not swap the
+/// previous operating point's setup back in (a reviewer's sequence: configure A, configure
+/// B, adopt again: it returned Optimal and stepped with B's model on A's Hessian).
+#[test]
+fn a_second_adopt_without_a_prepare_changes_nothing() {
+    use controller::mpc::IncrementalMpc;
+    let vessel = Vessel::new(VesselParams::<f64>::named(ParamSet::Cs2)).unwrap();
+    let tuning = paper_config::<f64>(ControllerKind::Mbd).heading;
+    let mut a = HeadingMpc::<f64, 70, N>::new(QpSettings::mpc());
+    assert_eq!(a.configure(&vessel, 0.8, 0.1, tuning), QpStatus::Optimal);
+    assert_eq!(a.configure(&vessel, 0.4, 0.1, tuning), QpStatus::Optimal);
+    let mut twice: IncrementalMpc<f64, 3, 70, N> = a.mpc().clone();
+    assert_eq!(twice.adopt(), QpStatus::NotSetUp);
+    let mut once = a.mpc().clone();
+    let x = [0.05, 0.02, 0.1];
+    let s1 = once.step(&x, 0.3, 0.9, &[]);
+    let s2 = twice.step(&x, 0.3, 0.9, &[]);
+    assert_eq!(s1.tau.to_bits(), s2.tau.to_bits());
+}

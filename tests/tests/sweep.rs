@@ -225,6 +225,21 @@ fn two_shards_merged_give_exactly_the_unsharded_sweep() {
         plant(&["sweep-merge", "--out", pm, edited.to_str().unwrap(), p2]),
         "missing from the shards",
     );
+    // A manifest whose N was edited to an absurd size: refused before anything is sized by
+    // it (2^62 panicked with a capacity overflow, 1e9 exhausted the memory).
+    let huge = dir.join("huge");
+    std::fs::create_dir_all(&huge).unwrap();
+    std::fs::copy(s1.join("cases.csv"), huge.join("cases.csv")).unwrap();
+    let m = String::from_utf8(read(&s1.join("manifest.json"))).unwrap();
+    for n in ["4611686018427387904", "1000000000", "0"] {
+        let edited_n = m.replacen("\"n\": 2", &format!("\"n\": {n}"), 1);
+        assert_ne!(edited_n, m, "the manifest names its N");
+        std::fs::write(huge.join("manifest.json"), edited_n).unwrap();
+        refused(
+            plant(&["sweep-merge", "--out", pm, huge.to_str().unwrap(), p2]),
+            "outside 1 to",
+        );
+    }
 }
 
 #[test]

@@ -2,7 +2,7 @@
 //! (turn angle x commanded speed x parameter set x disturbance and seed), on a thread pool
 //! of `--jobs` threads, or in `--shard K/N` slices on several machines merged afterwards.
 //!
-//! - [`spec`]: the axes and the controllers (built-ins `quick` and `default`, or a file);
+//! - [`spec`]: the axes and the controllers (built-ins `quick`, `default` and `coupled`, or a file);
 //! - [`cases`]: a case's generated scenario, its run, its row of cases.csv;
 //! - [`report`]: report.md, the study's answer in numbers;
 //! - [`figures`]: the heatmaps of each controller's dip and overshoot relative to SMPC,
@@ -28,7 +28,7 @@ use spec::{Case, Spec};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
-/// The controller variants a sweep runs, by their [`Named`] names (`plant simulate
+/// The controller variants a sweep runs, by their [`Named`](crate::names::Named) names (`plant simulate
 /// --controller`). Every per-controller part of the sweep (rows, report, figures) goes over
 /// the spec's list of these, so another variant is one more name in a spec.
 pub type Controller = controller::ControllerKind;
@@ -36,7 +36,7 @@ pub type Controller = controller::ControllerKind;
 /// The controller the relative figures compare every other one against.
 pub const REFERENCE: &str = "smpc";
 
-/// The files a sweep writes into its directory (the figures come from [`figures::files`]).
+/// The files a sweep writes into its directory (the figures come from [`figures::all_files`]).
 pub const CASES: &str = "cases.csv";
 pub const REPORT: &str = "report.md";
 pub const MANIFEST: &str = "manifest.json";
@@ -340,6 +340,20 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<Outcome, PlantError> {
         )));
     }
     let n = first.shard.n;
+    // The manifest is a file a user can edit: its N goes through the same bounds as
+    // `--shard` before anything is sized by it (N = 2^62 panicked, 1e9 exhausted memory).
+    if n == 0 || n > MAX_SHARDS {
+        return Err(PlantError::usage(format!(
+            "{}: shard N = {n} is outside 1 to {MAX_SHARDS} (edited by hand?)",
+            shards[0].join(MANIFEST).display()
+        )));
+    }
+    if shards.len() > n {
+        return Err(PlantError::usage(format!(
+            "{} shard directories for a sweep of {n} slices",
+            shards.len()
+        )));
+    }
     let mut seen = vec![None::<&Path>; n];
     for (dir, m) in shards.iter().zip(&manifests) {
         let d = dir.display();

@@ -1,5 +1,5 @@
-//! A dense dual active-set QP solver, written for the condensed MPC problems of eqs (20)
-//! and (28):
+//! A dense dual active-set QP solver, written for the condensed MPC problems of the
+//! `controller` crate (eqs (20) and (28) of the MBD paper it implements):
 //!
 //! ```text
 //! minimize 0.5 x'Hx + f'x   subject to   lb <= x <= ub,   lbA <= A x <= ubA
@@ -9,7 +9,7 @@
 //! It is a dense QP solver of its own, usable for any MPC (or any small dense QP): sizes
 //! at compile time (`ActiveSetQp<T, N, M>`, N variables, M general rows, T = f32 or f64),
 //! every buffer inside the value (no heap, no_std, no unsafe), a status for every failure
-//! (example: `cargo run -p controller --example dense_qp`; README, "On its own"). Its
+//! (example: `cargo run -p dense-qp --example dense_qp`; README, "On its own"). Its
 //! limits: a positive semidefinite H only through proximal-point iterations
 //! ([`QpSettings::eps_prox`], on by default), an indefinite one refused; O(N^3) per
 //! Hessian and O(N^2) per working-set change, so it is meant for N and M up to a few
@@ -74,7 +74,17 @@
 //! - `primal.rs`: the primal iterate from the multipliers, and its refinement;
 //! - `solve.rs`: the solve, a loop of the steps of the method.
 
-use crate::real::Real;
+#![no_std]
+#![deny(unsafe_code)]
+#![deny(missing_docs)]
+// Index loops over fixed-size matrices read like the algebra they implement; the iterator
+// forms clippy suggests obscure which index runs over what.
+#![allow(clippy::needless_range_loop)]
+// `!(x > tol)` is deliberate throughout: it is also true for NaN, which must fail the test.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+pub mod real;
+pub use real::Real;
 
 mod factor;
 mod linalg;

@@ -2,14 +2,14 @@
 //! (position p, velocity v, input a, horizon 10), one solve per tick warm-started from the
 //! last, as the controller runs its heading and surge QPs.
 //!
-//!     cargo run -p controller --example dense_qp
+//!     cargo run -p dense-qp --example dense_qp
 //!
 //! Sizes are compile-time constants (N variables, M general rows): `ActiveSetQp<f64, N, M>`
 //! is one fixed-size value, no heap, no_std; on a microcontroller it lives in a `static`
 //! (a `static` cell of your RTOS or a `cortex_m::singleton!`) or on the stack if it fits
 //! (about 8 (4 N^2 + 2 M N) bytes in f64; here 5 KiB).
 
-use controller::qp::{ActiveSetQp, QpSettings, QpStatus, RowStructure};
+use dense_qp::{ActiveSetQp, QpSettings, QpStatus, RowStructure};
 
 /// Horizon: the inputs a_0..a_9 are the variables.
 const N: usize = 10;

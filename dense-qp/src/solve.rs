@@ -79,6 +79,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
 
     /// One solve of the QP as set up, within `max_iter` working-set changes.
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     fn solve_once(
         &mut self,
         f: &[T; N],
