@@ -348,12 +348,6 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<Outcome, PlantError> {
             shards[0].join(MANIFEST).display()
         )));
     }
-    if shards.len() > n {
-        return Err(PlantError::usage(format!(
-            "{} shard directories for a sweep of {n} slices",
-            shards.len()
-        )));
-    }
     let mut seen = vec![None::<&Path>; n];
     for (dir, m) in shards.iter().zip(&manifests) {
         let d = dir.display();
