@@ -443,4 +443,68 @@ fn sigint_stops_a_sweep_keeping_its_finished_rows() {
         ]),
         "unfinished",
     );
+    // Run again into the same directory: the finished rows are kept, not run again (a
+    // reviewer found them deleted first), and the result is the whole sweep's, byte for
+    // byte.
+    let o = ok(sweep("quick", &out, &["--jobs", "2"]));
+    assert!(
+        stderr(&o).contains(&format!("{rows} of 48 runs kept")),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(read(&out.join("cases.csv")), read(&whole.join("cases.csv")));
+    assert!(!out.join("missing.txt").exists());
+}
+
+/// A sweep killed -9 leaves its streamed rows and an incomplete manifest; the next run into
+/// the directory keeps those rows (a line cut by the kill is dropped) and ends with the
+/// whole sweep's cases.csv.
+#[test]
+fn a_killed_sweep_run_again_keeps_its_streamed_rows() {
+    let dir = scratch("sweep-kill9");
+    let out = dir.join("o");
+    let mut child = Command::new(plant_bin())
+        .args([
+            "sweep",
+            "--spec",
+            "quick",
+            "--out",
+            out.to_str().unwrap(),
+            "--jobs",
+            "1",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let partial = out.join("cases.unordered.csv");
+    let t0 = std::time::Instant::now();
+    while std::fs::read_to_string(&partial).map_or(0, |s| s.lines().count()) < 4 {
+        assert!(t0.elapsed().as_secs() < 300, "no rows after 300 s");
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the sweep ended before the kill"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let streamed = std::fs::read_to_string(&partial).unwrap().lines().count() - 1;
+    assert!(
+        out.join("manifest.json").exists(),
+        "an incomplete manifest from the start"
+    );
+    // A cut line at the end, as a kill in the middle of a write leaves it.
+    let mut text = std::fs::read_to_string(&partial).unwrap();
+    text.push_str("7,smpc,90,0.4");
+    std::fs::write(&partial, text).unwrap();
+    let o = ok(sweep("quick", &out, &["--jobs", "2"]));
+    assert!(
+        stderr(&o).contains(&format!("{streamed} of 48 runs kept")),
+        "{}",
+        stderr(&o)
+    );
+    let whole = dir.join("whole");
+    ok(sweep("quick", &whole, &["--jobs", "2"]));
+    assert_eq!(read(&out.join("cases.csv")), read(&whole.join("cases.csv")));
 }

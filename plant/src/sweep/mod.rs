@@ -126,6 +126,61 @@ pub struct Outcome {
     pub stopped: Option<i32>,
 }
 
+/// The rows of `runs` that an unfinished earlier run of the same spec, slice and build left
+/// in `out` (its cases.csv after a stop, or the streamed cases.unordered.csv after a kill),
+/// by the index of their run; empty if there is none. A row is taken only whole (a line
+/// cut by a kill is dropped), with its case's conditions, and once.
+fn earlier_rows(
+    out: &Path,
+    spec: &Spec,
+    shard: Shard,
+    runs: &[(Case, Controller)],
+) -> Vec<Option<Vec<String>>> {
+    let Ok(m) = read_manifest(out) else {
+        return Vec::new();
+    };
+    if m.complete
+        || m.spec_hash != spec.hash()
+        || m.spec != spec.canonical
+        || m.shard != shard
+        || m.build != build_id()
+    {
+        return Vec::new();
+    }
+    let width = header(spec.turns).len();
+    let mut done: Vec<Option<Vec<String>>> = vec![None; runs.len()];
+    for file in [CASES, UNORDERED] {
+        let Ok(text) = std::fs::read_to_string(out.join(file)) else {
+            continue;
+        };
+        // Whole lines only: the last one of a killed run may be cut.
+        let whole = match text.rfind('\n') {
+            Some(i) => &text[..=i],
+            None => continue,
+        };
+        let mut r = csv::ReaderBuilder::new()
+            .flexible(true)
+            .from_reader(whole.as_bytes());
+        for rec in r.records().flatten() {
+            let row: Vec<String> = rec.iter().map(String::from).collect();
+            if row.len() != width {
+                continue;
+            }
+            let found = runs.iter().position(|(c, ctl)| {
+                row.first().is_some_and(|v| *v == c.id.to_string())
+                    && row.get(1).is_some_and(|v| v == ctl.name())
+                    && row.iter().skip(2).take(6).eq(cases::conditions(c).iter())
+            });
+            if let Some(i) = found {
+                if done[i].is_none() {
+                    done[i] = Some(row);
+                }
+            }
+        }
+    }
+    done
+}
+
 /// The files of a sweep directory, removed before a sweep or merge writes there.
 fn owned_files() -> Vec<String> {
     let mut v: Vec<String> = [CASES, REPORT, MANIFEST, MISSING, UNORDERED]
@@ -196,13 +251,27 @@ pub fn run(
     stop: &StopFlag,
 ) -> Result<Outcome, PlantError> {
     let _lock = claim_dir(out)?;
-    let owned = owned_files();
-    remove_owned(out, &owned.iter().map(String::as_str).collect::<Vec<_>>())?;
     let cases: Vec<Case> = spec.cases().into_iter().filter(|c| shard.holds(c.id)).collect();
     let runs: Vec<(Case, Controller)> = cases
         .iter()
         .flat_map(|c| spec.controllers.iter().map(move |m| (*c, *m)))
         .collect();
+    // The rows an interrupted (or killed) run of the same spec, slice and build left here
+    // are kept and not run again: read before the directory is cleared.
+    let done = earlier_rows(out, spec, shard, &runs);
+    let owned = owned_files();
+    remove_owned(out, &owned.iter().map(String::as_str).collect::<Vec<_>>())?;
+    // A manifest from the start (incomplete until the end), so that a run killed -9 leaves
+    // a directory the next run can tell is its own.
+    write_manifest(out, &manifest(spec, shard, cases.len(), 0, false, String::new()))?;
+    if !done.is_empty() {
+        eprintln!(
+            "plant sweep: {} of {} runs kept from an earlier, unfinished run into {}",
+            done.iter().filter(|d| d.is_some()).count(),
+            runs.len(),
+            out.display()
+        );
+    }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(jobs)
         .build()
@@ -213,12 +282,21 @@ pub fn run(
     let unordered = Mutex::new(unordered);
     if let Ok(mut w) = unordered.lock() {
         let _ = w.write_record(header(spec.turns));
+        for row in done.iter().flatten() {
+            let _ = w.write_record(row);
+        }
+        let _ = w.flush();
     }
     let bar = progress_bar(runs.len() as u64, "runs");
     bar.set_message(format!("{} on {jobs} thread(s)", spec.name));
     let rows: Vec<Option<Vec<String>>> = pool.install(|| {
         runs.par_iter()
-            .map(|(case, controller)| {
+            .enumerate()
+            .map(|(i, (case, controller))| {
+                if let Some(Some(row)) = done.get(i) {
+                    bar.inc(1);
+                    return Some(row.clone());
+                }
                 if stop.requested().is_some() {
                     return None;
                 }
