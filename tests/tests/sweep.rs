@@ -375,12 +375,9 @@ fn random_draws_are_seeded_and_within_their_ranges() {
         .all(|(a, u)| (15.0..=150.0).contains(a) && (0.3..=1.2).contains(u)));
 }
 
-/// Ctrl-C during a sweep: exit 130, the finished rows in cases.csv (a subset of the whole
-/// sweep's, row for row), what is missing named, and a manifest that a merge refuses.
-#[test]
-fn sigint_stops_a_sweep_keeping_its_finished_rows() {
-    let dir = scratch("sweep-sigint");
-    let out = dir.join("o");
+/// A `quick` sweep on one thread into `out`, returned still running once `rows` runs have
+/// finished (counted in its in-progress copy, cases.unordered.csv).
+fn quick_sweep_until_rows(out: &Path, rows: usize) -> std::process::Child {
     let mut child = Command::new(plant_bin())
         .args([
             "sweep",
@@ -395,21 +392,27 @@ fn sigint_stops_a_sweep_keeping_its_finished_rows() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // Wait for two finished runs in the in-progress copy.
     let partial = out.join("cases.unordered.csv");
     let t0 = std::time::Instant::now();
-    loop {
-        let n = std::fs::read_to_string(&partial).map_or(0, |s| s.lines().count());
-        if n >= 3 {
-            break;
-        }
+    while std::fs::read_to_string(&partial).map_or(0, |s| s.lines().count()) < rows + 1 {
         assert!(t0.elapsed().as_secs() < 300, "no rows after 300 s");
         assert!(
             child.try_wait().unwrap().is_none(),
-            "the sweep ended before the signal"
+            "the sweep ended before it was stopped"
         );
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
+    child
+}
+
+/// Ctrl-C during a sweep: exit 130, the finished rows in cases.csv (a subset of the whole
+/// sweep's, row for row), what is missing named, and a manifest that a merge refuses.
+#[test]
+fn sigint_stops_a_sweep_keeping_its_finished_rows() {
+    let dir = scratch("sweep-sigint");
+    let out = dir.join("o");
+    // Two finished runs in the in-progress copy.
+    let child = quick_sweep_until_rows(&out, 2);
     tests::hil::signal(&child, "INT");
     let o = child.wait_with_output().unwrap();
     assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
@@ -463,30 +466,8 @@ fn sigint_stops_a_sweep_keeping_its_finished_rows() {
 fn a_killed_sweep_run_again_keeps_its_streamed_rows() {
     let dir = scratch("sweep-kill9");
     let out = dir.join("o");
-    let mut child = Command::new(plant_bin())
-        .args([
-            "sweep",
-            "--spec",
-            "quick",
-            "--out",
-            out.to_str().unwrap(),
-            "--jobs",
-            "1",
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut child = quick_sweep_until_rows(&out, 3);
     let partial = out.join("cases.unordered.csv");
-    let t0 = std::time::Instant::now();
-    while std::fs::read_to_string(&partial).map_or(0, |s| s.lines().count()) < 4 {
-        assert!(t0.elapsed().as_secs() < 300, "no rows after 300 s");
-        assert!(
-            child.try_wait().unwrap().is_none(),
-            "the sweep ended before the kill"
-        );
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
     child.kill().unwrap();
     child.wait().unwrap();
     let streamed = std::fs::read_to_string(&partial).unwrap().lines().count() - 1;

@@ -166,6 +166,15 @@ pub fn conditions(case: &Case) -> Vec<String> {
     ]
 }
 
+/// Whether a row of cases.csv holds `case`'s conditions (its cells after the case number
+/// and the controller): how a merge and a resumed sweep tell a row is the case's.
+pub fn row_has_conditions<'a>(row: impl Iterator<Item = &'a str>, case: &Case) -> bool {
+    let conditions = conditions(case);
+    row.skip(2)
+        .take(conditions.len())
+        .eq(conditions.iter().map(String::as_str))
+}
+
 /// The cells of a case's row before `status`.
 fn case_cells(case: &Case, controller: Controller, sc: &Scenario) -> Vec<String> {
     let mut v = vec![case.id.to_string(), controller.name().to_string()];

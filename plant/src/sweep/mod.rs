@@ -148,6 +148,11 @@ fn earlier_rows(
         return Vec::new();
     }
     let width = header(spec.turns).len();
+    let index: std::collections::HashMap<(usize, &str), usize> = runs
+        .iter()
+        .enumerate()
+        .map(|(i, (c, ctl))| ((c.id, ctl.name()), i))
+        .collect();
     let mut done: Vec<Option<Vec<String>>> = vec![None; runs.len()];
     for file in [CASES, UNORDERED] {
         let Ok(text) = std::fs::read_to_string(out.join(file)) else {
@@ -166,11 +171,13 @@ fn earlier_rows(
             if row.len() != width {
                 continue;
             }
-            let found = runs.iter().position(|(c, ctl)| {
-                row.first().is_some_and(|v| *v == c.id.to_string())
-                    && row.get(1).is_some_and(|v| v == ctl.name())
-                    && row.iter().skip(2).take(6).eq(cases::conditions(c).iter())
-            });
+            let key = row
+                .first()
+                .and_then(|id| id.parse::<usize>().ok())
+                .zip(row.get(1));
+            let found = key
+                .and_then(|(id, ctl)| index.get(&(id, ctl.as_str())).copied())
+                .filter(|&i| cases::row_has_conditions(row.iter().map(String::as_str), &runs[i].0));
             if let Some(i) = found {
                 if done[i].is_none() {
                     done[i] = Some(row);
@@ -550,16 +557,11 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<Outcome, PlantError> {
                     m.shard.k
                 )));
             }
-            let conditions = cases::conditions(&all[case]);
-            if r.iter()
-                .skip(2)
-                .take(conditions.len())
-                .ne(conditions.iter().map(String::as_str))
-            {
+            if !cases::row_has_conditions(r.iter(), &all[case]) {
                 return Err(PlantError::usage(format!(
                     "{} line {line}: the conditions of case {case} are not the spec's ({})",
                     d.display(),
-                    conditions.join(",")
+                    cases::conditions(&all[case]).join(",")
                 )));
             }
             let slot = &mut slots[case * controllers.len() + ctl];
