@@ -12,7 +12,7 @@ use controller::qp::{ActiveSetQp, QpSettings, QpStatus};
 use controller::surge::added_resistance;
 use controller::{ControllerKind, Measurement, NoClock, PaperController};
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
-use plant::{Precision, Scenario, SimOptions};
+use plant_sim::{Precision, Scenario, SimOptions};
 use std::hint::black_box;
 use std::time::Duration;
 
@@ -249,7 +249,7 @@ fn controller_benches(c: &mut Criterion) {
     let sc = Scenario::builtin("paper").expect("built-in scenario");
     g.bench_function("paper_mbd_400s", |b| {
         b.iter(|| {
-            let r = plant::simulate(
+            let r = plant_sim::simulate(
                 &sc,
                 SimOptions {
                     method: ControllerKind::Mbd,

@@ -23,8 +23,8 @@
 
 use benches::closed_loop::Run;
 use controller::{ControllerKind, Measurement, NoClock, PaperController, StepOutput};
-use plant::scenario::BUILTIN;
-use plant::Scenario;
+use plant_sim::scenario::BUILTIN;
+use plant_sim::Scenario;
 use serde_json::{json, Value};
 use std::path::Path;
 use std::process::Command;

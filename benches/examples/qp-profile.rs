@@ -13,7 +13,7 @@
 use benches::qpdata::{self, QpRecord};
 use controller::qp::{ActiveSetQp, QpSettings, RowStructure};
 use controller::ControllerKind;
-use plant::Scenario;
+use plant_sim::Scenario;
 
 const N: usize = 30;
 

@@ -9,8 +9,8 @@
 
 use benches::closed_loop::Run;
 use controller::{ControllerKind, NoClock};
-use plant::scenario::BUILTIN;
-use plant::Scenario;
+use plant_sim::scenario::BUILTIN;
+use plant_sim::Scenario;
 
 fn main() {
     let mut scenarios = Vec::new();

@@ -1,9 +1,9 @@
-//! The closed loop of `plant simulate` (plant/src/sim.rs), one tick at a time, so that a
+//! The closed loop of `plant simulate` (plant/sim/src/inprocess.rs), one tick at a time, so that a
 //! benchmark can time each stage, stop at any tick and clone the controller there.
 
 use controller::{Clock, ControllerKind, Measurement, NoClock, PaperController, StepOutput};
-use plant::sim::{DisturbanceSource, Plant};
-use plant::Scenario;
+use plant_sim::vessel::{DisturbanceSource, Plant};
+use plant_sim::Scenario;
 use std::time::Instant;
 
 /// A monotonic wall clock for [`controller::Controller::step`]'s per-stage timing.
@@ -29,7 +29,7 @@ impl Clock for WallClock {
 }
 
 /// An f64 closed-loop run of a scenario: the same controller, plant, disturbance draws and
-/// order of operations as `plant::simulate`, so tick k here is tick k there. (The plant
+/// order of operations as `plant_sim::simulate`, so tick k here is tick k there. (The plant
 /// side is not `Clone`: a run at tick k is had by replaying it, [`Run::at`].)
 pub struct Run {
     pub ctl: Box<PaperController<f64>>,
@@ -126,7 +126,7 @@ impl Run {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use plant::{Precision, SimOptions};
+    use plant_sim::{Precision, SimOptions};
 
     /// The step-by-step loop is the loop of `plant simulate`: the same commands, bit for bit.
     #[test]
@@ -134,7 +134,7 @@ mod tests {
         let mut sc = Scenario::builtin("paper-dist1").unwrap();
         sc.duration = 30.0;
         for method in [ControllerKind::Mbd, ControllerKind::Smpc] {
-            let reference = plant::simulate(
+            let reference = plant_sim::simulate(
                 &sc,
                 SimOptions {
                     method,

@@ -2,7 +2,7 @@
 //! --dump-qp`): recorded in-process from a closed-loop run, or read from a file.
 
 use controller::ControllerKind;
-use plant::{Precision, Scenario, SimOptions};
+use plant_sim::{Precision, Scenario, SimOptions};
 use serde::Deserialize;
 use std::io::BufRead;
 
@@ -93,7 +93,7 @@ pub fn read_file(path: &str) -> Result<Vec<QpRecord>, String> {
 /// and surge interleaved in tick order.
 pub fn record(scenario: &Scenario, method: ControllerKind) -> Result<Vec<QpRecord>, String> {
     let mut buf: Vec<u8> = Vec::new();
-    plant::simulate(
+    plant_sim::simulate(
         scenario,
         SimOptions {
             method,

@@ -1,10 +1,10 @@
 //! Randomized scenarios for the worst-case sweep: random way-point paths with turns up to
 //! 150 deg, random initial states, random speed schedules and seeded disturbances. Each one
-//! is a plain `plant::Scenario` (the `paper` scenario with these fields replaced), so its
+//! is a plain `plant_sim::Scenario` (the `paper` scenario with these fields replaced), so its
 //! TOML (`Scenario::to_toml`) replays it with `plant simulate --scenario FILE.toml`.
 
-use plant::scenario::{Disturbance, Initial};
-use plant::Scenario;
+use plant_sim::scenario::{Disturbance, Initial};
+use plant_sim::Scenario;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 

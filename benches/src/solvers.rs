@@ -263,7 +263,7 @@ mod tests {
     use super::*;
     use crate::qpdata;
     use controller::ControllerKind;
-    use plant::Scenario;
+    use plant_sim::Scenario;
 
     /// The solvers agree on the QPs of a short closed-loop run (a turn included; MBD's two
     /// and the coupled MPC's one), and ours reproduces the solutions the controller used. OSQP takes part with the `osqp` feature.

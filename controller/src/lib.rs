@@ -5,7 +5,7 @@
 //! Modules follow the paper's order: [`model`] (section 2.1, eqs (1)-(6)), [`guidance`]
 //! (section 2.2, eqs (7)-(12)), [`discretize`] (eq (14)), [`heading`] (section 3.1, eqs
 //! (13)-(20)), [`surge`] (section 3.2, eqs (21)-(29)), on top of the shared incremental MPC
-//! ([`mpc`]) and the active-set QP solver ([`qp`]); [`coupled`] is this project's baseline,
+//! ([`mpc`]) and the active-set QP solver ([`qp`]), whose last QPs [`export`] reads out; [`coupled`] is this project's baseline,
 //! one MPC over both inputs (not in the paper); [`controller`] wires them into one tick.
 //! [`selftest`] closes the loop on the paper's scenario wherever the controller runs.
 //!
@@ -75,6 +75,7 @@
 pub mod controller;
 pub mod coupled;
 pub mod discretize;
+pub mod export;
 pub mod guidance;
 pub mod heading;
 pub mod model;

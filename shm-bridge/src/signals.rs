@@ -33,6 +33,12 @@ impl StopFlag {
         StopFlag(Arc::new(AtomicUsize::new(0)))
     }
 
+    /// The flag itself: 0, or the number of the signal that asked for a stop (what the
+    /// plant's simulator library reads as its `Stop`).
+    pub fn as_atomic(&self) -> &AtomicUsize {
+        &self.0
+    }
+
     /// The signal that asked for a stop, if one did.
     pub fn requested(&self) -> Option<i32> {
         match self.0.load(Ordering::Relaxed) {

@@ -241,7 +241,7 @@ fn replay_files_with_bad_rows() {
 /// pick up the heading's horizons).
 #[test]
 fn partial_sections_keep_their_own_defaults() {
-    let sc = plant::Scenario::load_str(
+    let sc = plant_sim::Scenario::load_str(
         &format!("{GOOD}[surge]\nq = 2.0\n[heading]\nr = 3.0\n"),
         "partial.toml",
     )

@@ -2,8 +2,8 @@
 //! violations, the cross-track error at the end of each leg below 0.1 m.
 
 use controller::ControllerKind;
-use plant::metrics::{summarize, Summary};
-use plant::{simulate, Precision, Scenario, SimOptions};
+use plant_sim::metrics::{summarize, Summary};
+use plant_sim::{simulate, Precision, Scenario, SimOptions};
 
 fn run(name: &str, method: ControllerKind) -> Summary {
     run_scenario(&Scenario::builtin(name).expect("built-in scenario"), method)
@@ -94,7 +94,7 @@ fn disturbed_runs_follow_the_path() {
 /// the line.
 #[test]
 fn coupled_follows_every_builtin_path() {
-    for name in plant::scenario::BUILTIN {
+    for name in plant_sim::scenario::BUILTIN {
         let sc = Scenario::builtin(name).expect("built-in scenario");
         let s = run(name, ControllerKind::Coupled);
         assert_follows_path(&s, sc.waypoints.len() - 1);

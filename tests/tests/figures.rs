@@ -4,8 +4,8 @@
 //! the commented example scenario file names every field and runs as the built-in it copies.
 
 use plant::figures::{draw_figure, Drawn, DrawnLine, Track, FIGURES};
-use plant::sim::Row;
-use plant::{Precision, Scenario, SimOptions};
+use plant_sim::Row;
+use plant_sim::{Precision, Scenario, SimOptions};
 use std::path::Path;
 use std::process::{Command, Output};
 use tests::{plant_bin, scratch};
@@ -292,7 +292,7 @@ fn compare_all_report_links_every_figure_and_is_quiet_off_a_terminal() {
         String::from_utf8_lossy(&o.stderr)
     );
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
-    for name in plant::scenario::BUILTIN {
+    for name in plant_sim::scenario::BUILTIN {
         assert!(report.contains(&format!("### {name}: SMPC against MBD")));
         for (file, _, _) in EXPECTED {
             let link = format!("({name}/{file})");
@@ -309,7 +309,7 @@ fn compare_all_report_links_every_figure_and_is_quiet_off_a_terminal() {
         assert!(out.join(target).is_file(), "report.md links a missing {target}");
         links += 1;
     }
-    assert_eq!(links, plant::scenario::BUILTIN.len() * (EXPECTED.len() + 2));
+    assert_eq!(links, plant_sim::scenario::BUILTIN.len() * (EXPECTED.len() + 2));
     check_figures(&out.join("sharp"));
 }
 
@@ -327,10 +327,10 @@ fn the_figure_list_is_the_one_tested() {
 #[test]
 fn example_scenario_file_names_every_field_and_is_paper_dist1() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/scenario-example.toml");
-    let example = plant::Scenario::load(path.to_str().unwrap()).unwrap_or_else(|e| panic!("{e}"));
-    let builtin = plant::Scenario::builtin("paper-dist1").unwrap();
+    let example = plant_sim::Scenario::load(path.to_str().unwrap()).unwrap_or_else(|e| panic!("{e}"));
+    let builtin = plant_sim::Scenario::builtin("paper-dist1").unwrap();
     assert_eq!(
-        plant::Scenario {
+        plant_sim::Scenario {
             name: builtin.name.clone(),
             description: builtin.description.clone(),
             ..example.clone()
@@ -450,7 +450,7 @@ fn both_runs(sc: &Scenario) -> Vec<(&'static str, controller::ControllerKind, Ve
             precision: Precision::F64,
             ..SimOptions::default()
         };
-        let rows = plant::simulate(sc, opts)
+        let rows = plant_sim::simulate(sc, opts)
             .unwrap_or_else(|e| panic!("{}: {e}", sc.name))
             .rows;
         (label, method, rows)

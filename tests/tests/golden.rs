@@ -9,7 +9,7 @@
 //! first 60 s (600 ticks, every built-in's first turn); the decoupled ones over the whole
 //! 400 s.
 
-use plant::{simulate, Precision, Scenario, SimOptions};
+use plant_sim::{simulate, Precision, Scenario, SimOptions};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
@@ -72,7 +72,7 @@ fn recorded() -> BTreeMap<String, String> {
 /// Checks (or with GOLDEN_BLESS=1 records) the digests of one controller's runs.
 fn check(method: controller::ControllerKind) {
     let mut got = BTreeMap::new();
-    for name in plant::scenario::BUILTIN {
+    for name in plant_sim::scenario::BUILTIN {
         for p in Precision::ALL {
             got.insert(
                 format!("{name} {} {}", method.name(), p.name()),

@@ -2,8 +2,8 @@
 //! turn, RMS values of runs shorter than their window. Synthetic rows with a known answer,
 //! and closed-loop runs where the answer is visible in the trajectory.
 
-use plant::metrics::loops;
-use plant::sim::Row;
+use plant_sim::metrics::loops;
+use plant_sim::Row;
 use std::f64::consts::PI;
 use tests::{plant_bin, scratch};
 
@@ -126,7 +126,7 @@ fn cross_track_overshoot_is_the_excursion_past_the_new_leg_not_the_jump_at_the_s
         .collect();
     samples.extend(path.iter().map(|&y| (1, 0.0, y)));
     let far = path.iter().copied().fold(0.0f64, |m, y| m.max(-y));
-    let result = plant::SimResult {
+    let result = plant_sim::SimResult {
         rows: rows(&samples),
         final_state: Default::default(),
         waypoints_reached: 1,
@@ -138,16 +138,20 @@ fn cross_track_overshoot_is_the_excursion_past_the_new_leg_not_the_jump_at_the_s
         failure: None,
         stopped: None,
     };
-    let mut sc = plant::Scenario::builtin("paper").unwrap();
+    let mut sc = plant_sim::Scenario::builtin("paper").unwrap();
     sc.waypoints = RIGHT_ANGLE.to_vec();
-    let s = plant::metrics::summarize(&sc, "x", "f64", &result, false);
+    let s = plant_sim::metrics::summarize(&sc, "x", "f64", &result, false);
     assert_eq!(s.cross_track_overshoot_after_turn.len(), 1);
     assert!((s.cross_track_overshoot_after_turn[0] - far).abs() < 1e-12);
     assert!(far > 0.3 && far < 3.0, "{far}");
 
     // Closed loop on `paper`: the overshoot is a fraction of the jump at the switch.
     let dir = scratch("metrics-overshoot");
-    let (paper, _) = simulate(&dir, &plant::Scenario::builtin("paper").unwrap().to_toml(), "mbd");
+    let (paper, _) = simulate(
+        &dir,
+        &plant_sim::Scenario::builtin("paper").unwrap().to_toml(),
+        "mbd",
+    );
     let traj = std::fs::read_to_string(dir.join("mbd/trajectory.csv")).unwrap();
     let ye: Vec<(usize, f64)> = traj
         .lines()

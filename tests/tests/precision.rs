@@ -4,16 +4,16 @@
 //! compared by its way-points only; its metrics after the loss are chaos, not precision.)
 
 use controller::ControllerKind;
-use plant::metrics::summarize;
-use plant::scenario::BUILTIN;
-use plant::{simulate, Precision, Scenario, SimOptions};
+use plant_sim::metrics::summarize;
+use plant_sim::scenario::BUILTIN;
+use plant_sim::{simulate, Precision, Scenario, SimOptions};
 
 /// An RMS metric of a 400 s run (it exists: the run is longer than the 10 s window).
 fn rms(v: Option<f64>) -> f64 {
     v.expect("an RMS over a 400 s run")
 }
 
-fn run(sc: &Scenario, method: ControllerKind, precision: Precision) -> plant::metrics::Summary {
+fn run(sc: &Scenario, method: ControllerKind, precision: Precision) -> plant_sim::metrics::Summary {
     let res = simulate(
         sc,
         SimOptions {

@@ -2470,16 +2470,16 @@ fn early_exit_returns_the_unconstrained_optimum() {
 #[test]
 fn coupled_mpc_recorded_qps_meet_kkt_and_agree_with_clarabel() {
     const N: usize = controller::controller::PAPER_NC;
-    let mut sc = plant::Scenario::builtin("sharp").unwrap();
+    let mut sc = plant_sim::Scenario::builtin("sharp").unwrap();
     sc.duration = 30.0;
     let mut buf: Vec<u8> = Vec::new();
-    plant::simulate(
+    plant_sim::simulate(
         &sc,
-        plant::SimOptions {
+        plant_sim::SimOptions {
             method: controller::ControllerKind::Coupled,
-            precision: plant::Precision::F64,
+            precision: plant_sim::Precision::F64,
             dump_qp: Some(&mut buf),
-            ..plant::SimOptions::default()
+            ..plant_sim::SimOptions::default()
         },
     )
     .unwrap();

@@ -2,7 +2,7 @@
 //! and however the sweep is sliced, the refusals of bad input (exit 2), a stop that keeps
 //! the finished rows, and the spec file of docs/.
 
-use plant::sweep::spec::{Points, Spec};
+use plant_sim::sweep::spec::{Points, Spec};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use tests::{plant_bin, scratch};
@@ -214,7 +214,7 @@ fn two_shards_merged_give_exactly_the_unsharded_sweep() {
     let short = lines[..lines.len() - 1].join("\n") + "\n";
     std::fs::write(edited.join("cases.csv"), &short).unwrap();
     let m = String::from_utf8(read(&s1.join("manifest.json"))).unwrap();
-    let hash = |t: &str| format!("{:016x}", plant::sweep::spec::fnv1a(t.as_bytes()));
+    let hash = |t: &str| format!("{:016x}", plant_sim::sweep::spec::fnv1a(t.as_bytes()));
     assert!(m.contains(&hash(&csv)));
     std::fs::write(
         edited.join("manifest.json"),

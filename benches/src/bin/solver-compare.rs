@@ -19,7 +19,7 @@ use benches::solvers::{self, Clarabel, SequenceSolver};
 use benches::stats::quantile_sorted;
 use clap::Parser;
 use controller::ControllerKind;
-use plant::Scenario;
+use plant_sim::Scenario;
 use serde_json::{json, Value};
 
 #[derive(Parser)]

@@ -18,8 +18,8 @@ use benches::random;
 use benches::stats::{summary, Summary};
 use clap::Parser;
 use controller::{Clock, ControllerKind, QpStatus, Telemetry};
-use plant::scenario::BUILTIN;
-use plant::Scenario;
+use plant_sim::scenario::BUILTIN;
+use plant_sim::Scenario;
 use serde_json::{json, Value};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
@@ -320,7 +320,7 @@ impl PathQuality {
 /// The same case without a budget (the default, 400), untimed.
 fn unbudgeted(case: &Case) -> Result<PathQuality, String> {
     let mut scenario = case.scenario.clone();
-    scenario.qp_budget = plant::scenario::MAX_QP_BUDGET;
+    scenario.qp_budget = plant_sim::scenario::MAX_QP_BUDGET;
     let mut run = Run::new(&scenario, case.method)?;
     let mut y_e = Vec::with_capacity(run.ticks);
     while !run.done() {
@@ -346,7 +346,7 @@ fn budget_effect(
     let runs = exits.iter().filter(|&&n| n > 0).count();
     let most = exits.iter().copied().max().unwrap_or(0);
     println!("qp budget {budget}: budget exits on {ticks} ticks of {runs} runs (at most {most} in one run)");
-    if budget >= plant::scenario::MAX_QP_BUDGET {
+    if budget >= plant_sim::scenario::MAX_QP_BUDGET {
         return Ok(json!({"budget": budget, "exit_ticks": ticks, "runs_with_exits": runs}));
     }
     // Against the same runs without a budget: the largest changes of the path metrics.
@@ -411,7 +411,7 @@ fn budget_effect(
 }
 
 fn sweep(args: &Args) -> Result<(), String> {
-    let budget = args.qp_budget.unwrap_or(plant::scenario::MAX_QP_BUDGET);
+    let budget = args.qp_budget.unwrap_or(plant_sim::scenario::MAX_QP_BUDGET);
     let mut cases = Vec::new();
     for name in BUILTIN {
         let mut scenario = Scenario::builtin(name).ok_or("built-in scenario")?;

@@ -1,0 +1,292 @@
+//! The one stepping loop of a run, in-process (`plant simulate`) or over a link (`plant
+//! hil`): state out, command back, integrate Ts, a row to trajectory.csv. What differs is
+//! behind [`ControlPort`]: the in-process port calls the controller; the hil port sends the
+//! state over a link and supervises the answer (pacing, deadlines, faults).
+//!
+//! Rows are streamed to trajectory.csv as the run goes (by a writer thread, through a
+//! channel of up to 4096 rows and the csv writer's 8 KiB buffer: a killed plant loses what
+//! is in them, normally the last buffer's 40 to 80 rows, as the thread keeps up); a
+//! SIGINT/SIGTERM stops the loop at the next tick boundary with every row so far.
+
+use crate::error::PlantError;
+use crate::scenario::Scenario;
+use crate::stop::{signal_name, Stop};
+use crate::vessel::{non_finite, Plant};
+use controller::VesselState;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+
+/// One row of trajectory.csv: the state at the start of a tick and what the controller did.
+#[derive(Clone, Copy, Debug, Default, Serialize, PartialEq)]
+pub struct Row {
+    pub t: f64,
+    pub x: f64,
+    pub y: f64,
+    pub psi: f64,
+    pub u: f64,
+    pub v: f64,
+    pub r: f64,
+    pub tau_x: f64,
+    pub tau_z: f64,
+    pub psi_d: f64,
+    pub u_d: f64,
+    pub y_e: f64,
+    pub leg: usize,
+    pub pc: f64,
+    pub qp_iter_heading: u16,
+    pub qp_iter_surge: u16,
+}
+
+/// The trajectory.csv header, exactly as docs/formats.md gives it.
+pub const TRAJECTORY_HEADER: &str =
+    "t,x,y,psi,u,v,r,tau_x,tau_z,psi_d,u_d,y_e,leg,pc,qp_iter_heading,qp_iter_surge";
+
+/// What the controller made of one tick, as trajectory.csv logs it.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TickTelemetry {
+    pub psi_d: f64,
+    pub u_d: f64,
+    pub y_e: f64,
+    pub leg: usize,
+    pub pc: f64,
+    pub qp_iter_heading: u16,
+    pub qp_iter_surge: u16,
+}
+
+/// One tick's exchange with the controller.
+#[derive(Clone, Debug, Default)]
+pub struct Exchange {
+    /// The command applied over the tick [tau_x, tau_z]; `None`: a stop request came while
+    /// waiting for it, and the tick is not run.
+    pub command: Option<(f64, f64)>,
+    pub telemetry: TickTelemetry,
+    /// The run ends after this tick's row (a controller fault with `--on-fault stop`): why.
+    pub end_after: Option<String>,
+}
+
+/// The controller as the loop sees it.
+pub trait ControlPort {
+    /// The command for state `state` at tick k (time t).
+    fn exchange(
+        &mut self,
+        k: usize,
+        t: f64,
+        state: &VesselState<f64>,
+        stop: &dyn Stop,
+    ) -> Result<Exchange, PlantError>;
+}
+
+/// A stop request that ended the run: `"stopped": {"signal": "SIGINT", "tick": k}` in
+/// summary.json (k: the first tick not run).
+#[derive(Clone, Debug, Serialize, PartialEq, Eq)]
+pub struct Stopped {
+    pub signal: String,
+    pub tick: usize,
+    #[serde(skip)]
+    pub signo: i32,
+}
+
+/// How the loop ended.
+#[derive(Clone, Debug, Default)]
+pub struct LoopEnd {
+    /// Ticks run (rows written).
+    pub ticks: usize,
+    pub final_state: VesselState<f64>,
+    /// Why the run ended before its duration, if a failure ended it.
+    pub failure: Option<String>,
+    pub stopped: Option<Stopped>,
+}
+
+/// Where the rows go: trajectory.csv, streamed (or nowhere), and memory for the metrics and
+/// figures (or not: a soak keeps nothing per tick).
+///
+/// The file is written by a thread of its own: a tick only hands its row over (a bounded
+/// channel), so no write syscall (which a loaded machine can hold for milliseconds) lands
+/// on the paced loop's tick.
+pub struct RowSink {
+    writer: Option<RowWriter>,
+    keep: bool,
+    rows: Vec<Row>,
+    /// Rows so far, for a progress display that reads it from another thread.
+    progress: Option<std::sync::Arc<std::sync::atomic::AtomicU64>>,
+}
+
+/// The thread that writes trajectory.csv.
+struct RowWriter {
+    path: PathBuf,
+    tx: std::sync::mpsc::SyncSender<Row>,
+    thread: std::thread::JoinHandle<Result<(), String>>,
+}
+
+/// Rows the writer thread may lag behind by (about 0.5 MB).
+const WRITE_AHEAD: usize = 4096;
+
+impl RowSink {
+    /// Rows to `path` (header written now) if given, and kept in memory if `keep`.
+    pub fn new(path: Option<&Path>, keep: bool) -> Result<Self, PlantError> {
+        let writer = match path {
+            Some(p) => {
+                let err =
+                    |e: &dyn std::fmt::Display| PlantError::run(format!("cannot write {}: {e}", p.display()));
+                let mut w = csv::WriterBuilder::new()
+                    .has_headers(false)
+                    .from_path(p)
+                    .map_err(|e| err(&e))?;
+                w.write_record(TRAJECTORY_HEADER.split(','))
+                    .map_err(|e| err(&e))?;
+                let (tx, rx) = std::sync::mpsc::sync_channel::<Row>(WRITE_AHEAD);
+                let thread = std::thread::Builder::new()
+                    .name("trajectory.csv".into())
+                    .spawn(move || -> Result<(), String> {
+                        for r in rx {
+                            w.serialize(r).map_err(|e| e.to_string())?;
+                        }
+                        w.flush().map_err(|e| e.to_string())
+                    })
+                    .map_err(|e| err(&e))?;
+                Some(RowWriter {
+                    path: p.to_path_buf(),
+                    tx,
+                    thread,
+                })
+            }
+            None => None,
+        };
+        Ok(RowSink {
+            writer,
+            keep,
+            rows: Vec::new(),
+            progress: None,
+        })
+    }
+
+    /// Counts the rows in `ticks` (a progress bar's thread reads it: no terminal write on
+    /// the tick).
+    pub fn with_progress(mut self, ticks: &std::sync::Arc<std::sync::atomic::AtomicU64>) -> Self {
+        self.progress = Some(ticks.clone());
+        self
+    }
+
+    /// One row (shortest round-trip float formatting: the same run gives the same bytes).
+    pub fn push(&mut self, r: Row) -> Result<(), PlantError> {
+        if let Some(w) = &self.writer {
+            if w.tx.send(r).is_err() {
+                // The writer stopped on an error: its result says which.
+                let path = w.path.display().to_string();
+                return Err(self
+                    .finish_writer()
+                    .err()
+                    .unwrap_or_else(|| PlantError::run(format!("cannot write {path}"))));
+            }
+        }
+        if self.keep {
+            self.rows.push(r);
+        }
+        if let Some(n) = &self.progress {
+            n.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        }
+        Ok(())
+    }
+
+    fn finish_writer(&mut self) -> Result<(), PlantError> {
+        let Some(w) = self.writer.take() else {
+            return Ok(());
+        };
+        drop(w.tx);
+        let done = w
+            .thread
+            .join()
+            .unwrap_or_else(|_| Err("the writer thread panicked".into()));
+        done.map_err(|e| PlantError::run(format!("cannot write {}: {e}", w.path.display())))
+    }
+
+    /// Writes out every row and closes the file; the kept rows.
+    pub fn finish(mut self) -> Result<Vec<Row>, PlantError> {
+        self.finish_writer()?;
+        Ok(std::mem::take(&mut self.rows))
+    }
+}
+
+impl Drop for RowSink {
+    /// A run that ends by an error still gets every row it handed over written.
+    fn drop(&mut self) {
+        let _ = self.finish_writer();
+    }
+}
+
+/// Runs `scenario` against `port`: for each tick, the state out and the command back, a
+/// row, then the plant integrates Ts with the command held (RK4 at 0.01 s) and the seeded
+/// disturbance. Ends at the duration, on a failure (the row of the failing tick written), or
+/// at the first tick boundary after a stop request.
+pub fn run_loop(
+    scenario: &Scenario,
+    seed: Option<u64>,
+    port: &mut dyn ControlPort,
+    sink: &mut RowSink,
+    stop: &dyn Stop,
+) -> Result<LoopEnd, PlantError> {
+    let (mut plant, mut dist) = Plant::for_scenario(scenario, seed)?;
+    let mut end = LoopEnd::default();
+    let stopped = |signo: i32, tick: usize| Stopped {
+        signal: signal_name(signo),
+        tick,
+        signo,
+    };
+    for k in 0..scenario.ticks() {
+        if let Some(sig) = stop.requested() {
+            end.stopped = Some(stopped(sig, k));
+            break;
+        }
+        let t = k as f64 * scenario.ts;
+        let s = plant.state;
+        // A port that fails (a link that broke) ends the run like any failure: the rows so
+        // far and the summary are written, exit 1.
+        let ex = match port.exchange(k, t, &s, stop) {
+            Ok(ex) => ex,
+            Err(PlantError::Run(why)) => {
+                end.failure = Some(why);
+                break;
+            }
+            Err(e) => return Err(e),
+        };
+        let Some((tau_x, tau_z)) = ex.command else {
+            match stop.requested() {
+                Some(sig) => end.stopped = Some(stopped(sig, k)),
+                None => end.failure = Some(format!("no command for tick {k}")),
+            }
+            break;
+        };
+        let tm = ex.telemetry;
+        sink.push(Row {
+            t,
+            x: s.x,
+            y: s.y,
+            psi: s.psi,
+            u: s.u,
+            v: s.v,
+            r: s.r,
+            tau_x,
+            tau_z,
+            psi_d: tm.psi_d,
+            u_d: tm.u_d,
+            y_e: tm.y_e,
+            leg: tm.leg,
+            pc: tm.pc,
+            qp_iter_heading: tm.qp_iter_heading,
+            qp_iter_surge: tm.qp_iter_surge,
+        })?;
+        end.ticks = k + 1;
+        if let Some(why) = ex.end_after {
+            end.failure = Some(why);
+            break;
+        }
+        let f = dist.sample();
+        plant.advance(tau_x, tau_z, f, scenario.ts);
+        if let Some(why) = non_finite(&plant.state, t + scenario.ts) {
+            end.failure = Some(why);
+            break;
+        }
+    }
+    end.final_state = plant.state;
+    Ok(end)
+}

@@ -1,0 +1,197 @@
+//! `plant compare`: SMPC, MBD and the coupled MPC on one scenario (or every built-in), with
+//! the table of their metrics and the figures.
+
+use super::simulate::simulate_to;
+use super::{failed_runs, stop_flag};
+use crate::figures::{write_figures, Track, FIGURES};
+use crate::progress::progress_bar;
+use controller::ControllerKind;
+use plant_sim::metrics::Summary;
+use plant_sim::output::{claim_dir, remove_owned};
+use plant_sim::report::{comparison_csv, comparison_markdown, path_verdict};
+use plant_sim::scenario::BUILTIN;
+use plant_sim::stop::{signal_name, Stop};
+use plant_sim::{PlantError, Precision, Scenario, SimResult};
+use std::path::{Path, PathBuf};
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// A built-in scenario name or a TOML scenario file.
+    #[arg(
+        long,
+        value_name = "NAME|FILE.toml",
+        required_unless_present = "all",
+        conflicts_with = "all"
+    )]
+    scenario: Option<String>,
+    /// Every built-in scenario, one report (DIR/report.md) [default DIR: out/compare-all].
+    #[arg(long)]
+    all: bool,
+    /// Overrides the scenario's disturbance seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Output directory [default: out/compare-<scenario>].
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+}
+
+pub fn exec(args: Args) -> Result<(), PlantError> {
+    let stop = stop_flag()?;
+    if args.all {
+        let out = args.out.unwrap_or_else(|| PathBuf::from("out/compare-all"));
+        return compare_all(args.seed, &out, stop.as_atomic());
+    }
+    let sc = Scenario::load(args.scenario.as_deref().unwrap_or_default())?;
+    let out = args
+        .out
+        .unwrap_or_else(|| PathBuf::from(format!("out/compare-{}", sc.name)));
+    let cmp = compare_to(&sc, args.seed, &out, stop.as_atomic())?;
+    print!("{}", cmp.markdown);
+    println!(
+        "-> {} (table.md, table.csv, {}, smpc/, mbd/)",
+        out.display(),
+        FIGURES.map(|f| f.file).join(", ")
+    );
+    if let Some(sig) = stop.requested() {
+        return Err(PlantError::signal(
+            sig,
+            format!("{}: stopped; what ran is in {}", signal_name(sig), out.display()),
+        ));
+    }
+    failed_runs(cmp.failures)
+}
+
+/// Every built-in scenario into `out/<name>`, and `out/report.md` with every table.
+fn compare_all(seed: Option<u64>, out: &Path, stop: &dyn Stop) -> Result<(), PlantError> {
+    let _lock = claim_dir(out)?;
+    remove_owned(out, &["report.md"])?;
+    let mut report = String::from("# SMPC, MBD and the coupled MPC on every built-in scenario\n\n");
+    report += "Each scenario's directory holds `table.md`, `table.csv`, the figures, and \
+               `smpc/`, `mbd/` and `coupled/` with `trajectory.csv` and `summary.json`.\n\n";
+    let progress = progress_bar(BUILTIN.len() as u64, "scenarios");
+    let mut failures = Vec::new();
+    for name in BUILTIN {
+        progress.set_message(name);
+        let sc = Scenario::builtin(name).expect("built-in");
+        let cmp = compare_to(&sc, seed, &out.join(name), stop)?;
+        report += &cmp.markdown;
+        report += &figure_links(name);
+        report += "\n";
+        progress.suspend(|| {
+            for line in &cmp.lines {
+                println!("{line}");
+            }
+        });
+        failures.extend(cmp.failures);
+        progress.inc(1);
+        if let Some(sig) = stop.requested() {
+            progress.finish_and_clear();
+            return Err(PlantError::signal(
+                sig,
+                format!(
+                    "{} during {name}: stopped; what ran is in {}",
+                    signal_name(sig),
+                    out.display()
+                ),
+            ));
+        }
+    }
+    progress.finish_and_clear();
+    let path = out.join("report.md");
+    std::fs::write(&path, &report)
+        .map_err(|e| PlantError::run(format!("cannot write {}: {e}", path.display())))?;
+    println!("-> {} (every table, with links to the figures)", path.display());
+    failed_runs(failures)
+}
+
+/// What `compare_to` made of one scenario.
+struct Comparison {
+    markdown: String,
+    /// One line per controller: the verdict `simulate` prints.
+    lines: Vec<String>,
+    /// Runs that ended early (their files are written).
+    failures: Vec<String>,
+}
+
+/// Runs every controller (SMPC, MBD, coupled) into DIR/smpc, DIR/mbd, DIR/coupled and writes
+/// DIR/table.md, DIR/table.csv and the figures. A run that ends early is reported, not
+/// fatal: what it computed is written.
+fn compare_to(
+    sc: &Scenario,
+    seed: Option<u64>,
+    out: &Path,
+    stop: &dyn Stop,
+) -> Result<Comparison, PlantError> {
+    let _lock = claim_dir(out)?;
+    remove_owned(out, &["table.md", "table.csv"])?;
+    let mut done: Vec<(ControllerKind, Summary, SimResult)> = Vec::new();
+    for method in ControllerKind::ALL {
+        let (summary, run) = simulate_to(
+            sc,
+            method,
+            Precision::F64,
+            seed,
+            &out.join(method.name()),
+            None,
+            stop,
+        )?;
+        done.push((method, summary, run));
+        if stop.requested().is_some() {
+            // The tables of what ran; no figures of a half-done comparison.
+            break;
+        }
+    }
+    let runs: Vec<(&str, &Summary)> = done.iter().map(|(m, s, _)| (m.label(), s)).collect();
+    let (md, csv) = (comparison_markdown(&sc.name, &runs), comparison_csv(&runs));
+    for (file, text) in [("table.md", &md), ("table.csv", &csv)] {
+        let path = out.join(file);
+        std::fs::write(&path, text)
+            .map_err(|e| PlantError::run(format!("cannot write {}: {e}", path.display())))?;
+    }
+    if stop.requested().is_none() {
+        let tracks: Vec<Track> = done
+            .iter()
+            .map(|(m, _, run)| Track {
+                label: m.label(),
+                rows: &run.rows,
+                method: *m,
+                precision: Precision::F64,
+            })
+            .collect();
+        let files = write_figures(sc, &tracks, out)?;
+        log::info!("{}: {} figures in {}", sc.name, files.len(), out.display());
+    }
+    let lines = runs
+        .iter()
+        .map(|(label, s)| {
+            format!(
+                "{:<14} {:<5} {}, speed dip max {:.4} m/s, overshoot max {:.4} m/s, {} violations",
+                sc.name,
+                label,
+                path_verdict(s),
+                s.speed_dip_max,
+                s.speed_overshoot_max,
+                s.constraint_violations
+            )
+        })
+        .collect();
+    let failures = runs
+        .iter()
+        .filter_map(|(label, s)| s.failure.as_ref().map(|f| format!("{} {label}: {f}", sc.name)))
+        .collect();
+    Ok(Comparison {
+        markdown: md,
+        lines,
+        failures,
+    })
+}
+
+/// The report's line of links to one scenario's tables and figures (relative to report.md).
+fn figure_links(dir: &str) -> String {
+    let mut s = format!("\nTables: [table.md]({dir}/table.md), [table.csv]({dir}/table.csv). Figures:");
+    for (i, f) in FIGURES.iter().enumerate() {
+        let name = f.file.trim_end_matches(".png").replace('_', " ");
+        s += &format!("{} [{name}]({dir}/{})", if i == 0 { "" } else { "," }, f.file);
+    }
+    s + ".\n"
+}
