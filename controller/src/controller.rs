@@ -4,13 +4,15 @@
 //! bad input: it reports a status.
 
 use crate::coupled::CoupledMpc;
+use crate::decoupled::Decoupled;
 use crate::guidance::{Guidance, GuidanceConfig, GuidanceError, GuidanceOutput, MAX_WAYPOINTS};
 use crate::heading::HeadingMpc;
 use crate::model::{SurgeCoefficients, Vessel, VesselParams};
-use crate::mpc::{MpcStep, MpcTuning};
+use crate::mpc::MpcTuning;
 use crate::qp::{QpInfo, QpSettings, QpStatus};
 use crate::real::Real;
-use crate::surge::{added_resistance, SurgeModelForm, SurgeMpc};
+use crate::surge::{SurgeModelForm, SurgeMpc};
+use crate::variant::{Models, TickInput, Variant};
 
 /// Plausibility limit of the measured position |x|, |y|, m (10,000 km).
 ///
@@ -343,25 +345,6 @@ pub struct Controller<
     last_t: Option<T>,
 }
 
-/// The decoupled pair of the paper (SMPC and MBD share it).
-#[derive(Clone, Debug)]
-pub struct Decoupled<T, const NP: usize, const NU: usize, const NPU: usize, const NUU: usize> {
-    heading: HeadingMpc<T, NP, NU>,
-    surge: SurgeMpc<T, NPU, NUU>,
-    /// MBD's predicted added resistance over the surge horizon.
-    pc: [T; NPU],
-}
-
-/// The state of one [`ControllerKind`]: the heading and surge MPCs, or the coupled MPC.
-// Both are tens of KB, of similar size (30 KB and 42 KB in f32): boxing one would need a
-// heap the controller does not have.
-#[allow(clippy::large_enum_variant)]
-#[derive(Clone, Debug)]
-enum Variant<T, const NP: usize, const NU: usize, const NPU: usize, const NUU: usize, const NC: usize> {
-    Decoupled(Decoupled<T, NP, NU, NPU, NUU>),
-    Coupled(CoupledMpc<T, NP, NU, NPU, NUU, NC>),
-}
-
 impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usize, const NC: usize>
     Controller<T, NP, NU, NPU, NUU, NC>
 {
@@ -393,11 +376,7 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
         let guidance =
             Guidance::new(config.guidance, &config.waypoints, config.ts).map_err(ConfigError::Guidance)?;
         let variant = match config.method {
-            ControllerKind::Smpc | ControllerKind::Mbd => Variant::Decoupled(Decoupled {
-                heading: HeadingMpc::new(config.qp),
-                surge: SurgeMpc::new(config.qp),
-                pc: [T::zero(); NPU],
-            }),
+            ControllerKind::Smpc | ControllerKind::Mbd => Variant::Decoupled(Decoupled::new(config.qp)),
             ControllerKind::Coupled => {
                 if !CoupledMpc::<T, NP, NU, NPU, NUU, NC>::SIZES_OK {
                     return Err(ConfigError::Sizes);
@@ -429,17 +408,12 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
     /// Linearizes both MPCs at the operating speed u0 and factors their Hessians (the
     /// coupled MPC re-linearizes every tick instead: nothing to do).
     fn configure_models(&mut self, u0: T) -> Result<(), ConfigError> {
-        let c = &self.config;
-        if let Variant::Decoupled(d) = &mut self.variant {
-            let s = d.heading.configure(&self.vessel, u0, c.ts, c.heading);
-            if s != QpStatus::Optimal {
-                return Err(ConfigError::Qp("heading", s));
-            }
-            let s = d.surge.configure(&self.coeffs, c.surge_model, u0, c.ts, c.surge);
-            if s != QpStatus::Optimal {
-                return Err(ConfigError::Qp("surge", s));
-            }
-        }
+        let models = Models {
+            config: &self.config,
+            vessel: &self.vessel,
+            coeffs: &self.coeffs,
+        };
+        self.variant.configure(&models, u0)?;
         self.operating_speed = u0;
         Ok(())
     }
@@ -563,13 +537,7 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
             // tolerated: the disturbance estimate absorbs one irregular step.
             if !(dt > ts * T::of(0.5) && dt < ts * T::of(MAX_SAMPLE_GAP)) {
                 self.last_t = Some(m.t);
-                match &mut self.variant {
-                    Variant::Decoupled(d) => {
-                        d.heading.reset();
-                        d.surge.reset();
-                    }
-                    Variant::Coupled(c) => c.reset(),
-                }
+                self.variant.reset();
                 out.status = StepStatus::TimeJump;
                 out.command = self.safe_command();
                 self.last = out.command;
@@ -585,11 +553,7 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
 
         // Operating point: re-linearize when the commanded speed changes.
         let u_d = out.telemetry.u_d;
-        let at_operating_point = match &self.variant {
-            Variant::Decoupled(d) => u_d == d.heading.operating_speed() && u_d == d.surge.operating_speed(),
-            Variant::Coupled(_) => true,
-        };
-        if !at_operating_point && self.failed_speed != Some(u_d) {
+        if !self.variant.at_operating_point(u_d) && self.failed_speed != Some(u_d) {
             if self.configure_models(u_d).is_ok() {
                 out.telemetry.reconfigured = true;
                 self.failed_speed = None;
@@ -611,105 +575,33 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
         out.telemetry.guidance = g;
         out.telemetry.waypoints_reached = self.guidance.waypoints_reached();
 
-        let d = match &mut self.variant {
-            Variant::Decoupled(d) => d,
-            Variant::Coupled(c) => {
-                // One QP over both inputs, eqs (C5)-(C11) (both QP fields report it).
-                let t0 = clock.now_ns();
-                let x = [m.u, m.v, m.r, m.psi];
-                let c = c.step(&self.vessel, &x, g.psi_d, u_d, [self.last.tau_x, self.last.tau_z]);
-                let tm = &mut out.telemetry;
-                tm.heading_solve_ns = clock.now_ns().saturating_sub(t0);
-                (tm.heading_qp, tm.surge_qp) = (c.qp, c.qp);
-                (tm.heading_fallback, tm.surge_fallback) = (c.fallback, c.fallback);
-                (tm.heading_budget_exit, tm.surge_budget_exit) = (c.budget_exit, c.budget_exit);
-                if c.fallback && out.status == StepStatus::Ok {
-                    out.status = StepStatus::QpFallback;
-                    log::warn!(
-                        "controller: QP fallback at t = {} ({:?})",
-                        m.t.as_f64(),
-                        c.qp.status
-                    );
-                } else if c.budget_exit && out.status == StepStatus::Ok {
-                    out.status = StepStatus::BudgetExit;
-                }
-                out.command = Command {
-                    tau_x: c.tau_x,
-                    tau_z: c.tau_z,
-                };
-                self.last = out.command;
-                return out;
-            }
+        // The variant's tick: heading MPC, MBD predictor and surge MPC, or the coupled MPC.
+        let input = TickInput {
+            models: Models {
+                config: &self.config,
+                vessel: &self.vessel,
+                coeffs: &self.coeffs,
+            },
+            m,
+            g,
+            guidance: &self.guidance,
+            u_d,
+            last: self.last,
         };
-        // Heading MPC, eqs (16)-(20).
-        let t0 = clock.now_ns();
-        let preview = if self.config.guidance.preview {
-            self.guidance
-                .preview(&g, (m.u * m.u + m.v * m.v).sqrt())
-                .and_then(|(time, step)| {
-                    // The switch within the horizon (NP predicted headings): at the tick
-                    // ceil(time / Ts) from now.
-                    let ticks = (time / self.config.ts).ceil();
-                    (ticks <= T::of(NP as f64)).then(|| (ticks.as_f64() as usize, step))
-                })
-        } else {
-            None
-        };
-        let h: MpcStep<T> = match preview {
-            Some(p) => d
-                .heading
-                .step_with_preview(m.v, m.r, m.psi, g.psi_d, p, self.last.tau_z),
-            None => d.heading.step(m.v, m.r, m.psi, g.psi_d, self.last.tau_z),
-        };
-        let t1 = clock.now_ns();
-        out.telemetry.heading_qp = h.qp;
-        out.telemetry.heading_fallback = h.fallback;
-        out.telemetry.heading_budget_exit = h.budget_exit;
-        out.telemetry.heading_solve_ns = t1.saturating_sub(t0);
-
-        // MBD predictor, section 3.2 steps (1)-(3).
-        let pc: &[T] = match self.config.method {
-            ControllerKind::Mbd => {
-                added_resistance(
-                    &d.heading,
-                    &self.coeffs,
-                    m.v,
-                    m.r,
-                    m.psi,
-                    self.last.tau_z,
-                    &mut d.pc,
-                );
-                &d.pc
-            }
-            ControllerKind::Smpc | ControllerKind::Coupled => &[],
-        };
-        out.telemetry.pc = pc.first().copied().unwrap_or(T::zero());
-        let t2 = clock.now_ns();
-        out.telemetry.predictor_ns = t2.saturating_sub(t1);
-
-        // Surge MPC, eqs (24) / (28).
-        let s = d.surge.step(m.u, u_d, self.last.tau_x, pc);
-        let t3 = clock.now_ns();
-        out.telemetry.surge_qp = s.qp;
-        out.telemetry.surge_fallback = s.fallback;
-        out.telemetry.surge_budget_exit = s.budget_exit;
-        out.telemetry.surge_solve_ns = t3.saturating_sub(t2);
-
-        if (h.fallback || s.fallback) && out.status == StepStatus::Ok {
+        let tick = self.variant.tick(&input, clock, &mut out.telemetry);
+        let tm = &out.telemetry;
+        if tick.fallback && out.status == StepStatus::Ok {
             out.status = StepStatus::QpFallback;
             log::warn!(
                 "controller: QP fallback at t = {} (heading {:?}, surge {:?})",
                 m.t.as_f64(),
-                h.qp.status,
-                s.qp.status
+                tm.heading_qp.status,
+                tm.surge_qp.status
             );
-        } else if (h.budget_exit || s.budget_exit) && out.status == StepStatus::Ok {
+        } else if tick.budget_exit && out.status == StepStatus::Ok {
             out.status = StepStatus::BudgetExit;
         }
-        out.command = Command {
-            tau_x: s.tau,
-            tau_z: h.tau,
-        };
+        out.command = tick.command();
         self.last = out.command;
 
         // The next operating point, ahead of its time (after the command: the tick's
@@ -719,13 +611,8 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
     }
 
     /// The next change of the commanded speed after t, if it comes within
-    /// [`PREPARE_AHEAD_TICKS`] sample times: its model and Hessian factor are built a slice
-    /// per tick ([`FACTOR_ROWS_PER_TICK`] rows of Theta), then the heading QP's setup on that
-    /// factor in two stages (R^-1 and the scales; the rows and the x-space directions), so
-    /// the tick of the change only swaps the finished setup in and re-appends the working
-    /// set (at most the budget of members, charged to the tick's solve) instead of computing
-    /// the factor and the setup, which were most of a re-linearization tick's instructions.
-    /// Returns whether this tick did any of that work.
+    /// [`PREPARE_AHEAD_TICKS`] sample times, is prepared a slice per tick
+    /// ([`Decoupled::prepare`] says how). Returns whether this tick did any of that work.
     fn prepare_next_operating_point(&mut self, t: T) -> bool {
         let ts = self.config.ts;
         let horizon = t + ts * T::of(PREPARE_AHEAD_TICKS as f64);
@@ -741,21 +628,17 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
         let Variant::Decoupled(d) = &mut self.variant else {
             return false;
         };
-        match d.heading.prepared() {
-            Some((p, true)) if p == u => false,
-            Some((p, false)) if p == u => {
-                d.heading.advance(FACTOR_ROWS_PER_TICK);
-                true
-            }
-            _ => {
-                let c = &self.config;
-                // A model that cannot be prepared is left to the change itself, which
-                // reports it (ReconfigureFailed); it is not tried again every tick.
-                if d.heading.prepare(&self.vessel, u, c.ts, c.heading) != QpStatus::Optimal {
-                    self.failed_speed = Some(u);
-                }
-                true
-            }
+        let models = Models {
+            config: &self.config,
+            vessel: &self.vessel,
+            coeffs: &self.coeffs,
+        };
+        let (worked, failed) = d.prepare(&models, u);
+        // A model that cannot be prepared is left to the change itself, which reports it
+        // (ReconfigureFailed); it is not tried again every tick.
+        if failed {
+            self.failed_speed = Some(u);
         }
+        worked
     }
 }

@@ -74,6 +74,7 @@
 
 pub mod controller;
 pub mod coupled;
+pub mod decoupled;
 pub mod discretize;
 pub mod export;
 pub mod guidance;
@@ -84,6 +85,7 @@ pub mod qp;
 pub mod real;
 pub mod selftest;
 pub mod surge;
+mod variant;
 
 pub use controller::{
     Clock, Command, ConfigError, Controller, ControllerConfig, ControllerKind, Measurement, NoClock,

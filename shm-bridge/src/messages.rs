@@ -8,13 +8,19 @@
 
 use controller::controller::MAX_SPEED_STEPS;
 use controller::guidance::MAX_WAYPOINTS;
-use controller::{ControllerConfig, ParamSet, Real, StepOutput, StepStatus};
+use controller::{ControllerConfig, ParamSet, Real, StepOutput};
 use iceoryx2::prelude::ZeroCopySend;
 
-/// `StateMsg::status`: a state to answer.
-pub const STATE_RUN: u32 = 0;
-/// `StateMsg::status`: the run is over; the controller node exits.
-pub const STATE_END: u32 = 1;
+/// The codes of `StateMsg::status` (`STATE_RUN`, `STATE_END`: the run is over, the node
+/// exits), `CommandMsg::kind` (`COMMAND_STEP`, `COMMAND_READY`: the node has the run's
+/// configuration and listens for its states, `seq` 0 and the command fields unused;
+/// `COMMAND_REFUSED`: the node cannot build a controller from the configuration in its
+/// float type and leaves, its stderr says why), `CommandMsg::status` (`step_status_code`)
+/// and the protocol number a node's READY carries: one set for every link, defined once in
+/// [`wire`].
+pub use wire::{
+    step_status_code, COMMAND_READY, COMMAND_REFUSED, COMMAND_STEP, PROTOCOL, STATE_END, STATE_RUN,
+};
 
 /// Plant -> controller: the measured state at tick `seq`.
 #[repr(C)]
@@ -36,24 +42,6 @@ pub struct StateMsg {
     /// Zero.
     pub _reserved: u32,
 }
-
-/// `CommandMsg::status` codes (the controller's `StepStatus`; the byte link's codes too).
-pub const fn step_status_code(s: StepStatus) -> u32 {
-    wire::step_status_code(s)
-}
-
-/// `CommandMsg::kind`: the command answering state `seq`.
-pub const COMMAND_STEP: u32 = 0;
-
-/// The protocol number a node's READY carries (see [`wire::PROTOCOL`]).
-pub use wire::PROTOCOL;
-/// `CommandMsg::kind`: the node has the run's configuration and listens for its states (the
-/// handshake; `seq` is 0 and the command fields are unused).
-pub const COMMAND_READY: u32 = 1;
-
-/// `CommandMsg::kind`: the node cannot build a controller from the run's configuration (in
-/// its float type) and leaves; its stderr says why.
-pub const COMMAND_REFUSED: u32 = 2;
 
 /// Controller -> plant: the command answering state `seq`, with the telemetry the plant
 /// logs in trajectory.csv.

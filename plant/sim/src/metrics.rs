@@ -3,6 +3,7 @@
 use crate::inprocess::{SimResult, Timing};
 use crate::scenario::Scenario;
 use crate::stepping::Row;
+use controller::real::wrap_angle as wrap;
 use serde::Serialize;
 
 /// Start of the RMS windows, s.
@@ -85,15 +86,6 @@ pub struct Summary {
     pub stopped: Option<crate::stepping::Stopped>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub timing: Option<Timing>,
-}
-
-fn wrap(a: f64) -> f64 {
-    let w = (a + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
-    if w <= -std::f64::consts::PI {
-        w + 2.0 * std::f64::consts::PI
-    } else {
-        w
-    }
 }
 
 /// The root mean square, `None` without samples (a run shorter than the window is not 0).

@@ -569,11 +569,6 @@ pub(crate) fn runs_text(tracks: &[Track<'_>]) -> String {
     tracks.iter().map(|t| t.label).collect::<Vec<_>>().join(" vs ")
 }
 
-pub(crate) fn wrap(a: f64) -> f64 {
-    let two_pi = 2.0 * std::f64::consts::PI;
-    (a + std::f64::consts::PI).rem_euclid(two_pi) - std::f64::consts::PI
-}
-
 /// Splits `area` into `n` equal panels stacked vertically.
 pub(crate) fn stack<'a>(area: &Area<'a>, n: usize) -> Vec<Area<'a>> {
     area.split_evenly((n, 1))

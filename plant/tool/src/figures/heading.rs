@@ -3,6 +3,7 @@
 
 use super::draw::*;
 use super::{Record, Track};
+use controller::real::wrap_angle as wrap;
 use plant_sim::Scenario;
 
 /// Figs. 5, 6: psi against psi_d (degrees, unwrapped), the heading error, tau_z and its bounds.
