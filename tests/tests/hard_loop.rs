@@ -375,6 +375,43 @@ fn a_command_beyond_the_limits_is_a_fault_and_never_applied() {
     );
 }
 
+/// A node whose first command steps the rudder from rest beyond its rate limit (|tau_z| =
+/// 1 at once, dtau_z <= 0.5): a `bad_command` at tick 0, counted and never applied, as any
+/// later one would be (it used to be clamped to the limit silently).
+#[test]
+fn a_first_command_beyond_the_rate_limit_from_rest_is_a_bad_command() {
+    let dir = scratch("hard-first-rate");
+    let svc = service("first-rate");
+    let mut node = start_node(&svc, &["--fault-after", "0", "--fault", "rate-jump"]);
+    let sc = short_scenario(&dir, 2.0);
+    let out = dir.join("run");
+    let o = run(&[
+        "hil",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--controller",
+        "mbd",
+        "--mode",
+        "lockstep",
+        "--service",
+        &svc,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let _ = node.kill();
+    let _ = node.wait();
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    let s = summary(&out);
+    let f = &s["ipc"]["faults"][0];
+    assert_eq!(f["kind"], "bad_command", "{}", s["ipc"]);
+    assert_eq!(f["tick"], 0);
+    assert!(f["detail"].as_str().unwrap().contains("dtau_z"), "{f}");
+    assert_eq!(s["ipc"]["bad_commands"], 1);
+    let r = rows(&out);
+    assert_eq!(r.len(), 1);
+    assert_eq!((r[0][7], r[0][8]), (0.0, 0.0), "the safe command, not the step");
+}
+
 /// A SIGSTOPped node is a stall; a replacement started meanwhile is refused (the stopped one
 /// still owns the run: two nodes would both answer once it is continued), and the continued
 /// node resumes the run.

@@ -167,3 +167,88 @@ pub fn metric_cells(s: &Summary, turns: usize) -> Vec<String> {
     ]);
     row
 }
+
+/// One run of the results tables: its scenario, its controller and its summary.
+pub struct ResultRow<'a> {
+    pub scenario: &'a str,
+    pub controller: controller::ControllerKind,
+    pub summary: &'a Summary,
+}
+
+/// Bold when `flag`: a path not kept stands out in the tables.
+fn bold(v: String, flag: bool) -> String {
+    if flag {
+        format!("**{v}**")
+    } else {
+        v
+    }
+}
+
+/// The full results table of docs/results.md: a row per scenario and controller, the
+/// per-turn values of each turn (`plant compare --all` writes it as `results.md`).
+pub fn results_table(rows: &[ResultRow<'_>]) -> String {
+    let mut md = String::from(
+        "| scenario | controller | way-points | loops | speed dip per turn (m/s) | speed overshoot per turn (m/s) | speed RMS | y_e RMS (m) | y_e overshoot per turn (m) | y_e final (m) | violations | QP iter max (heading/surge) |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in rows {
+        let s = r.summary;
+        let iters = if r.controller == controller::ControllerKind::Coupled {
+            format!("{} (one QP)", s.qp_iterations_max.heading)
+        } else {
+            format!("{} / {}", s.qp_iterations_max.heading, s.qp_iterations_max.surge)
+        };
+        md += &format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.4} | {} | {} |\n",
+            r.scenario,
+            r.controller.label(),
+            bold(
+                format!("{} of {}", s.waypoints_reached, s.waypoints_total),
+                s.waypoints_reached < s.waypoints_total
+            ),
+            bold(s.loops.to_string(), s.loops > 0),
+            list4(&s.speed_dip_per_turn),
+            list4(&s.speed_overshoot_per_turn),
+            opt4(s.speed_rmse),
+            s.cross_track_rmse
+                .map_or_else(|| "n/a".into(), |v| format!("{v:.3}")),
+            s.cross_track_overshoot_after_turn
+                .iter()
+                .map(|x| format!("{x:.3}"))
+                .collect::<Vec<_>>()
+                .join(" / "),
+            s.cross_track_final,
+            s.constraint_violations,
+            iters
+        );
+    }
+    md
+}
+
+/// The headline table of the README: a row per scenario, SMPC / MBD / coupled in each cell
+/// (way-points, the largest speed dip, speed overshoot and cross-track overshoot over the
+/// turns). `rows` holds each scenario's runs in [`ControllerKind::ALL`] order.
+///
+/// [`ControllerKind::ALL`]: controller::ControllerKind::ALL
+pub fn headline_table(rows: &[ResultRow<'_>], params: impl Fn(&str) -> &'static str) -> String {
+    let mut md = String::from(
+        "| scenario | Iz | way-points | speed dip max (m/s) | speed overshoot max (m/s) | cross-track overshoot max (m) |\n\
+         |---|---|---|---|---|---|\n",
+    );
+    let n = controller::ControllerKind::ALL.len();
+    for runs in rows.chunks(n) {
+        let cells = |f: &dyn Fn(&Summary) -> String| {
+            runs.iter().map(|r| f(r.summary)).collect::<Vec<_>>().join(" / ")
+        };
+        md += &format!(
+            "| {} | {} | {} | {} | {} | {} |\n",
+            runs[0].scenario,
+            params(runs[0].scenario),
+            cells(&|s| bold(s.waypoints_reached.to_string(), !s.path_kept)),
+            cells(&|s| format!("{:.4}", s.speed_dip_max)),
+            cells(&|s| format!("{:.4}", s.speed_overshoot_max)),
+            cells(&|s| format!("{:.2}", s.cross_track_overshoot_max)),
+        );
+    }
+    md
+}

@@ -35,6 +35,9 @@ enum FaultArg {
     Stale,
     /// Command ten times the steering limit from then on (a controller gone wrong).
     BadCommand,
+    /// Command the steering limit itself from then on: within |tau_z| but, from rest, a
+    /// step beyond the rate limit.
+    RateJump,
 }
 
 #[derive(Parser)]
@@ -61,13 +64,13 @@ struct Args {
     #[arg(long, default_value_t = 1.0)]
     idle_check: f64,
     /// Fault injection for tests: after answering this many states, fail as --fault says.
-    #[arg(long)]
+    #[arg(long, hide = true)]
     fault_after: Option<u64>,
     /// The injected fault.
-    #[arg(long, value_enum, default_value = "abort")]
+    #[arg(long, value_enum, default_value = "abort", hide = true)]
     fault: FaultArg,
     /// Fault injection for tests: wait this long before answering each state, ms (0 to 60000).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, hide = true)]
     delay_ms: f64,
     /// For tests: the protocol number this node claims in its READY (an older build's).
     #[arg(long, hide = true)]
@@ -248,6 +251,10 @@ fn serve<T: Real, L: NodeLink>(link: &mut L, args: &Args, stop: &StopFlag) -> Re
         if injecting && args.fault == FaultArg::BadCommand {
             cmd.tau_z = 10.0 * cfg.heading[2];
         }
+        if injecting && args.fault == FaultArg::RateJump {
+            // Within |tau_z| <= tau_max, but from rest a step of tau_max > dtau_max.
+            cmd.tau_z = cfg.heading[2];
+        }
         if injecting && args.fault == FaultArg::Stale {
             if let Some(p) = previous {
                 link.send_command(&CommandMsg {
@@ -273,7 +280,7 @@ fn serve<T: Real, L: NodeLink>(link: &mut L, args: &Args, stop: &StopFlag) -> Re
                         return Err(Stop::Signal(s));
                     }
                 },
-                FaultArg::Duplicate | FaultArg::Stale | FaultArg::BadCommand => {}
+                FaultArg::Duplicate | FaultArg::Stale | FaultArg::BadCommand | FaultArg::RateJump => {}
             }
         }
     }

@@ -8,7 +8,9 @@ use crate::progress::progress_bar;
 use controller::ControllerKind;
 use plant_sim::metrics::Summary;
 use plant_sim::output::{claim_dir, remove_owned};
-use plant_sim::report::{comparison_csv, comparison_markdown, path_verdict};
+use plant_sim::report::{
+    comparison_csv, comparison_markdown, headline_table, path_verdict, results_table, ResultRow,
+};
 use plant_sim::scenario::BUILTIN;
 use plant_sim::stop::{signal_name, Stop};
 use plant_sim::{PlantError, Precision, Scenario, SimResult};
@@ -64,12 +66,13 @@ pub fn exec(args: Args) -> Result<(), PlantError> {
 /// Every built-in scenario into `out/<name>`, and `out/report.md` with every table.
 fn compare_all(seed: Option<u64>, out: &Path, stop: &dyn Stop) -> Result<(), PlantError> {
     let _lock = claim_dir(out)?;
-    remove_owned(out, &["report.md"])?;
+    remove_owned(out, &["report.md", "results.md", "headline.md"])?;
     let mut report = String::from("# SMPC, MBD and the coupled MPC on every built-in scenario\n\n");
     report += "Each scenario's directory holds `table.md`, `table.csv`, the figures, and \
                `smpc/`, `mbd/` and `coupled/` with `trajectory.csv` and `summary.json`.\n\n";
     let progress = progress_bar(BUILTIN.len() as u64, "scenarios");
     let mut failures = Vec::new();
+    let mut summaries: Vec<(&str, ControllerKind, Summary)> = Vec::new();
     for name in BUILTIN {
         progress.set_message(name);
         let sc = Scenario::builtin(name).expect("built-in");
@@ -83,6 +86,7 @@ fn compare_all(seed: Option<u64>, out: &Path, stop: &dyn Stop) -> Result<(), Pla
             }
         });
         failures.extend(cmp.failures);
+        summaries.extend(cmp.summaries.into_iter().map(|(m, s)| (name, m, s)));
         progress.inc(1);
         if let Some(sig) = stop.requested() {
             progress.finish_and_clear();
@@ -97,10 +101,28 @@ fn compare_all(seed: Option<u64>, out: &Path, stop: &dyn Stop) -> Result<(), Pla
         }
     }
     progress.finish_and_clear();
-    let path = out.join("report.md");
-    std::fs::write(&path, &report)
-        .map_err(|e| PlantError::run(format!("cannot write {}: {e}", path.display())))?;
-    println!("-> {} (every table, with links to the figures)", path.display());
+    let rows: Vec<ResultRow> = summaries
+        .iter()
+        .map(|(scenario, controller, summary)| ResultRow {
+            scenario,
+            controller: *controller,
+            summary,
+        })
+        .collect();
+    let params = |name: &str| Scenario::builtin(name).map_or("", |s| s.params.name());
+    for (file, text) in [
+        ("report.md", report),
+        ("results.md", results_table(&rows)),
+        ("headline.md", headline_table(&rows, params)),
+    ] {
+        let path = out.join(file);
+        std::fs::write(&path, text)
+            .map_err(|e| PlantError::run(format!("cannot write {}: {e}", path.display())))?;
+    }
+    println!(
+        "-> {} (every table, with links to the figures; results.md and headline.md: the tables of docs/results.md and the README)",
+        out.join("report.md").display()
+    );
     failed_runs(failures)
 }
 
@@ -111,6 +133,8 @@ struct Comparison {
     lines: Vec<String>,
     /// Runs that ended early (their files are written).
     failures: Vec<String>,
+    /// Every controller's summary, in [`ControllerKind::ALL`] order.
+    summaries: Vec<(ControllerKind, Summary)>,
 }
 
 /// Runs every controller (SMPC, MBD, coupled) into DIR/smpc, DIR/mbd, DIR/coupled and writes
@@ -183,6 +207,7 @@ fn compare_to(
         markdown: md,
         lines,
         failures,
+        summaries: done.into_iter().map(|(m, s, _)| (m, s)).collect(),
     })
 }
 

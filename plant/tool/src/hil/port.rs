@@ -323,10 +323,17 @@ impl<L: PlantLink> ControlPort for HilPort<'_, L> {
         let mut end_after = None;
         match reply {
             Some(c) => {
-                let prev = self
-                    .last
-                    .filter(|l| l.seq + 1 == c.seq && !self.monitor.in_fault())
-                    .map(|l| (l.tau_x, l.tau_z));
+                // The rate limits count from the node's previous command when it was for the
+                // previous tick; from the actuators' rest (the plant applies 0 until the
+                // first command) when the node has not commanded yet: a first command beyond
+                // the rate from 0 is refused like any other, not clamped uncounted. After a
+                // gap or a fault there is no such reference: the plant rejoins the node's
+                // command at the rate limits instead (`Limits::toward`).
+                let prev = match self.last {
+                    _ if self.monitor.in_fault() => None,
+                    Some(l) => (l.seq + 1 == c.seq).then_some((l.tau_x, l.tau_z)),
+                    None => Some(self.previous),
+                };
                 let precision = if c.precision_bits == 32 { "f32" } else { "f64" };
                 match self.limits.check((c.tau_x, c.tau_z), prev, precision) {
                     Some(why) => {
@@ -528,8 +535,24 @@ mod tests {
         let mut sink = RowSink::new(None, true).unwrap();
         let end = run_loop(&sc, None, &mut port, &mut sink, &stop).unwrap();
         assert_eq!(end.ticks, 40);
-        assert_eq!(port.deadline_misses, 20, "the 20 odd ticks, sent late");
-        assert_eq!(port.stale, 20, "their late commands are dropped");
-        assert_eq!(port.answered, 20, "the even ticks' commands were on time");
+        // Every odd tick is a miss. An even tick can be one only if the plant itself began it
+        // more than 45 ms late (its answer is stamped 5 ms after the state), which the pacer
+        // counts as an overrun (late by more than half the period): a loaded machine made
+        // 21 of 40 once. So the misses beyond the 20 are bounded by the plant's overruns.
+        let extra = port
+            .deadline_misses
+            .checked_sub(20)
+            .expect("every odd tick is a miss");
+        assert!(
+            extra <= port.pacer.overruns,
+            "{extra} even ticks missed, {} overruns",
+            port.pacer.overruns
+        );
+        assert_eq!(port.stale, port.deadline_misses, "the late commands are dropped");
+        assert_eq!(
+            port.answered,
+            40 - port.deadline_misses,
+            "the other commands were on time"
+        );
     }
 }
