@@ -1,9 +1,12 @@
 //! Helpers shared by the integration tests: the path of the `plant` binary (built on first
-//! use, in the profile the tests run in) and scratch directories.
+//! use, in the profile the tests run in), scratch directories, and every built-in scenario's
+//! runs computed once per test process ([`builtins`]).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
+
+pub mod builtins;
 
 /// The workspace's target directory (…/target), found from the running test binary
 /// (…/target/<profile>/deps/<test>).

@@ -1,5 +1,5 @@
-//! The closed loop on the paper's scenarios: every way-point reached, zero constraint
-//! violations, the cross-track error at the end of each leg below 0.1 m.
+//! The closed loop beyond the built-ins' own runs (those are in builtins.rs): MBD's
+//! added-resistance prediction in the turns, and the heading preview of the next leg.
 
 use controller::ControllerKind;
 use plant_sim::metrics::{summarize, Summary};
@@ -32,74 +32,6 @@ fn run_scenario(sc: &Scenario, method: ControllerKind) -> Summary {
         s.qp_iterations_max
     );
     s
-}
-
-fn assert_follows_path(s: &Summary, waypoints_after_start: usize) {
-    assert_eq!(
-        s.waypoints_reached, waypoints_after_start,
-        "{} {}: every way-point reached",
-        s.scenario, s.controller
-    );
-    assert_eq!(
-        s.constraint_violations, 0,
-        "{} {}: constraint violations",
-        s.scenario, s.controller
-    );
-    assert_eq!(
-        s.turn_times.len(),
-        waypoints_after_start - 1,
-        "one switch per inner way-point"
-    );
-    for (leg, ye) in s.cross_track_end_of_leg.iter().enumerate() {
-        assert!(
-            *ye < 0.1,
-            "{} {}: |y_e| = {ye} m at the end of leg {leg}",
-            s.scenario,
-            s.controller
-        );
-    }
-    assert_eq!(
-        s.qp_fallbacks, 0,
-        "{} {}: every QP optimal",
-        s.scenario, s.controller
-    );
-}
-
-#[test]
-fn paper_smpc_follows_the_path() {
-    assert_follows_path(&run("paper", ControllerKind::Smpc), 4);
-}
-
-#[test]
-fn paper_mbd_follows_the_path() {
-    assert_follows_path(&run("paper", ControllerKind::Mbd), 4);
-}
-
-#[test]
-fn sharp_mbd_follows_the_path() {
-    assert_follows_path(&run("sharp", ControllerKind::Mbd), 4);
-}
-
-#[test]
-fn disturbed_runs_follow_the_path() {
-    for name in ["paper-dist1", "paper-dist2"] {
-        for m in [ControllerKind::Smpc, ControllerKind::Mbd] {
-            assert_follows_path(&run(name, m), 4);
-        }
-    }
-}
-
-/// The coupled MPC (the baseline, docs/model.md eqs (C1)-(C11)) on every built-in scenario:
-/// every way-point reached, no limit violated, no loop, every QP optimal, each leg ended on
-/// the line.
-#[test]
-fn coupled_follows_every_builtin_path() {
-    for name in plant_sim::scenario::BUILTIN {
-        let sc = Scenario::builtin(name).expect("built-in scenario");
-        let s = run(name, ControllerKind::Coupled);
-        assert_follows_path(&s, sc.waypoints.len() - 1);
-        assert_eq!(s.loops, 0, "{name} coupled: loops");
-    }
 }
 
 /// MBD feeds the predicted added resistance forward: it must differ from SMPC and its pc

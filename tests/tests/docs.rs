@@ -1,15 +1,12 @@
 //! What the documentation states about the code is the code's: the README's synopsis is
 //! every subcommand's `--help`, docs/formats.md's protocol number, message sizes, offsets
-//! and codes are those of `shm-bridge` and `wire`, and the results tables of the README and
-//! docs/results.md are what `plant compare --all` computes today (docs/regenerate.sh writes
-//! them). A change of the code that leaves a document behind fails here, naming both.
+//! and codes are those of `shm-bridge` and `wire` (the results tables of the README and
+//! docs/results.md are checked with the runs they come from, in builtins.rs). A change of
+//! the code that leaves a document behind fails here, naming both.
 
 use controller::{BetaMode, ControllerKind, ParamSet, StepStatus, SurgeModelForm};
 use core::mem::{align_of, offset_of, size_of};
-use plant_sim::metrics::summarize;
-use plant_sim::report::{headline_table, results_table, ResultRow};
-use plant_sim::scenario::BUILTIN;
-use plant_sim::{simulate, Precision, Scenario, SimOptions};
+use plant_sim::Scenario;
 use shm_bridge::{CommandMsg, ConfigMsg, StateMsg};
 use std::collections::BTreeSet;
 use std::path::Path;
@@ -318,73 +315,4 @@ fn formats_md_gives_the_code_s_protocol_number_and_codes() {
             surge.name()
         );
     }
-}
-
-/// The table between `<!-- BEGIN name` and `<!-- END name -->` of a document.
-fn marked(text: &str, name: &str) -> String {
-    let b = text
-        .find(&format!("<!-- BEGIN {name}"))
-        .unwrap_or_else(|| panic!("BEGIN {name}"));
-    let after = &text[b..];
-    let body = &after[after.find('\n').unwrap() + 1..];
-    body[..body
-        .find(&format!("<!-- END {name}"))
-        .unwrap_or_else(|| panic!("END {name}"))]
-        .to_string()
-}
-
-/// The README's headline table and docs/results.md's table are today's `compare --all`.
-#[test]
-fn the_results_tables_are_what_compare_all_computes_today() {
-    // Every run of compare --all, in process (the same runs: f64, the scenario's seed).
-    let mut runs = Vec::new();
-    for name in BUILTIN {
-        let sc = Scenario::builtin(name).unwrap();
-        for method in ControllerKind::ALL {
-            runs.push((name, method, sc.clone()));
-        }
-    }
-    let summaries: Vec<_> = std::thread::scope(|s| {
-        let handles: Vec<_> = runs
-            .iter()
-            .map(|(name, method, sc)| {
-                s.spawn(move || {
-                    let r = simulate(
-                        sc,
-                        SimOptions {
-                            method: *method,
-                            ..SimOptions::default()
-                        },
-                    )
-                    .unwrap();
-                    (
-                        *name,
-                        *method,
-                        summarize(sc, method.name(), Precision::F64.name(), &r, false),
-                    )
-                })
-            })
-            .collect();
-        handles.into_iter().map(|h| h.join().unwrap()).collect()
-    });
-    let rows: Vec<ResultRow> = summaries
-        .iter()
-        .map(|(scenario, controller, summary)| ResultRow {
-            scenario,
-            controller: *controller,
-            summary,
-        })
-        .collect();
-    let params = |name: &str| Scenario::builtin(name).map_or("", |s| s.params.name());
-    let stale = "is not what the code computes: run docs/regenerate.sh (or docs/regenerate.sh --no-sweep)";
-    assert_eq!(
-        marked(&doc("README.md"), "headline"),
-        headline_table(&rows, params),
-        "the README's headline table {stale}"
-    );
-    assert_eq!(
-        marked(&doc("docs/results.md"), "results"),
-        results_table(&rows),
-        "docs/results.md's results table {stale}"
-    );
 }

@@ -284,7 +284,16 @@ fn simulate_plot_draws_the_figures_of_one_run() {
 fn compare_all_report_links_every_figure_and_is_quiet_off_a_terminal() {
     let dir = scratch("figures-compare-all");
     let out = dir.join("all");
-    let o = plant(&["compare", "--all", "--out", out.to_str().unwrap()]);
+    // 30 s of each scenario (every built-in's first turn is at 14 to 15 s): the report and
+    // its links are the same whatever the duration.
+    let o = plant(&[
+        "compare",
+        "--all",
+        "--duration",
+        "30",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     ok(&o);
     assert!(
         o.stderr.is_empty(),

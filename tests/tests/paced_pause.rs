@@ -4,7 +4,7 @@
 //! processes on a 2-core machine, it counted 375 misses for a 100-tick pause once).
 
 use std::time::Duration;
-use tests::hil::{hil, signal, summary, text};
+use tests::hil::{hil, short_scenario, signal, summary, text};
 use tests::scratch;
 
 /// A paused plant (SIGSTOP for 1 s of a paced 100 Hz run) misses the ticks of its pause: the
@@ -13,11 +13,20 @@ use tests::scratch;
 fn a_paused_paced_plant_counts_its_pause_as_deadline_misses() {
     let dir = scratch("hard-paced-pause");
     let out = dir.join("run");
-    let plant = hil(&["--scenario", "paper", "--controller", "mbd", "--mode", "paced"])
-        .args(["--rate-scale", "10", "--spawn-controller", "--out"])
-        .arg(&out)
-        .spawn()
-        .unwrap();
+    // 40 s of the paper scenario at 10x: 4 s of wall time around the 1 s pause.
+    let sc = short_scenario(&dir, 40.0);
+    let plant = hil(&[
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--controller",
+        "mbd",
+        "--mode",
+        "paced",
+    ])
+    .args(["--rate-scale", "10", "--spawn-controller", "--out"])
+    .arg(&out)
+    .spawn()
+    .unwrap();
     std::thread::sleep(Duration::from_millis(1500));
     signal(&plant, "STOP");
     std::thread::sleep(Duration::from_secs(1));

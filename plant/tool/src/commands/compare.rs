@@ -32,22 +32,30 @@ pub struct Args {
     /// Overrides the scenario's disturbance seed.
     #[arg(long)]
     seed: Option<u64>,
+    /// Runs each scenario for this long instead of its own duration, s (a quick look: the
+    /// tables are then not the paper's experiment).
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
     /// Output directory [default: out/compare-<scenario>].
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
 }
 
 pub fn exec(args: Args) -> Result<(), PlantError> {
+    let runs = Runs {
+        seed: args.seed,
+        duration: args.duration.map(checked_duration).transpose()?,
+    };
     let stop = stop_flag()?;
     if args.all {
         let out = args.out.unwrap_or_else(|| PathBuf::from("out/compare-all"));
-        return compare_all(args.seed, &out, stop.as_atomic());
+        return compare_all(&runs, &out, stop.as_atomic());
     }
-    let sc = Scenario::load(args.scenario.as_deref().unwrap_or_default())?;
+    let sc = runs.scenario(Scenario::load(args.scenario.as_deref().unwrap_or_default())?);
     let out = args
         .out
         .unwrap_or_else(|| PathBuf::from(format!("out/compare-{}", sc.name)));
-    let cmp = compare_to(&sc, args.seed, &out, stop.as_atomic())?;
+    let cmp = compare_to(&sc, runs.seed, &out, stop.as_atomic())?;
     print!("{}", cmp.markdown);
     println!(
         "-> {} (table.md, table.csv, {}, smpc/, mbd/)",
@@ -63,44 +71,73 @@ pub fn exec(args: Args) -> Result<(), PlantError> {
     failed_runs(cmp.failures)
 }
 
-/// Every built-in scenario into `out/<name>`, and `out/report.md` with every table.
-fn compare_all(seed: Option<u64>, out: &Path, stop: &dyn Stop) -> Result<(), PlantError> {
+/// What every run of a comparison shares: the seed and the duration, if overridden.
+struct Runs {
+    seed: Option<u64>,
+    duration: Option<f64>,
+}
+
+impl Runs {
+    /// The scenario with the overridden duration.
+    fn scenario(&self, mut sc: Scenario) -> Scenario {
+        if let Some(d) = self.duration {
+            sc.duration = d;
+        }
+        sc
+    }
+}
+
+/// `--duration`: positive, finite, and at most the longest scenario (10^7 ticks at the
+/// built-ins' Ts, checked again with the scenario's own Ts when it loads).
+fn checked_duration(d: f64) -> Result<f64, PlantError> {
+    if d.is_finite() && d > 0.0 && d <= 1e6 {
+        Ok(d)
+    } else {
+        Err(PlantError::usage(format!(
+            "--duration must be in (0, 1e6] s, got {d:?}"
+        )))
+    }
+}
+
+/// Every built-in scenario into `out/<name>`, and `out/report.md` with every table. The
+/// scenarios run side by side on the cores (rayon), their tables in the built-ins' order.
+fn compare_all(runs: &Runs, out: &Path, stop: &dyn Stop) -> Result<(), PlantError> {
+    use rayon::prelude::*;
     let _lock = claim_dir(out)?;
     remove_owned(out, &["report.md", "results.md", "headline.md"])?;
     let mut report = String::from("# SMPC, MBD and the coupled MPC on every built-in scenario\n\n");
     report += "Each scenario's directory holds `table.md`, `table.csv`, the figures, and \
                `smpc/`, `mbd/` and `coupled/` with `trajectory.csv` and `summary.json`.\n\n";
     let progress = progress_bar(BUILTIN.len() as u64, "scenarios");
+    let done: Vec<Result<Comparison, PlantError>> = BUILTIN
+        .par_iter()
+        .map(|name| {
+            let sc = runs.scenario(Scenario::builtin(name).expect("built-in"));
+            let cmp = compare_to(&sc, runs.seed, &out.join(name), stop);
+            progress.inc(1);
+            cmp
+        })
+        .collect();
+    progress.finish_and_clear();
     let mut failures = Vec::new();
     let mut summaries: Vec<(&str, ControllerKind, Summary)> = Vec::new();
-    for name in BUILTIN {
-        progress.set_message(name);
-        let sc = Scenario::builtin(name).expect("built-in");
-        let cmp = compare_to(&sc, seed, &out.join(name), stop)?;
+    for (name, cmp) in BUILTIN.iter().zip(done) {
+        let cmp = cmp?;
         report += &cmp.markdown;
         report += &figure_links(name);
         report += "\n";
-        progress.suspend(|| {
-            for line in &cmp.lines {
-                println!("{line}");
-            }
-        });
-        failures.extend(cmp.failures);
-        summaries.extend(cmp.summaries.into_iter().map(|(m, s)| (name, m, s)));
-        progress.inc(1);
-        if let Some(sig) = stop.requested() {
-            progress.finish_and_clear();
-            return Err(PlantError::signal(
-                sig,
-                format!(
-                    "{} during {name}: stopped; what ran is in {}",
-                    signal_name(sig),
-                    out.display()
-                ),
-            ));
+        for line in &cmp.lines {
+            println!("{line}");
         }
+        failures.extend(cmp.failures);
+        summaries.extend(cmp.summaries.into_iter().map(|(m, s)| (*name, m, s)));
     }
-    progress.finish_and_clear();
+    if let Some(sig) = stop.requested() {
+        return Err(PlantError::signal(
+            sig,
+            format!("{}: stopped; what ran is in {}", signal_name(sig), out.display()),
+        ));
+    }
     let rows: Vec<ResultRow> = summaries
         .iter()
         .map(|(scenario, controller, summary)| ResultRow {
