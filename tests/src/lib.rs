@@ -50,6 +50,39 @@ pub fn bin(package: &str, name: &'static str) -> &'static Path {
     path
 }
 
+/// The node firmware's ELF (built once per test process with `cd controller/firmware &&
+/// cargo build --release`), or `None` with a `skipped:` line where the Cortex-M target or
+/// qemu-system-arm is missing (under `CI=true` a panic: CI installs both).
+pub fn node_firmware(check: &str) -> Option<PathBuf> {
+    let missing = all_missing([
+        target_missing("thumbv7em-none-eabihf"),
+        tool_missing("qemu-system-arm", "apt-get install qemu-system-arm"),
+    ]);
+    if !can_run(check, missing) {
+        return None;
+    }
+    static BUILT: OnceLock<PathBuf> = OnceLock::new();
+    let elf = BUILT.get_or_init(|| {
+        let fw = Path::new(env!("CARGO_MANIFEST_DIR")).join("../controller/firmware");
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let out = Command::new(&cargo)
+            .args(["build", "--release", "--quiet"])
+            .current_dir(&fw)
+            .env_remove("CARGO_TARGET_DIR")
+            .output()
+            .expect("cargo build the firmware");
+        assert!(
+            out.status.success(),
+            "cd controller/firmware && cargo build --release: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let elf = fw.join("target/thumbv7em-none-eabihf/release/node");
+        assert!(elf.is_file(), "{} after the build", elf.display());
+        elf
+    });
+    Some(elf.clone())
+}
+
 /// A fresh scratch directory under the target directory, named for the test.
 pub fn scratch(name: &str) -> PathBuf {
     let d = target_profile_dir().join("test-scratch").join(name);

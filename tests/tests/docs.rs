@@ -97,15 +97,19 @@ fn the_readme_synopsis_is_every_subcommand_s_help() {
     let node = node_bin();
     let syn = synopsis();
     let names: Vec<&str> = syn.iter().map(|(n, _)| n.as_str()).collect();
-    for sub in [
-        "scenarios",
-        "simulate",
-        "compare",
-        "hil",
-        "sweep",
-        "sweep-merge",
-        "replay",
-    ] {
+    // Every subcommand `plant --help` lists (a new one cannot be left out of the README).
+    let top = std::process::Command::new(plant).arg("--help").output().unwrap();
+    let top = String::from_utf8_lossy(&top.stdout).to_string();
+    let subs: Vec<String> = top
+        .lines()
+        .skip_while(|l| !l.starts_with("Commands:"))
+        .skip(1)
+        .take_while(|l| l.starts_with("  "))
+        .filter_map(|l| l.split_whitespace().next().map(str::to_string))
+        .filter(|s| s != "help")
+        .collect();
+    assert!(subs.len() >= 8, "plant --help lists {subs:?}");
+    for sub in &subs {
         assert!(
             names.contains(&format!("plant {sub}").as_str()),
             "README's synopsis lacks plant {sub}"

@@ -9,7 +9,6 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
-use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 use tests::hil::{builtin_toml, summary, text};
 use tests::{plant_bin, scratch};
@@ -17,36 +16,9 @@ use tests::{plant_bin, scratch};
 /// The node firmware's ELF, built once per test process; `None` (after one `skipped:` line)
 /// when the target or QEMU is missing.
 fn node_elf(check: &str) -> Option<PathBuf> {
-    let missing = tests::all_missing([
-        tests::target_missing("thumbv7em-none-eabihf"),
-        tests::tool_missing("qemu-system-arm", "apt-get install qemu-system-arm"),
-    ]);
-    if !tests::can_run(check, missing) {
-        return None;
-    }
-    static BUILT: OnceLock<PathBuf> = OnceLock::new();
-    let elf = BUILT.get_or_init(|| {
-        let fw = Path::new(env!("CARGO_MANIFEST_DIR")).join("../controller/firmware");
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let out = Command::new(&cargo)
-            .args(["build", "--release", "--quiet"])
-            .current_dir(&fw)
-            .env_remove("CARGO_TARGET_DIR")
-            .output()
-            .expect("cargo build the firmware");
-        assert!(
-            out.status.success(),
-            "cd controller/firmware && cargo build --release: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let elf = fw.join("target/thumbv7em-none-eabihf/release/node");
-        assert!(elf.is_file(), "{} after the build", elf.display());
-        elf
-    });
-    Some(elf.clone())
+    tests::node_firmware(check)
 }
 
-/// A built-in scenario cut to `duration` seconds, as a file in `dir`.
 fn scenario(dir: &Path, name: &str, duration: f64) -> PathBuf {
     let f = dir.join(format!("{name}-{duration}.toml"));
     let toml = builtin_toml(name);

@@ -126,8 +126,20 @@ fn cross_track_overshoot_is_the_excursion_past_the_new_leg_not_the_jump_at_the_s
         .collect();
     samples.extend(path.iter().map(|&y| (1, 0.0, y)));
     let far = path.iter().copied().fold(0.0f64, |m, y| m.max(-y));
+    // The metrics are the plant's, from the true position: put each sample where its y_e is
+    // (north along leg 0 short of its switch at x = 11, then east along leg 1 where
+    // y_e = 15 - x).
+    let mut rows = rows(&samples);
+    for (k, r) in rows.iter_mut().enumerate() {
+        if r.leg == 0 {
+            r.x = 0.5 * k as f64;
+        } else {
+            r.x = 15.0 - r.y_e;
+            r.y = 1.0 + 0.5 * (k - 20) as f64;
+        }
+    }
     let result = plant_sim::SimResult {
-        rows: rows(&samples),
+        rows,
         final_state: Default::default(),
         waypoints_reached: 1,
         qp_fallbacks: 0,
@@ -137,6 +149,7 @@ fn cross_track_overshoot_is_the_excursion_past_the_new_leg_not_the_jump_at_the_s
         timing: Default::default(),
         failure: None,
         stopped: None,
+        faults_applied: Vec::new(),
     };
     let mut sc = plant_sim::Scenario::builtin("paper").unwrap();
     sc.waypoints = RIGHT_ANGLE.to_vec();

@@ -33,6 +33,7 @@ pub struct Timing {
 pub struct SimResult {
     pub rows: Vec<Row>,
     pub final_state: VesselState<f64>,
+    /// Way-points after the start reached, by the plant's own path (not the controller's).
     pub waypoints_reached: usize,
     pub qp_fallbacks: usize,
     /// Ticks on which a QP used up its budget (`StepStatus::BudgetExit`).
@@ -44,6 +45,8 @@ pub struct SimResult {
     pub failure: Option<String>,
     /// The stop request that ended it, if one did.
     pub stopped: Option<Stopped>,
+    /// The scenario's faults as applied (empty without a schedule).
+    pub faults_applied: Vec<crate::faults::Applied>,
 }
 
 /// Options of one run.
@@ -97,6 +100,12 @@ pub fn simulate(scenario: &Scenario, opts: SimOptions<'_>) -> Result<SimResult, 
 /// the wall-clock timing of its stages and the QP export.
 struct InProcess<'a, T: Real> {
     ctl: Box<PaperController<T>>,
+    /// What a `kill` fault's fresh controller is built from.
+    scenario: Scenario,
+    method: ControllerKind,
+    /// The ticks whose measurement the controller refused.
+    invalid_ticks: Vec<usize>,
+    restarts: usize,
     clock: WallClock,
     timing: Timing,
     tick_ns_sum: f64,
@@ -129,7 +138,10 @@ impl<T: Real> ControlPort for InProcess<'_, T> {
         match out.status {
             StepStatus::QpFallback => self.fallbacks += 1,
             StepStatus::BudgetExit => self.budget_exits += 1,
-            StepStatus::InvalidMeasurement => self.invalid += 1,
+            StepStatus::InvalidMeasurement => {
+                self.invalid += 1;
+                self.invalid_ticks.push(k);
+            }
             _ => {}
         }
         if tm.heading_qp.status != QpStatus::Optimal || tm.surge_qp.status != QpStatus::Optimal {
@@ -152,6 +164,16 @@ impl<T: Real> ControlPort for InProcess<'_, T> {
             end_after: None,
         })
     }
+
+    /// A `kill` fault: a fresh controller of the same scenario in place of the running one.
+    fn restart(&mut self, _k: usize, _t: f64) -> Result<(), PlantError> {
+        self.ctl = self
+            .scenario
+            .build_controller::<T>(self.method)
+            .map_err(|e| PlantError::usage(format!("scenario {}: {e}", self.scenario.name)))?;
+        self.restarts += 1;
+        Ok(())
+    }
 }
 
 fn run<T: Real>(scenario: &Scenario, opts: SimOptions<'_>) -> Result<SimResult, PlantError> {
@@ -162,6 +184,10 @@ fn run<T: Real>(scenario: &Scenario, opts: SimOptions<'_>) -> Result<SimResult, 
         .map_err(|e| PlantError::usage(format!("scenario {}: {e}", scenario.name)))?;
     let mut port = InProcess {
         ctl,
+        scenario: scenario.clone(),
+        method: opts.method,
+        invalid_ticks: Vec::new(),
+        restarts: 0,
         clock: WallClock(Instant::now()),
         timing: Timing::default(),
         tick_ns_sum: 0.0,
@@ -171,17 +197,23 @@ fn run<T: Real>(scenario: &Scenario, opts: SimOptions<'_>) -> Result<SimResult, 
         invalid: 0,
         dump_qp: opts.dump_qp,
     };
-    let mut sink = RowSink::new(opts.trajectory, opts.keep_rows)?;
+    let mut sink = RowSink::new(opts.trajectory, opts.keep_rows, !scenario.fault.is_empty())?;
     let run_start = Instant::now();
     let end = run_loop(scenario, opts.seed, &mut port, &mut sink, opts.stop)?;
     let rows = sink.finish()?;
-    // A simulation's sensor is perfect: a measurement the controller refuses means the state
-    // left what it can control, and the run is not the closed loop it claims to be.
-    let failure = end.failure.or_else(|| {
-        (port.invalid > 0).then(|| {
+    // A simulation's sensor is perfect (but where a sensor fault acts): a measurement the
+    // controller refuses means the state left what it can control, and the run is not the
+    // closed loop it claims to be.
+    let unfaulted = port
+        .invalid_ticks
+        .iter()
+        .filter(|k| end.sensor_faulted_ticks.binary_search(k).is_err())
+        .count();
+    let failure = end.failure.clone().or_else(|| {
+        (unfaulted > 0).then(|| {
             format!(
-                "the controller refused {} of {} measurements (beyond its plausibility limits) and returned its safe command",
-                port.invalid, end.ticks
+                "the controller refused {unfaulted} of {} measurements without a sensor fault (beyond its plausibility limits) and returned its safe command",
+                end.ticks
             )
         })
     });
@@ -195,7 +227,7 @@ fn run<T: Real>(scenario: &Scenario, opts: SimOptions<'_>) -> Result<SimResult, 
     Ok(SimResult {
         rows,
         final_state: end.final_state,
-        waypoints_reached: port.ctl.guidance().waypoints_reached(),
+        waypoints_reached: end.waypoints_reached,
         qp_fallbacks: port.fallbacks,
         budget_exits: port.budget_exits,
         qp_not_optimal: port.not_optimal,
@@ -203,5 +235,6 @@ fn run<T: Real>(scenario: &Scenario, opts: SimOptions<'_>) -> Result<SimResult, 
         timing,
         failure,
         stopped: end.stopped,
+        faults_applied: end.faults_applied,
     })
 }

@@ -1,5 +1,5 @@
 //! The CyberShip II simulator as a library: the vessel and its disturbances ([`vessel`]),
-//! scenarios ([`scenario`]), the one stepping loop of a run behind a [`ControlPort`]
+//! scenarios ([`scenario`]), the path as the plant owns it ([`path`]), the one stepping loop of a run behind a [`ControlPort`]
 //! ([`stepping`]) and its in-process port ([`inprocess`]), metrics ([`metrics`]) and their
 //! tables ([`report`]), open-loop replay ([`replay`]), the QP export ([`qp_export`]), the
 //! files of a run ([`output`]) and the sweep's generated cases ([`sweep`]).
@@ -9,10 +9,13 @@
 //! figures and the sweep's runner on it. Errors are a [`PlantError`] the caller matches on.
 
 pub mod error;
+pub mod expect;
+pub mod faults;
 pub mod inprocess;
 pub mod metrics;
 pub mod names;
 pub mod output;
+pub mod path;
 pub mod precision;
 pub mod qp_export;
 pub mod replay;

@@ -1,6 +1,12 @@
 //! The metrics of summary.json; docs/metrics.md defines each one.
+//!
+//! Every path metric is the plant's own: computed from the true state of each row and the
+//! path the scenario defines ([`plant_view`]), never from what the controller reported (its
+//! `leg`, `y_e` and `u_d` columns). Only `heading_rmse` (against the controller's LOS
+//! reference psi_d) and `qp_iterations_max` describe the controller's inside, and say so.
 
 use crate::inprocess::{SimResult, Timing};
+use crate::path::PathTracker;
 use crate::scenario::Scenario;
 use crate::stepping::Row;
 use controller::real::wrap_angle as wrap;
@@ -86,6 +92,28 @@ pub struct Summary {
     pub stopped: Option<crate::stepping::Stopped>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub timing: Option<Timing>,
+    /// The scenario's faults as applied, each with its first and last tick (a run with a
+    /// fault schedule only).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub faults_applied: Vec<crate::faults::Applied>,
+}
+
+/// The rows as the plant sees them: each row's `leg` and `y_e` from the plant's own
+/// [`PathTracker`] on the row's true position, and `u_d` from the scenario's speed schedule
+/// (the last step at or before t, the first before any); the other columns as they are.
+pub fn plant_view(scenario: &Scenario, rows: &[Row]) -> Vec<Row> {
+    let mut path = PathTracker::new(&scenario.waypoints, scenario.guidance.switch_distance);
+    rows.iter()
+        .map(|r| {
+            let p = path.step(r.x, r.y);
+            Row {
+                leg: p.leg,
+                y_e: p.y_e,
+                u_d: scenario.commanded_speed(r.t),
+                ..*r
+            }
+        })
+        .collect()
 }
 
 /// The root mean square, `None` without samples (a run shorter than the window is not 0).
@@ -166,8 +194,9 @@ pub fn summarize(
     result: &SimResult,
     with_timing: bool,
 ) -> Summary {
-    let rows = &result.rows;
-    // Turns: the ticks where the leg index changes.
+    let plant_rows = plant_view(scenario, &result.rows);
+    let rows = &plant_rows;
+    // Turns: the ticks where the plant's leg index changes.
     let switches: Vec<usize> = (1..rows.len())
         .filter(|&k| rows[k].leg != rows[k - 1].leg)
         .collect();
@@ -257,6 +286,7 @@ pub fn summarize(
         failure: result.failure.clone(),
         stopped: result.stopped.clone(),
         timing: with_timing.then_some(result.timing),
+        faults_applied: result.faults_applied.clone(),
     }
 }
 

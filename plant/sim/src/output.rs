@@ -86,3 +86,82 @@ pub fn claim_dir(dir: &Path) -> Result<DirLock, PlantError> {
     let _ = write!(file, "{}", std::process::id());
     Ok(DirLock { _file: file })
 }
+
+/// Writes summary.json with the verdicts of the scenario's expectations (`verdicts`, after
+/// the summary's own fields; none without `[[expect]]`), judged by the plant from `rows`, the
+/// faults applied and the summary itself, and the digest of `trajectory` where it was
+/// written. The verdicts, for the caller's exit code and reports.
+pub fn write_judged_summary<S: Serialize + ?Sized>(
+    path: &Path,
+    summary: &S,
+    scenario: &crate::Scenario,
+    rows: &[crate::stepping::Row],
+    faults: &[crate::faults::Applied],
+    controller: &str,
+    trajectory: Option<&Path>,
+) -> Result<Vec<crate::expect::Verdict>, PlantError> {
+    if scenario.expect.is_empty() {
+        write_summary(path, summary)?;
+        return Ok(Vec::new());
+    }
+    let value = serde_json::to_value(summary)
+        .map_err(|e| PlantError::run(format!("cannot encode the summary: {e}")))?;
+    let digest = match trajectory {
+        Some(p) if p.is_file() => {
+            Some(crate::expect::digest(&std::fs::read(p).map_err(|e| {
+                PlantError::run(format!("cannot read {}: {e}", p.display()))
+            })?))
+        }
+        _ => None,
+    };
+    let verdicts = crate::expect::judge(&crate::expect::Evidence {
+        scenario,
+        rows,
+        summary: &value,
+        faults,
+        controller,
+        digest: digest.as_deref(),
+    });
+    // The summary's own fields in their order, then the verdicts.
+    #[derive(Serialize)]
+    struct Judged<'a, S: Serialize + ?Sized> {
+        #[serde(flatten)]
+        summary: &'a S,
+        verdicts: &'a [crate::expect::Verdict],
+    }
+    write_summary(
+        path,
+        &Judged {
+            summary,
+            verdicts: &verdicts,
+        },
+    )?;
+    Ok(verdicts)
+}
+
+/// An exit-1 error naming the failed expectations, if any failed.
+pub fn verdicts_failed(verdicts: &[crate::expect::Verdict], out: &Path) -> Result<(), PlantError> {
+    let failed: Vec<String> = verdicts
+        .iter()
+        .filter(|v| !v.pass)
+        .map(|v| {
+            format!(
+                "expect[{}] {}: {}",
+                v.index,
+                v.name,
+                v.why.as_deref().unwrap_or("failed")
+            )
+        })
+        .collect();
+    if failed.is_empty() {
+        Ok(())
+    } else {
+        Err(PlantError::run(format!(
+            "{} of {} expectation(s) failed ({} has them): {}",
+            failed.len(),
+            verdicts.len(),
+            out.join("summary.json").display(),
+            failed.join("; ")
+        )))
+    }
+}

@@ -55,7 +55,20 @@ pub struct Scenario {
     pub surge: MpcSection,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub disturbance: Option<Disturbance>,
+    /// The controllers `plant test` runs this file with when none are given on its command
+    /// line (default: every controller).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub controllers: Vec<String>,
+    /// The fault schedule (`[[fault]]`), applied by the plant: [`crate::faults`].
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub fault: Vec<crate::faults::FaultSpec>,
+    /// The expectations (`[[expect]]`), judged by the plant: [`crate::expect`].
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub expect: Vec<crate::expect::ExpectSpec>,
 }
+
+/// The most `[[fault]]` entries of a scenario (trajectory.csv marks them in a 64-bit set).
+pub const MAX_FAULTS: usize = 64;
 
 /// An array of exactly N numbers (serde's fixed-size arrays would drop extra entries of a
 /// TOML array without a word: `[0.0, 0.8, 3.0]` for a speed step read as `[0.0, 0.8]`).
@@ -373,6 +386,9 @@ impl Scenario {
             heading: MpcSection::default(),
             surge: MpcSection::surge_default(),
             disturbance: None,
+            controllers: Vec::new(),
+            fault: Vec::new(),
+            expect: Vec::new(),
         }
     }
 
@@ -715,12 +731,53 @@ impl Scenario {
                 return Err("`disturbance.noise_channels`/`constant` must be finite".into());
             }
         }
+        if self.fault.len() > MAX_FAULTS {
+            return Err(format!(
+                "`fault` holds {} entries, more than {MAX_FAULTS}",
+                self.fault.len()
+            ));
+        }
+        crate::faults::check(&self.fault, self.ts, self.ticks())?;
+        crate::expect::check(&self.expect, self.fault.len(), self.duration)?;
+        let kinds = self.controller_kinds()?;
+        if let Some(k) = (1..kinds.len()).find(|&k| kinds[..k].contains(&kinds[k])) {
+            return Err(format!("`controllers[{k}]` repeats \"{}\"", self.controllers[k]));
+        }
         Ok(())
     }
 
     /// Number of controller ticks in the run.
     pub fn ticks(&self) -> usize {
         (self.duration / self.ts).round() as usize
+    }
+
+    /// The commanded speed u_d at time t, m/s: the last step of `speed` at or before t, the
+    /// first step's before any (as the controller reads its schedule).
+    pub fn commanded_speed(&self, t: f64) -> f64 {
+        let mut u_d = self.speed.first().map_or(0.0, |s| s[1]);
+        for s in &self.speed {
+            if s[0] <= t {
+                u_d = s[1];
+            }
+        }
+        u_d
+    }
+
+    /// The fault schedule, checked (the scenario's check passed it).
+    pub fn fault_schedule(&self) -> Result<crate::faults::Schedule, PlantError> {
+        let faults = crate::faults::check(&self.fault, self.ts, self.ticks())
+            .map_err(|e| PlantError::usage(format!("scenario {}: {e}", self.name)))?;
+        Ok(crate::faults::Schedule::new(faults, self.ts))
+    }
+
+    /// The controllers the file names (`controllers`), in its order.
+    pub fn controller_kinds(&self) -> Result<Vec<ControllerKind>, String> {
+        use crate::names::Named;
+        self.controllers
+            .iter()
+            .enumerate()
+            .map(|(i, c)| ControllerKind::parse(c).map_err(|e| format!("`controllers[{i}]` {e}")))
+            .collect()
     }
 
     /// The parameter set.

@@ -9,6 +9,7 @@
 //! SIGINT/SIGTERM stops the loop at the next tick boundary with every row so far.
 
 use crate::error::PlantError;
+use crate::path::PathTracker;
 use crate::scenario::Scenario;
 use crate::stop::{signal_name, Stop};
 use crate::vessel::{non_finite, Plant};
@@ -35,11 +36,79 @@ pub struct Row {
     pub pc: f64,
     pub qp_iter_heading: u16,
     pub qp_iter_surge: u16,
+    /// The force the actuators applied over the tick (the command received, after the
+    /// actuator faults); written only by a run with a fault schedule.
+    #[serde(skip)]
+    pub tau_x_applied: f64,
+    #[serde(skip)]
+    pub tau_z_applied: f64,
+    /// The faults active on the tick (bit i: `fault[i]`); written only with a schedule.
+    #[serde(skip)]
+    pub faults: u64,
 }
 
 /// The trajectory.csv header, exactly as docs/formats.md gives it.
 pub const TRAJECTORY_HEADER: &str =
     "t,x,y,psi,u,v,r,tau_x,tau_z,psi_d,u_d,y_e,leg,pc,qp_iter_heading,qp_iter_surge";
+
+/// The columns a run with a fault schedule adds after [`TRAJECTORY_HEADER`]'s.
+pub const FAULT_COLUMNS: &str = "tau_x_applied,tau_z_applied,faults";
+
+/// A row with the fault columns, as trajectory.csv writes it for a run with a schedule.
+#[derive(Serialize)]
+struct FaultedRow {
+    t: f64,
+    x: f64,
+    y: f64,
+    psi: f64,
+    u: f64,
+    v: f64,
+    r: f64,
+    tau_x: f64,
+    tau_z: f64,
+    psi_d: f64,
+    u_d: f64,
+    y_e: f64,
+    leg: usize,
+    pc: f64,
+    qp_iter_heading: u16,
+    qp_iter_surge: u16,
+    tau_x_applied: f64,
+    tau_z_applied: f64,
+    /// The indices of the active faults, `;`-separated (empty: none).
+    faults: String,
+}
+
+impl FaultedRow {
+    fn of(r: &Row) -> Self {
+        let faults = (0..64)
+            .filter(|i| r.faults & (1u64 << i) != 0)
+            .map(|i| i.to_string())
+            .collect::<Vec<_>>()
+            .join(";");
+        FaultedRow {
+            t: r.t,
+            x: r.x,
+            y: r.y,
+            psi: r.psi,
+            u: r.u,
+            v: r.v,
+            r: r.r,
+            tau_x: r.tau_x,
+            tau_z: r.tau_z,
+            psi_d: r.psi_d,
+            u_d: r.u_d,
+            y_e: r.y_e,
+            leg: r.leg,
+            pc: r.pc,
+            qp_iter_heading: r.qp_iter_heading,
+            qp_iter_surge: r.qp_iter_surge,
+            tau_x_applied: r.tau_x_applied,
+            tau_z_applied: r.tau_z_applied,
+            faults,
+        }
+    }
+}
 
 /// What the controller made of one tick, as trajectory.csv logs it.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -74,6 +143,16 @@ pub trait ControlPort {
         state: &VesselState<f64>,
         stop: &dyn Stop,
     ) -> Result<Exchange, PlantError>;
+
+    /// A `kill` fault at tick k: the controller killed and a fresh one in its place (its
+    /// estimators, warm starts and leg from nothing). A port that cannot do it says so
+    /// (an error of the scenario's: exit 2).
+    fn restart(&mut self, k: usize, t: f64) -> Result<(), PlantError> {
+        let _ = (k, t);
+        Err(PlantError::usage(
+            "a `node` fault (stall, kill) runs in-process only in this version (plant simulate, plant test --link inprocess)",
+        ))
+    }
 }
 
 /// A stop request that ended the run: `"stopped": {"signal": "SIGINT", "tick": k}` in
@@ -91,10 +170,17 @@ pub struct Stopped {
 pub struct LoopEnd {
     /// Ticks run (rows written).
     pub ticks: usize,
+    /// Way-points after the start the vessel reached, by the plant's own [`PathTracker`]
+    /// over the states of the ticks run (not the controller's count).
+    pub waypoints_reached: usize,
     pub final_state: VesselState<f64>,
     /// Why the run ended before its duration, if a failure ended it.
     pub failure: Option<String>,
     pub stopped: Option<Stopped>,
+    /// The faults of the schedule as applied (empty without one).
+    pub faults_applied: Vec<crate::faults::Applied>,
+    /// Ticks on which a sensor fault acted (a measurement refused then is the fault's).
+    pub sensor_faulted_ticks: Vec<usize>,
 }
 
 /// Where the rows go: trajectory.csv, streamed (or nowhere), and memory for the metrics and
@@ -122,8 +208,9 @@ struct RowWriter {
 const WRITE_AHEAD: usize = 4096;
 
 impl RowSink {
-    /// Rows to `path` (header written now) if given, and kept in memory if `keep`.
-    pub fn new(path: Option<&Path>, keep: bool) -> Result<Self, PlantError> {
+    /// Rows to `path` (header written now) if given, and kept in memory if `keep`; with the
+    /// fault columns ([`FAULT_COLUMNS`]) if `faults` (a run with a fault schedule).
+    pub fn new(path: Option<&Path>, keep: bool, faults: bool) -> Result<Self, PlantError> {
         let writer = match path {
             Some(p) => {
                 let err =
@@ -132,14 +219,24 @@ impl RowSink {
                     .has_headers(false)
                     .from_path(p)
                     .map_err(|e| err(&e))?;
-                w.write_record(TRAJECTORY_HEADER.split(','))
-                    .map_err(|e| err(&e))?;
+                let header = TRAJECTORY_HEADER.split(',');
+                if faults {
+                    w.write_record(header.chain(FAULT_COLUMNS.split(',')))
+                } else {
+                    w.write_record(header)
+                }
+                .map_err(|e| err(&e))?;
                 let (tx, rx) = std::sync::mpsc::sync_channel::<Row>(WRITE_AHEAD);
                 let thread = std::thread::Builder::new()
                     .name("trajectory.csv".into())
                     .spawn(move || -> Result<(), String> {
                         for r in rx {
-                            w.serialize(r).map_err(|e| e.to_string())?;
+                            if faults {
+                                w.serialize(FaultedRow::of(&r))
+                            } else {
+                                w.serialize(r)
+                            }
+                            .map_err(|e| e.to_string())?;
                         }
                         w.flush().map_err(|e| e.to_string())
                     })
@@ -226,12 +323,16 @@ pub fn run_loop(
     stop: &dyn Stop,
 ) -> Result<LoopEnd, PlantError> {
     let (mut plant, mut dist) = Plant::for_scenario(scenario, seed)?;
+    let mut faults = scenario.fault_schedule()?;
+    let mut path = PathTracker::new(&scenario.waypoints, scenario.guidance.switch_distance);
     let mut end = LoopEnd::default();
     let stopped = |signo: i32, tick: usize| Stopped {
         signal: signal_name(signo),
         tick,
         signo,
     };
+    // The controller's last report, kept for a tick on which it was not asked.
+    let mut telemetry = TickTelemetry::default();
     for k in 0..scenario.ticks() {
         if let Some(sig) = stop.requested() {
             end.stopped = Some(stopped(sig, k));
@@ -239,23 +340,57 @@ pub fn run_loop(
         }
         let t = k as f64 * scenario.ts;
         let s = plant.state;
+        // The fault schedule (none: every step below is the identity): what the controller
+        // measures, whether it is asked (or a fresh one first), what reaches the plant.
+        let marks = faults.mark(k);
+        let measured = if faults.is_empty() {
+            s
+        } else {
+            faults.measure(k, &s)
+        };
+        if faults.sensor_faulted(k) {
+            end.sensor_faulted_ticks.push(k);
+        }
+        let delivery = faults.delivery(k);
+        if delivery.restart {
+            port.restart(k, t)?;
+        }
         // A port that fails (a link that broke) ends the run like any failure: the rows so
         // far and the summary are written, exit 1.
-        let ex = match port.exchange(k, t, &s, stop) {
-            Ok(ex) => ex,
-            Err(PlantError::Run(why)) => {
-                end.failure = Some(why);
-                break;
+        let ex = if delivery.state {
+            match port.exchange(k, t, &measured, stop) {
+                Ok(ex) => ex,
+                Err(PlantError::Run(why)) => {
+                    end.failure = Some(why);
+                    break;
+                }
+                Err(e) => return Err(e),
             }
-            Err(e) => return Err(e),
+        } else {
+            Exchange {
+                command: Some(faults.last_received()),
+                telemetry,
+                end_after: None,
+            }
         };
-        let Some((tau_x, tau_z)) = ex.command else {
+        let Some(sent) = ex.command else {
             match stop.requested() {
                 Some(sig) => end.stopped = Some(stopped(sig, k)),
                 None => end.failure = Some(format!("no command for tick {k}")),
             }
             break;
         };
+        let (tau_x, tau_z) = if faults.is_empty() {
+            sent
+        } else {
+            faults.receive(k, delivery.state.then_some(sent))
+        };
+        let (ax, az) = if faults.is_empty() {
+            (tau_x, tau_z)
+        } else {
+            faults.actuate(k, (tau_x, tau_z))
+        };
+        telemetry = ex.telemetry;
         let tm = ex.telemetry;
         sink.push(Row {
             t,
@@ -274,19 +409,29 @@ pub fn run_loop(
             pc: tm.pc,
             qp_iter_heading: tm.qp_iter_heading,
             qp_iter_surge: tm.qp_iter_surge,
+            tau_x_applied: ax,
+            tau_z_applied: az,
+            faults: marks,
         })?;
         end.ticks = k + 1;
+        end.waypoints_reached = path.step(s.x, s.y).reached;
         if let Some(why) = ex.end_after {
             end.failure = Some(why);
             break;
         }
-        let f = dist.sample();
-        plant.advance(tau_x, tau_z, f, scenario.ts);
+        let env = faults.environment(k);
+        let mut f = dist.sample();
+        if !faults.is_empty() {
+            f += crate::faults::force_vector(&env);
+            plant.set_change(env.plant)?;
+        }
+        plant.advance_in(ax, az, f, env.current, scenario.ts);
         if let Some(why) = non_finite(&plant.state, t + scenario.ts) {
             end.failure = Some(why);
             break;
         }
     }
+    end.faults_applied = faults.applied();
     end.final_state = plant.state;
     Ok(end)
 }

@@ -187,7 +187,7 @@ fn compare_to(
     remove_owned(out, &["table.md", "table.csv"])?;
     let mut done: Vec<(ControllerKind, Summary, SimResult)> = Vec::new();
     for method in ControllerKind::ALL {
-        let (summary, run) = simulate_to(
+        let (summary, run, _) = simulate_to(
             sc,
             method,
             Precision::F64,

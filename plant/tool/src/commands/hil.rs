@@ -10,7 +10,7 @@ use crate::progress::{progress_bar, Progress};
 use clap::ValueEnum;
 use controller::ControllerKind;
 use plant_sim::metrics::summarize;
-use plant_sim::output::{claim_dir, write_summary};
+use plant_sim::output::{claim_dir, verdicts_failed, write_judged_summary};
 use plant_sim::report::path_verdict;
 use plant_sim::{PlantError, Precision, Scenario};
 use shm_bridge::WaitMode;
@@ -129,7 +129,7 @@ pub struct Args {
 
 /// Where the node firmware's ELF is by default: the firmware's own target directory in
 /// this source tree (`cd controller/firmware && cargo build --release` puts it there).
-fn default_firmware() -> PathBuf {
+pub fn default_firmware() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../controller/firmware/target/thumbv7em-none-eabihf/release/node")
 }
@@ -258,12 +258,18 @@ pub fn exec(args: Args) -> Result<(), PlantError> {
     let mut summary = summarize(&sc, opts.method.name(), &res.precision, &res.sim, false);
     summary.ticks = res.ipc.ticks;
     let ipc = &res.ipc;
-    write_summary(
+    let trajectory = out.join("trajectory.csv");
+    let verdicts = write_judged_summary(
         &out.join("summary.json"),
         &HilSummary {
             summary: &summary,
             ipc,
         },
+        &sc,
+        &res.sim.rows,
+        &res.sim.faults_applied,
+        opts.method.name(),
+        opts.keep_trajectory.then_some(trajectory.as_path()),
     )?;
     println!(
         "{} {} hil {}: {} ticks ({:.0}/s), round trip {}, {} deadline misses, {} fault(s), {} -> {}",
@@ -286,7 +292,9 @@ pub fn exec(args: Args) -> Result<(), PlantError> {
         path_verdict(&summary),
         out.display()
     );
-    ended(&summary, &out)
+    super::simulate::print_verdicts(&verdicts);
+    ended(&summary, &out)?;
+    verdicts_failed(&verdicts, &out)
 }
 
 /// Two comma-separated finite numbers.

@@ -14,6 +14,7 @@ pub mod scenarios;
 pub mod simulate;
 pub mod sweep;
 pub mod sweep_merge;
+pub mod test;
 
 use clap::{Parser, Subcommand};
 use plant_sim::metrics::Summary;
@@ -62,6 +63,10 @@ pub enum Command {
     SweepMerge(sweep_merge::Args),
     /// Open-loop plant only: replay an input CSV (t,tau_x,tau_z), zero-order hold, RK4 at 0.01 s.
     Replay(replay::Args),
+    /// Hard-loop test suites: every scenario file under the paths with its faults ([[fault]])
+    /// and expectations ([[expect]]), judged by the plant; DIR/report.md and a JUnit report
+    /// (--junit). Exit 0 when every expectation holds, 1 when one fails, 2 for a bad file.
+    Test(test::Args),
 }
 
 impl Command {
@@ -75,6 +80,7 @@ impl Command {
             Command::Sweep(a) => sweep::exec(a),
             Command::SweepMerge(a) => sweep_merge::exec(a),
             Command::Replay(a) => replay::exec(a),
+            Command::Test(a) => test::exec(a),
         }
     }
 }

@@ -3,8 +3,9 @@
 use super::{ended, named, stop_flag};
 use crate::figures::{write_figures, Track, FIGURES};
 use controller::ControllerKind;
+use plant_sim::expect::Verdict;
 use plant_sim::metrics::{summarize, Summary};
-use plant_sim::output::{claim_dir, remove_owned, write_summary, LOCK_FILE};
+use plant_sim::output::{claim_dir, remove_owned, verdicts_failed, write_judged_summary, LOCK_FILE};
 use plant_sim::report::path_verdict;
 use plant_sim::stop::Stop;
 use plant_sim::{simulate, PlantError, Precision, Scenario, SimOptions, SimResult};
@@ -43,7 +44,7 @@ pub fn exec(args: Args) -> Result<(), PlantError> {
         .out
         .unwrap_or_else(|| PathBuf::from(format!("out/{}-{}", sc.name, controller.name())));
     let stop = stop_flag()?;
-    let (summary, result) = simulate_to(
+    let (summary, result, verdicts) = simulate_to(
         &sc,
         controller,
         args.precision,
@@ -78,7 +79,23 @@ pub fn exec(args: Args) -> Result<(), PlantError> {
         summary.constraint_violations,
         out.display()
     );
-    ended(&summary, &out)
+    print_verdicts(&verdicts);
+    ended(&summary, &out)?;
+    verdicts_failed(&verdicts, &out)
+}
+
+/// A line per expectation: pass or FAIL, what was measured, and where it failed.
+pub fn print_verdicts(verdicts: &[Verdict]) {
+    for v in verdicts {
+        println!(
+            "  {} expect[{}] {}: measured {}{}",
+            if v.pass { "pass" } else { "FAIL" },
+            v.index,
+            v.name,
+            v.measured,
+            v.why.as_ref().map_or(String::new(), |w| format!(" ({w})"))
+        );
+    }
 }
 
 /// One run into `out`: trajectory.csv streamed, summary.json, the QP export if asked for.
@@ -90,7 +107,7 @@ pub fn simulate_to(
     out: &Path,
     dump_qp: Option<&Path>,
     stop: &dyn Stop,
-) -> Result<(Summary, SimResult), PlantError> {
+) -> Result<(Summary, SimResult, Vec<Verdict>), PlantError> {
     let _lock = claim_dir(out)?;
     // A scenario the run's float type cannot hold is refused before anything is touched.
     sc.check(precision)
@@ -141,6 +158,14 @@ pub fn simulate_to(
         std::io::Write::flush(&mut w).map_err(|e| PlantError::run(format!("--dump-qp: {e}")))?;
     }
     let summary = summarize(sc, controller.name(), precision.name(), &result, true);
-    write_summary(&out.join("summary.json"), &summary)?;
-    Ok((summary, result))
+    let verdicts = write_judged_summary(
+        &out.join("summary.json"),
+        &summary,
+        sc,
+        &result.rows,
+        &result.faults_applied,
+        controller.name(),
+        Some(&trajectory),
+    )?;
+    Ok((summary, result, verdicts))
 }

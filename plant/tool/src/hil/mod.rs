@@ -196,6 +196,7 @@ fn drive<L: PlantLink>(
     let mut sink = RowSink::new(
         opts.keep_trajectory.then_some(trajectory.as_path()),
         opts.keep_trajectory,
+        !scenario.fault.is_empty(),
     )?
     .with_progress(progress);
     let start = Instant::now();
@@ -214,12 +215,18 @@ fn drive<L: PlantLink>(
                 f.kind, f.tick
             ));
         }
-        // As in simulate: the node measures the plant's exact state, so a measurement it
-        // refuses means the state left what the controller can handle.
-        if port.refused > 0 {
+        // As in simulate: the node measures the plant's exact state (but where a sensor
+        // fault acts), so a measurement it refuses means the state left what the controller
+        // can handle.
+        let unfaulted = port
+            .refused_ticks
+            .iter()
+            .filter(|k| end.sensor_faulted_ticks.binary_search(k).is_err())
+            .count();
+        if unfaulted > 0 {
             return Some(format!(
-                "the controller refused {} of {} measurements (beyond its plausibility limits) and returned its safe command",
-                port.refused, end.ticks
+                "the controller refused {unfaulted} of {} measurements without a sensor fault (beyond its plausibility limits) and returned its safe command",
+                end.ticks
             ));
         }
         // A node too slow for every tick never controlled the vessel: the run held its
@@ -258,6 +265,7 @@ fn drive<L: PlantLink>(
         future_commands: port.future,
         foreign_commands: port.foreign,
         bad_commands: port.monitor.bad_commands,
+        node_waypoints_reached: port.waypoints_reached,
         node_pids: std::mem::take(&mut port.node_pids),
         round_trip_ns: port.round_trips.percentiles(),
         tick_jitter_ns: paced.then(|| port.pacer.jitter.percentiles()),
@@ -274,7 +282,7 @@ fn drive<L: PlantLink>(
     };
     let precision = port.precision().to_string();
     let sim = SimResult {
-        waypoints_reached: port.waypoints_reached,
+        waypoints_reached: end.waypoints_reached,
         final_state: end.final_state,
         rows,
         qp_fallbacks: port.fallbacks,
@@ -283,6 +291,7 @@ fn drive<L: PlantLink>(
         invalid_measurements: port.refused,
         failure,
         stopped: end.stopped,
+        faults_applied: end.faults_applied,
         timing: Timing {
             run_wall_s: wall,
             ..Timing::default()

@@ -211,6 +211,12 @@ impl HilOptions {
     /// naming the option (`PlantError::Input`): the one place they are checked.
     pub fn check(&self, sc: &Scenario) -> Result<(), PlantError> {
         let bad = |m: String| Err(PlantError::usage(m));
+        if let Some((i, _)) = sc.fault.iter().enumerate().find(|(_, f)| f.kind == "kill") {
+            return bad(format!(
+                "scenario {}: fault[{i}] kills the node, which runs in-process only in this version (plant simulate, plant test --link inprocess)",
+                sc.name
+            ));
+        }
         match &self.link {
             Link::SharedMemory(s) => {
                 if let NodeSource::Service(name) = &s.node {

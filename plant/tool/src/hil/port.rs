@@ -70,6 +70,8 @@ pub struct HilPort<'a, L: PlantLink> {
     pub(crate) node_pids: Vec<u32>,
     /// Commands whose status says the node refused the measurement (or saw a time jump).
     pub(crate) refused: usize,
+    /// The ticks of those commands.
+    pub(crate) refused_ticks: Vec<usize>,
     pub(crate) target: TargetCosts,
 }
 
@@ -111,6 +113,7 @@ impl<'a, L: PlantLink> HilPort<'a, L> {
             peer_checked: None,
             node_pids: Vec::new(),
             refused: 0,
+            refused_ticks: Vec::new(),
             target: TargetCosts::default(),
         }
     }
@@ -358,7 +361,10 @@ impl<L: PlantLink> ControlPort for HilPort<'_, L> {
                 self.precision_bits = c.precision_bits;
                 self.fallbacks += usize::from(c.status == STATUS_QP_FALLBACK);
                 self.budget_exits += usize::from(c.status == STATUS_BUDGET_EXIT);
-                self.refused += usize::from(c.status == STATUS_INVALID_MEASUREMENT);
+                if c.status == STATUS_INVALID_MEASUREMENT {
+                    self.refused += 1;
+                    self.refused_ticks.push(k);
+                }
                 self.not_optimal += usize::from(c.status != 0);
                 self.waypoints_reached = c.waypoints_reached as usize;
                 self.last = Some(c);
@@ -532,7 +538,7 @@ mod tests {
         let mut port = HilPort::new(link, &opts, &sc, run_id, ChildGuard(None));
         let stop = plant_sim::Never;
         port.connect(&stop).unwrap();
-        let mut sink = RowSink::new(None, true).unwrap();
+        let mut sink = RowSink::new(None, true, false).unwrap();
         let end = run_loop(&sc, None, &mut port, &mut sink, &stop).unwrap();
         assert_eq!(end.ticks, 40);
         // Every odd tick is a miss. An even tick can be one only if the plant itself began it

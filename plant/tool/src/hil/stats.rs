@@ -126,6 +126,9 @@ pub struct IpcSummary {
     pub foreign_commands: usize,
     /// Commands outside the limits or not finite: not applied (a `bad_command` fault).
     pub bad_commands: usize,
+    /// The way-points the node reports it has reached (its own telemetry, as the node's:
+    /// the summary's `waypoints_reached` is the plant's own count).
+    pub node_waypoints_reached: usize,
     /// The process ids of the nodes whose commands were applied, in the order they served
     /// (one, unless a node was replaced after a fault).
     pub node_pids: Vec<u32>,

@@ -1,0 +1,554 @@
+//! `plant test`: hard-loop test suites. Every scenario file under the paths, with each of
+//! its controllers, run in-process or over a link, its expectations judged by the plant;
+//! DIR/report.md and, with `--junit`, a JUnit XML report; exit 0 when every expectation of
+//! every case holds, 1 when one fails (or a run ends early), 2 for a bad file or option.
+//! docs/hard-loop-testing.md is the user's guide.
+
+use super::hil::default_firmware;
+use super::{named, stop_flag};
+use crate::hil::options::{HilMode, HilOptions, Link, NodeSource, Qemu, SharedMemory};
+use crate::hil::{run_hil, HilSummary};
+use controller::ControllerKind;
+use plant_sim::expect::Verdict;
+use plant_sim::metrics::summarize;
+use plant_sim::output::{ensure_dir, write_judged_summary};
+use plant_sim::stop::Stop;
+use plant_sim::{PlantError, Precision, Scenario};
+use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::time::Instant;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Scenario files, or directories searched for *.toml files (recursively, in name order).
+    #[arg(required = true, value_name = "PATH")]
+    paths: Vec<PathBuf>,
+    /// The controllers to run each file with (repeatable) [default: the file's `controllers`, else every controller].
+    #[arg(long, value_parser = named::<ControllerKind>())]
+    controller: Vec<ControllerKind>,
+    /// inprocess (the controller in this process), iceoryx2 (a controller-node process per case over shared memory, lockstep) or qemu (the node firmware under qemu-system-arm, lockstep).
+    #[arg(long, default_value = "inprocess", value_parser = ["inprocess", "iceoryx2", "qemu"])]
+    link: String,
+    /// Float type of the controller (inprocess and iceoryx2; the firmware is f32).
+    #[arg(long, value_parser = named::<Precision>(), default_value = "f64")]
+    precision: Precision,
+    /// --link qemu: the node firmware's ELF [default: as plant hil's].
+    #[arg(long, value_name = "ELF")]
+    firmware: Option<PathBuf>,
+    /// Cases run side by side [default: the cores].
+    #[arg(long, value_name = "N")]
+    jobs: Option<usize>,
+    /// Output directory: DIR/<scenario>/<controller>/ per case, DIR/report.md.
+    #[arg(long, value_name = "DIR", default_value = "out/test")]
+    out: PathBuf,
+    /// Also write a JUnit XML report to FILE (a testsuite per file, a testcase per case and controller).
+    #[arg(long, value_name = "FILE")]
+    junit: Option<PathBuf>,
+    /// Record each case's trajectory digest in its file (`trajectory_digest` of an
+    /// `[[expect]]`, added if the file has none): the regression baseline.
+    #[arg(long)]
+    bless: bool,
+}
+
+/// One case: a file's scenario with one controller.
+struct Case {
+    file: PathBuf,
+    scenario: Scenario,
+    controller: ControllerKind,
+}
+
+/// How a case ended.
+struct Outcome {
+    file: PathBuf,
+    scenario: String,
+    controller: ControllerKind,
+    verdicts: Vec<Verdict>,
+    /// Why the run itself failed or stopped (no verdict can stand for it), if it did.
+    error: Option<String>,
+    seconds: f64,
+    dir: PathBuf,
+    digest: Option<String>,
+}
+
+impl Outcome {
+    fn passed(&self) -> bool {
+        self.error.is_none() && self.verdicts.iter().all(|v| v.pass)
+    }
+}
+
+/// The *.toml files of the paths: a file as given, a directory searched recursively.
+fn collect(paths: &[PathBuf]) -> Result<Vec<PathBuf>, PlantError> {
+    fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), PlantError> {
+        let mut entries: Vec<PathBuf> = std::fs::read_dir(dir)
+            .map_err(|e| PlantError::usage(format!("cannot read {}: {e}", dir.display())))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .collect();
+        entries.sort();
+        for p in entries {
+            if p.is_dir() {
+                walk(&p, out)?;
+            } else if p.extension().is_some_and(|x| x == "toml") {
+                out.push(p);
+            }
+        }
+        Ok(())
+    }
+    let mut files = Vec::new();
+    for p in paths {
+        if p.is_dir() {
+            let before = files.len();
+            walk(p, &mut files)?;
+            if files.len() == before {
+                return Err(PlantError::usage(format!(
+                    "{}: no *.toml scenario file in it",
+                    p.display()
+                )));
+            }
+        } else if p.is_file() {
+            files.push(p.clone());
+        } else {
+            return Err(PlantError::usage(format!(
+                "{}: no such file or directory",
+                p.display()
+            )));
+        }
+    }
+    Ok(files)
+}
+
+pub fn exec(args: Args) -> Result<(), PlantError> {
+    let files = collect(&args.paths)?;
+    // Every file read and checked before anything runs: a bad one is exit 2 with nothing run.
+    let mut cases: Vec<Case> = Vec::new();
+    let mut names: Vec<(String, PathBuf)> = Vec::new();
+    for f in &files {
+        let path = f.to_string_lossy();
+        let sc = Scenario::load(&path)?;
+        if let Some((_, other)) = names.iter().find(|(n, _)| *n == sc.name) {
+            return Err(PlantError::usage(format!(
+                "{} and {} both name their scenario \"{}\" (each case's output directory)",
+                other.display(),
+                f.display(),
+                sc.name
+            )));
+        }
+        names.push((sc.name.clone(), f.clone()));
+        sc.check(if args.link == "qemu" {
+            Precision::F32
+        } else {
+            args.precision
+        })
+        .map_err(|e| PlantError::usage(format!("scenario file {path}: {e}")))?;
+        let controllers = if !args.controller.is_empty() {
+            args.controller.clone()
+        } else {
+            let named = sc
+                .controller_kinds()
+                .map_err(|e| PlantError::usage(format!("scenario file {path}: {e}")))?;
+            if named.is_empty() {
+                ControllerKind::ALL.to_vec()
+            } else {
+                named
+            }
+        };
+        for controller in controllers {
+            cases.push(Case {
+                file: f.clone(),
+                scenario: sc.clone(),
+                controller,
+            });
+        }
+    }
+    let link = match args.link.as_str() {
+        "inprocess" => None,
+        "iceoryx2" => Some(Link::SharedMemory(SharedMemory {
+            node: NodeSource::Spawn(args.precision),
+            wait: shm_bridge::WaitMode::Event,
+        })),
+        _ => Some(Link::Qemu(Qemu {
+            firmware: args.firmware.clone().unwrap_or_else(default_firmware),
+            mcu_clock: false,
+            bit_flips: None,
+        })),
+    };
+    // A case the link cannot run (a `kill` of the node: in-process only) is skipped, saying
+    // why; any other refusal of the link's options is the file's error.
+    let mut skipped = Vec::new();
+    if let Some(l) = &link {
+        let mut runnable = Vec::new();
+        for c in cases {
+            if let Some(i) = c.scenario.fault.iter().position(|f| f.kind == "kill") {
+                skipped.push((
+                    c,
+                    format!("fault[{i}] kills the node: in-process only in this version"),
+                ));
+                continue;
+            }
+            HilOptions::new(l.clone(), c.controller, HilMode::Lockstep).check(&c.scenario)?;
+            runnable.push(c);
+        }
+        cases = runnable;
+    }
+    for (c, why) in &skipped {
+        println!(
+            "skip {} {} {}: {why}",
+            c.file.display(),
+            c.controller.name(),
+            args.link
+        );
+    }
+    if let Some(n) = args.jobs {
+        if n == 0 || n > 1024 {
+            return Err(PlantError::usage(format!("--jobs must be 1 to 1024, got {n}")));
+        }
+    }
+    ensure_dir(&args.out)?;
+    let stop = stop_flag()?;
+    let jobs = args
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .build()
+        .map_err(|e| PlantError::run(format!("cannot start {jobs} threads: {e}")))?;
+    let start = Instant::now();
+    let outcomes = Mutex::new(Vec::new());
+    let link_name = args.link.as_str();
+    pool.install(|| {
+        cases.par_iter().for_each(|c| {
+            if stop.as_atomic().requested().is_some() {
+                return;
+            }
+            let o = run_case(c, link.as_ref(), args.precision, &args.out, stop.as_atomic());
+            println!(
+                "{} {} {} {} ({}){} {:.1} s",
+                if o.passed() { "pass" } else { "FAIL" },
+                o.file.display(),
+                o.controller.name(),
+                link_name,
+                verdict_count(&o),
+                o.error.as_ref().map_or(String::new(), |e| format!(": {e}")),
+                o.seconds
+            );
+            if let Ok(mut v) = outcomes.lock() {
+                v.push(o);
+            }
+        })
+    });
+    let mut outcomes = outcomes.into_inner().unwrap_or_default();
+    // The cases in their files' and controllers' order, whatever finished first.
+    let order = |o: &Outcome| {
+        cases
+            .iter()
+            .position(|c| c.file == o.file && c.controller == o.controller)
+            .unwrap_or(usize::MAX)
+    };
+    outcomes.sort_by_key(order);
+    let wall = start.elapsed().as_secs_f64();
+    let report = args.out.join("report.md");
+    std::fs::write(
+        &report,
+        report_md(&outcomes, &skipped, cases.len(), link_name, wall),
+    )
+    .map_err(|e| PlantError::run(format!("cannot write {}: {e}", report.display())))?;
+    if let Some(j) = &args.junit {
+        write_junit(j, &outcomes, &skipped, link_name)?;
+    }
+    if args.bless {
+        bless(&outcomes)?;
+    }
+    let failed = outcomes.iter().filter(|o| !o.passed()).count();
+    println!(
+        "{} of {} case(s) passed, {failed} failed, {} not run, {} skipped, {wall:.1} s -> {}",
+        outcomes.len() - failed,
+        cases.len(),
+        cases.len() - outcomes.len(),
+        skipped.len(),
+        report.display()
+    );
+    if let Some(sig) = stop.as_atomic().requested() {
+        return Err(PlantError::signal(
+            sig,
+            format!(
+                "stopped: the {} finished case(s) are in {}",
+                outcomes.len(),
+                report.display()
+            ),
+        ));
+    }
+    if failed > 0 {
+        return Err(PlantError::run(format!(
+            "{failed} case(s) failed: {}",
+            report.display()
+        )));
+    }
+    Ok(())
+}
+
+fn verdict_count(o: &Outcome) -> String {
+    let pass = o.verdicts.iter().filter(|v| v.pass).count();
+    format!("{pass}/{} expectations", o.verdicts.len())
+}
+
+/// Runs one case into DIR/<scenario>/<controller>.
+fn run_case(c: &Case, link: Option<&Link>, precision: Precision, out: &Path, stop: &dyn Stop) -> Outcome {
+    let dir = out.join(&c.scenario.name).join(c.controller.name());
+    let t0 = Instant::now();
+    let mut o = Outcome {
+        file: c.file.clone(),
+        scenario: c.scenario.name.clone(),
+        controller: c.controller,
+        verdicts: Vec::new(),
+        error: None,
+        seconds: 0.0,
+        dir: dir.clone(),
+        digest: None,
+    };
+    let res = std::fs::create_dir_all(&dir)
+        .map_err(|e| PlantError::run(format!("cannot create {}: {e}", dir.display())))
+        .and_then(|_| match link {
+            None => {
+                super::simulate::simulate_to(&c.scenario, c.controller, precision, None, &dir, None, stop)
+                    .map(|(summary, _, verdicts)| {
+                        (summary.failure.or(summary.stopped.map(|s| s.signal)), verdicts)
+                    })
+            }
+            Some(l) => {
+                let opts = HilOptions::new(l.clone(), c.controller, HilMode::Lockstep);
+                let ticks = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+                run_hil(&c.scenario, &opts, &dir, stop, &ticks).and_then(|res| {
+                    let mut summary =
+                        summarize(&c.scenario, c.controller.name(), &res.precision, &res.sim, false);
+                    summary.ticks = res.ipc.ticks;
+                    let trajectory = dir.join("trajectory.csv");
+                    let verdicts = write_judged_summary(
+                        &dir.join("summary.json"),
+                        &HilSummary {
+                            summary: &summary,
+                            ipc: &res.ipc,
+                        },
+                        &c.scenario,
+                        &res.sim.rows,
+                        &res.sim.faults_applied,
+                        c.controller.name(),
+                        Some(&trajectory),
+                    )?;
+                    Ok((summary.failure.or(summary.stopped.map(|s| s.signal)), verdicts))
+                })
+            }
+        });
+    match res {
+        Ok((failure, verdicts)) => {
+            o.error = failure.map(|f| format!("the run ended early: {f}"));
+            o.verdicts = verdicts;
+        }
+        Err(e) => o.error = Some(e.message().to_string()),
+    }
+    o.digest = std::fs::read(dir.join("trajectory.csv"))
+        .ok()
+        .map(|b| plant_sim::expect::digest(&b));
+    o.seconds = t0.elapsed().as_secs_f64();
+    o
+}
+
+/// DIR/report.md: the failures first, then a line per case.
+fn report_md(
+    outcomes: &[Outcome],
+    skipped: &[(Case, String)],
+    total: usize,
+    link: &str,
+    wall: f64,
+) -> String {
+    let failed: Vec<&Outcome> = outcomes.iter().filter(|o| !o.passed()).collect();
+    let mut s = format!(
+        "# plant test\n\n{} of {total} case(s) passed, {} failed, {} not run, {} skipped; link {link}; {wall:.1} s.\n\n",
+        outcomes.len() - failed.len(),
+        failed.len(),
+        total - outcomes.len(),
+        skipped.len()
+    );
+    if !failed.is_empty() {
+        s += "## Failures\n\n";
+        for o in &failed {
+            s += &format!(
+                "- **{} {}** ({}), [summary]({}/summary.json)\n",
+                o.scenario,
+                o.controller.name(),
+                o.file.display(),
+                rel(&o.dir)
+            );
+            if let Some(e) = &o.error {
+                s += &format!("  - the run: {e}\n");
+            }
+            for v in o.verdicts.iter().filter(|v| !v.pass) {
+                s += &format!(
+                    "  - expect[{}] {}: measured {}{}{}\n",
+                    v.index,
+                    v.name,
+                    v.measured,
+                    v.t.map_or(String::new(), |t| format!(
+                        ", first at t = {t:.1} s (tick {})",
+                        v.tick.unwrap_or(0)
+                    )),
+                    v.why.as_ref().map_or(String::new(), |w| format!(" - {w}"))
+                );
+            }
+        }
+        s += "\n";
+    }
+    s += "## Cases\n\n| result | scenario | controller | link | expectations | file | time |\n|---|---|---|---|---|---|---|\n";
+    let mut rows: Vec<&Outcome> = failed.clone();
+    rows.extend(outcomes.iter().filter(|o| o.passed()));
+    for o in rows {
+        s += &format!(
+            "| {} | [{}]({}/summary.json) | {} | {link} | {} | {} | {:.1} s |\n",
+            if o.passed() { "pass" } else { "**FAIL**" },
+            o.scenario,
+            rel(&o.dir),
+            o.controller.name(),
+            verdict_count(o),
+            o.file.display(),
+            o.seconds
+        );
+    }
+    for (c, why) in skipped {
+        s += &format!(
+            "| skipped | {} | {} | {link} | {why} | {} | |\n",
+            c.scenario.name,
+            c.controller.name(),
+            c.file.display()
+        );
+    }
+    s
+}
+
+/// A case directory relative to the report (DIR/<scenario>/<controller>).
+fn rel(dir: &Path) -> String {
+    let parts: Vec<_> = dir.components().rev().take(2).collect();
+    format!(
+        "{}/{}",
+        parts[1].as_os_str().to_string_lossy(),
+        parts[0].as_os_str().to_string_lossy()
+    )
+}
+
+/// The JUnit XML report: a testsuite per file, a testcase per case and controller.
+fn write_junit(
+    path: &Path,
+    outcomes: &[Outcome],
+    skipped: &[(Case, String)],
+    link: &str,
+) -> Result<(), PlantError> {
+    use quick_junit::{NonSuccessKind, Report, TestCase, TestCaseStatus, TestSuite};
+    let mut report = Report::new("plant test");
+    let mut files: Vec<&PathBuf> = outcomes
+        .iter()
+        .map(|o| &o.file)
+        .chain(skipped.iter().map(|(c, _)| &c.file))
+        .collect();
+    files.sort();
+    files.dedup();
+    for f in files {
+        let mut suite = TestSuite::new(f.display().to_string());
+        for (c, why) in skipped.iter().filter(|(c, _)| &c.file == f) {
+            let mut st = TestCaseStatus::skipped();
+            st.set_message(why.clone());
+            let mut case = TestCase::new(format!("{} {} {link}", c.scenario.name, c.controller.name()), st);
+            case.set_classname(c.scenario.name.clone());
+            suite.add_test_case(case);
+        }
+        for o in outcomes.iter().filter(|o| &o.file == f) {
+            let status = if o.passed() {
+                TestCaseStatus::success()
+            } else {
+                let mut st = TestCaseStatus::non_success(NonSuccessKind::Failure);
+                let first = o.verdicts.iter().find(|v| !v.pass);
+                let message = match (&o.error, first) {
+                    (Some(e), _) => e.clone(),
+                    (None, Some(v)) => format!(
+                        "expect[{}] {}: measured {}{}",
+                        v.index,
+                        v.name,
+                        v.measured,
+                        v.tick.map_or(String::new(), |k| format!(" at tick {k}"))
+                    ),
+                    (None, None) => "failed".into(),
+                };
+                st.set_message(message);
+                let mut text = String::new();
+                for v in o.verdicts.iter().filter(|v| !v.pass) {
+                    text += &format!(
+                        "expect[{}] {}: measured {}{}{}\n",
+                        v.index,
+                        v.name,
+                        v.measured,
+                        v.tick.map_or(String::new(), |k| format!(", tick {k}")),
+                        v.why.as_ref().map_or(String::new(), |w| format!(" ({w})"))
+                    );
+                }
+                st.set_description(text);
+                st
+            };
+            let mut case = TestCase::new(format!("{} {} {link}", o.scenario, o.controller.name()), status);
+            case.set_classname(o.scenario.clone());
+            case.set_time(std::time::Duration::from_secs_f64(o.seconds));
+            suite.add_test_case(case);
+        }
+        report.add_test_suite(suite);
+    }
+    let xml = report
+        .to_string()
+        .map_err(|e| PlantError::run(format!("cannot encode the JUnit report: {e}")))?;
+    std::fs::write(path, xml)
+        .map_err(|e| PlantError::usage(format!("--junit: cannot write {}: {e}", path.display())))
+}
+
+/// `--bless`: each case's digest into its file's `trajectory_digest` (the first such
+/// `[[expect]]`, added where the file has none), the rest of the file as it was.
+fn bless(outcomes: &[Outcome]) -> Result<(), PlantError> {
+    let mut files: Vec<&PathBuf> = outcomes.iter().map(|o| &o.file).collect();
+    files.dedup();
+    for f in files {
+        let text = std::fs::read_to_string(f)
+            .map_err(|e| PlantError::run(format!("--bless: cannot read {}: {e}", f.display())))?;
+        let mut doc: toml_edit::DocumentMut = text
+            .parse()
+            .map_err(|e| PlantError::usage(format!("--bless: {}: {e}", f.display())))?;
+        let expects = doc
+            .entry("expect")
+            .or_insert(toml_edit::Item::ArrayOfTables(toml_edit::ArrayOfTables::new()));
+        let Some(list) = expects.as_array_of_tables_mut() else {
+            return Err(PlantError::usage(format!(
+                "--bless: {}: `expect` is not a list of [[expect]] tables",
+                f.display()
+            )));
+        };
+        let found = list.iter().position(|t| t.contains_key("trajectory_digest"));
+        let at = match found {
+            Some(i) => i,
+            None => {
+                list.push(toml_edit::Table::new());
+                list.len() - 1
+            }
+        };
+        let Some(entry) = list.get_mut(at) else { continue };
+        let digests = entry
+            .entry("trajectory_digest")
+            .or_insert(toml_edit::value(toml_edit::InlineTable::new()));
+        let Some(table) = digests.as_inline_table_mut() else {
+            return Err(PlantError::usage(format!(
+                "--bless: {}: `trajectory_digest` is not an inline table",
+                f.display()
+            )));
+        };
+        for o in outcomes.iter().filter(|o| &o.file == f) {
+            if let Some(d) = &o.digest {
+                table.insert(o.controller.name(), d.as_str().into());
+            }
+        }
+        std::fs::write(f, doc.to_string())
+            .map_err(|e| PlantError::run(format!("--bless: cannot write {}: {e}", f.display())))?;
+    }
+    Ok(())
+}
