@@ -489,3 +489,57 @@ fn a_killed_sweep_run_again_keeps_its_streamed_rows() {
     ok(sweep("quick", &whole, &["--jobs", "2"]));
     assert_eq!(read(&out.join("cases.csv")), read(&whole.join("cases.csv")));
 }
+
+/// Changes the `ticks` cell (column 12) of the first data row of the CSV file `path`:
+/// a value a user could edit by hand, the row still whole and of the right width.
+fn tamper_first_row(path: &Path) -> String {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    let mut cells: Vec<String> = lines[1].split(',').map(String::from).collect();
+    let ticks: u64 = cells[11].parse().expect("ticks is a number");
+    cells[11] = (ticks + 1).to_string();
+    lines[1] = cells.join(",");
+    std::fs::write(path, lines.join("\n") + "\n").unwrap();
+    format!("{},{}", cells[0], cells[1])
+}
+
+/// A resumed sweep checks the rows it keeps (was: a value changed by hand in
+/// cases.unordered.csv after a kill -9 was kept, and the cases.csv it wrote differed from an
+/// uninterrupted sweep's under a hash that covered it): a streamed row carries a check of
+/// its own, a row that fails it runs again; the cases.csv kept after a stop is checked
+/// against its manifest's hash, and none of its rows is kept when it fails. Either way the
+/// result is the uninterrupted sweep's, byte for byte.
+#[test]
+fn a_resumed_sweep_runs_again_the_rows_that_fail_their_check() {
+    let dir = scratch("sweep-tampered");
+    let whole = dir.join("whole");
+    ok(sweep("quick", &whole, &["--jobs", "2"]));
+    // kill -9, one value changed in the streamed rows.
+    let out = dir.join("killed");
+    let mut child = quick_sweep_until_rows(&out, 3);
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let partial = out.join("cases.unordered.csv");
+    let streamed = std::fs::read_to_string(&partial).unwrap().lines().count() - 1;
+    let run = tamper_first_row(&partial);
+    let o = ok(sweep("quick", &out, &["--jobs", "2"]));
+    let says = stderr(&o);
+    assert!(
+        says.contains(&format!("{} of 48 runs kept", streamed - 1)),
+        "{run} changed: {says}"
+    );
+    assert!(says.contains("1 kept row failed its check"), "{says}");
+    assert_eq!(read(&out.join("cases.csv")), read(&whole.join("cases.csv")));
+    // SIGINT, one value changed in the cases.csv it wrote.
+    let out = dir.join("stopped");
+    let child = quick_sweep_until_rows(&out, 2);
+    tests::hil::signal(&child, "INT");
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    tamper_first_row(&out.join("cases.csv"));
+    let o = ok(sweep("quick", &out, &["--jobs", "2"]));
+    let says = stderr(&o);
+    assert!(!says.contains("runs kept"), "{says}");
+    assert!(says.contains("cases.csv does not match its manifest"), "{says}");
+    assert_eq!(read(&out.join("cases.csv")), read(&whole.join("cases.csv")));
+}

@@ -122,26 +122,59 @@ pub struct Outcome {
     pub stopped: Option<i32>,
 }
 
+/// The column a row of cases.unordered.csv carries after the row's own: its check
+/// ([`row_check`]).
+pub const ROW_CHECK: &str = "row_check";
+
+/// The check of a streamed row: 64-bit FNV-1a, hex, of the spec's hash, the build and the
+/// row's cells, each ended by a unit separator (0x1f, which no cell holds). A row changed
+/// after it was written (a value edited by hand, a disk that lost a byte) fails it, and so
+/// does a row of another spec or build; the whole cases.csv has the manifest's hash instead.
+pub fn row_check(spec_hash: &str, build: &str, row: &[String]) -> String {
+    let mut bytes = Vec::new();
+    for cell in [spec_hash, build]
+        .into_iter()
+        .chain(row.iter().map(String::as_str))
+    {
+        bytes.extend_from_slice(cell.as_bytes());
+        bytes.push(0x1f);
+    }
+    format!("{:016x}", spec::fnv1a(&bytes))
+}
+
+/// What an unfinished earlier run in the directory left that is kept.
+struct Earlier {
+    /// The row of each run, by the index of the run, if kept (empty: no earlier run).
+    rows: Vec<Option<Vec<String>>>,
+    /// Streamed rows that failed their check (they run again).
+    failed_check: usize,
+    /// The earlier run's cases.csv did not match its manifest's hash (none of its rows is
+    /// kept).
+    cases_changed: bool,
+}
+
 /// The rows of `runs` that an unfinished earlier run of the same spec, slice and build left
-/// in `out` (its cases.csv after a stop, or the streamed cases.unordered.csv after a kill),
-/// by the index of their run; empty if there is none. A row is taken only whole (a line
-/// cut by a kill is dropped), with its case's conditions, and once.
-fn earlier_rows(
-    out: &Path,
-    spec: &Spec,
-    shard: Shard,
-    runs: &[(Case, Controller)],
-) -> Vec<Option<Vec<String>>> {
-    let Ok(m) = read_manifest(out) else {
-        return Vec::new();
+/// in `out` (its cases.csv after a stop, if it matches the manifest's hash; or the streamed
+/// cases.unordered.csv after a kill, each row with its own check), by the index of their
+/// run. A row is taken only whole (a line cut by a kill is dropped), with its case's
+/// conditions, and once.
+fn earlier_rows(out: &Path, spec: &Spec, shard: Shard, build: &str, runs: &[(Case, Controller)]) -> Earlier {
+    let mut earlier = Earlier {
+        rows: Vec::new(),
+        failed_check: 0,
+        cases_changed: false,
     };
+    let Ok(m) = read_manifest(out) else {
+        return earlier;
+    };
+    let spec_hash = spec.hash();
     if m.complete
-        || m.spec_hash != spec.hash()
+        || m.spec_hash != spec_hash
         || m.spec != spec.canonical
         || m.shard != shard
-        || m.build != build_id()
+        || m.build != build
     {
-        return Vec::new();
+        return earlier;
     }
     let width = header(spec.turns).len();
     let index: std::collections::HashMap<(usize, &str), usize> = runs
@@ -149,11 +182,16 @@ fn earlier_rows(
         .enumerate()
         .map(|(i, (c, ctl))| ((c.id, ctl.name()), i))
         .collect();
-    let mut done: Vec<Option<Vec<String>>> = vec![None; runs.len()];
+    earlier.rows = vec![None; runs.len()];
     for file in [CASES, UNORDERED] {
         let Ok(text) = std::fs::read_to_string(out.join(file)) else {
             continue;
         };
+        let streamed = file == UNORDERED;
+        if !streamed && format!("{:016x}", spec::fnv1a(text.as_bytes())) != m.cases_hash {
+            earlier.cases_changed = true;
+            continue;
+        }
         // Whole lines only: the last one of a killed run may be cut.
         let whole = match text.rfind('\n') {
             Some(i) => &text[..=i],
@@ -163,9 +201,16 @@ fn earlier_rows(
             .flexible(true)
             .from_reader(whole.as_bytes());
         for rec in r.records().flatten() {
-            let row: Vec<String> = rec.iter().map(String::from).collect();
-            if row.len() != width {
+            let mut row: Vec<String> = rec.iter().map(String::from).collect();
+            if row.len() != width + usize::from(streamed) {
                 continue;
+            }
+            if streamed {
+                let check = row.pop().unwrap_or_default();
+                if check != row_check(&spec_hash, build, &row) {
+                    earlier.failed_check += 1;
+                    continue;
+                }
             }
             let key = row
                 .first()
@@ -175,13 +220,13 @@ fn earlier_rows(
                 .and_then(|(id, ctl)| index.get(&(id, ctl.as_str())).copied())
                 .filter(|&i| cases::row_has_conditions(row.iter().map(String::as_str), &runs[i].0));
             if let Some(i) = found {
-                if done[i].is_none() {
-                    done[i] = Some(row);
+                if earlier.rows[i].is_none() {
+                    earlier.rows[i] = Some(row);
                 }
             }
         }
     }
-    done
+    earlier
 }
 
 /// The files of a sweep directory, removed before a sweep or merge writes there.
@@ -261,16 +306,30 @@ pub fn run(
         .collect();
     // The rows an interrupted (or killed) run of the same spec, slice and build left here
     // are kept and not run again: read before the directory is cleared.
-    let done = earlier_rows(out, spec, shard, &runs);
+    let build = build_id();
+    let spec_hash = spec.hash();
+    let earlier = earlier_rows(out, spec, shard, &build, &runs);
+    let done = earlier.rows;
     let owned = owned_files();
     remove_owned(out, &owned.iter().map(String::as_str).collect::<Vec<_>>())?;
     // A manifest from the start (incomplete until the end), so that a run killed -9 leaves
     // a directory the next run can tell is its own.
     write_manifest(out, &manifest(spec, shard, cases.len(), 0, false, String::new()))?;
-    if !done.is_empty() {
+    if earlier.cases_changed {
         eprintln!(
-            "plant sweep: {} of {} runs kept from an earlier, unfinished run into {}",
-            done.iter().filter(|d| d.is_some()).count(),
+            "plant sweep: {} does not match its manifest's hash (changed since the sweep wrote it): none of its rows is kept",
+            out.join(CASES).display()
+        );
+    }
+    let kept = done.iter().filter(|d| d.is_some()).count();
+    if kept > 0 || earlier.failed_check > 0 {
+        let failed = match earlier.failed_check {
+            0 => String::new(),
+            1 => "; 1 kept row failed its check and runs again".into(),
+            n => format!("; {n} kept rows failed their check and run again"),
+        };
+        eprintln!(
+            "plant sweep: {kept} of {} runs kept from an earlier, unfinished run into {}{failed}",
             runs.len(),
             out.display()
         );
@@ -283,10 +342,18 @@ pub fn run(
     let unordered = csv::Writer::from_path(&unordered_path)
         .map_err(|e| PlantError::run(format!("cannot write {}: {e}", unordered_path.display())))?;
     let unordered = Mutex::new(unordered);
+    // Each streamed row with its check: a kept row is one this build wrote for this spec.
+    let streamed = |row: &[String]| {
+        let mut r = row.to_vec();
+        r.push(row_check(&spec_hash, &build, row));
+        r
+    };
     if let Ok(mut w) = unordered.lock() {
-        let _ = w.write_record(header(spec.turns));
+        let mut h = header(spec.turns);
+        h.push(ROW_CHECK.into());
+        let _ = w.write_record(h);
         for row in done.iter().flatten() {
-            let _ = w.write_record(row);
+            let _ = w.write_record(streamed(row));
         }
         let _ = w.flush();
     }
@@ -308,7 +375,7 @@ pub fn run(
                     // Best effort: the file is a safety copy for a killed sweep; cases.csv
                     // is written from memory.
                     let _ = w
-                        .write_record(&row)
+                        .write_record(streamed(&row))
                         .and_then(|_| w.flush().map_err(csv::Error::from));
                 }
                 bar.inc(1);
