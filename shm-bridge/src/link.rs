@@ -112,8 +112,15 @@ pub struct FrameCounts {
     pub dropped: u64,
     /// NAKs from the node: a frame of the plant's arrived broken there.
     pub naks: u64,
-    /// Frames the plant sent again (after a broken frame or a NAK).
+    /// Frames the plant sent again: after a broken frame or a NAK (one resend for those
+    /// that come while the last one is still on the line), or after `timeouts`.
     pub resent: u64,
+    /// States that got no answer within the link's resend time (a frame the line lost
+    /// whole, or its closing zero): sent again.
+    pub timeouts: u64,
+    /// Writes the device did not take within its write timeout (a board that does not
+    /// read: the frame is lost, not the node; the resend time sends it again).
+    pub write_timeouts: u64,
 }
 
 /// A controller node's end of a link.

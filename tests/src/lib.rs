@@ -7,6 +7,7 @@ use std::process::Command;
 use std::sync::OnceLock;
 
 pub mod builtins;
+pub mod pty;
 
 /// The workspace's target directory (…/target), found from the running test binary
 /// (…/target/<profile>/deps/<test>).

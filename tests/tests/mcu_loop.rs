@@ -405,14 +405,115 @@ fn broken_frames_are_dropped_counted_and_asked_again_and_the_run_goes_on() {
 }
 
 /// QEMU started by hand, its UART on a pseudo-terminal: what a board on a USB-serial cable
-/// looks like to the plant (`--link serial:PATH,BAUD`, the serialport crate).
-struct PtyQemu(std::process::Child);
+/// looks like to the plant (`--link serial:PATH,BAUD`, the serialport crate). It serves one
+/// run after another; it is killed when dropped.
+struct PtyQemu {
+    child: std::process::Child,
+    /// The pty of its UART.
+    pts: String,
+    /// Its semihosting output (the node's log lines).
+    log: PathBuf,
+    /// The pty held open from the start: QEMU's pty backend takes a pty nobody holds for
+    /// hung up, stops reading it and looks again only a second later.
+    _keep: Option<std::fs::File>,
+}
+
+impl PtyQemu {
+    fn start(elf: &Path, dir: &Path) -> PtyQemu {
+        let log = dir.join("qemu.out");
+        let child = Command::new("qemu-system-arm")
+            .args([
+                "-machine",
+                "mps2-an386",
+                "-cpu",
+                "cortex-m4",
+                "-display",
+                "none",
+                "-monitor",
+                "none",
+            ])
+            .args([
+                "-semihosting-config",
+                "enable=on,target=native",
+                "-icount",
+                "shift=0,sleep=off",
+            ])
+            .arg("-kernel")
+            .arg(elf)
+            .args(["-serial", "pty"])
+            .stdin(Stdio::null())
+            .stdout(std::fs::File::create(&log).unwrap())
+            .stderr(std::fs::File::create(dir.join("qemu.err")).unwrap())
+            .spawn()
+            .unwrap();
+        let mut qemu = PtyQemu {
+            child,
+            pts: String::new(),
+            log,
+            _keep: None,
+        };
+        // "char device redirected to /dev/pts/N (label serial0)"
+        let until = Instant::now() + Duration::from_secs(20);
+        qemu.pts = loop {
+            let t = std::fs::read_to_string(&qemu.log).unwrap_or_default()
+                + &std::fs::read_to_string(dir.join("qemu.err")).unwrap_or_default();
+            if let Some(p) = t.split_whitespace().find(|w| w.starts_with("/dev/pts/")) {
+                break p.to_string();
+            }
+            assert!(Instant::now() < until, "QEMU names no pty: {t}");
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        qemu._keep = Some(tests::pty::open_raw(&qemu.pts));
+        qemu
+    }
+
+    /// The node's log line at the end of run `run_id` (hex): the broken frames it received
+    /// in that run, waiting for the line to be there.
+    fn broken_frames_of_run(&self, run_id: &str) -> u64 {
+        let until = Instant::now() + Duration::from_secs(20);
+        let key = format!("run {run_id} ended (");
+        loop {
+            let t = std::fs::read_to_string(&self.log).unwrap_or_default();
+            if let Some(rest) = t.split(&key).nth(1) {
+                return rest
+                    .split_whitespace()
+                    .next()
+                    .and_then(|n| n.parse().ok())
+                    .unwrap_or_else(|| panic!("a count after {key:?}: {rest}"));
+            }
+            assert!(
+                Instant::now() < until,
+                "the node logged no end of run {run_id}: {t}"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
 
 impl Drop for PtyQemu {
     fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
+        let _ = self.child.kill();
+        let _ = self.child.wait();
     }
+}
+
+fn hil_serial(path: &str, sc: &Path, out: &Path, extra: &[&str]) -> Output {
+    Command::new(plant_bin())
+        .env("RUST_LOG", "shm_bridge=debug")
+        .args([
+            "hil",
+            "--link",
+            &format!("serial:{path},921600"),
+            "--mode",
+            "lockstep",
+        ])
+        .args(extra)
+        .arg("--scenario")
+        .arg(sc)
+        .args(["--controller", "mbd", "--out"])
+        .arg(out)
+        .output()
+        .unwrap()
 }
 
 #[test]
@@ -421,62 +522,13 @@ fn the_serial_link_to_a_board_is_byte_identical_too() {
         return;
     };
     let dir = scratch("mcu-serial");
-    let log = dir.join("qemu.out");
-    let qemu = Command::new("qemu-system-arm")
-        .args([
-            "-machine",
-            "mps2-an386",
-            "-cpu",
-            "cortex-m4",
-            "-display",
-            "none",
-            "-monitor",
-            "none",
-        ])
-        .args([
-            "-semihosting-config",
-            "enable=on,target=native",
-            "-icount",
-            "shift=0,sleep=off",
-        ])
-        .arg("-kernel")
-        .arg(&elf)
-        .args(["-serial", "pty"])
-        .stdin(Stdio::null())
-        .stdout(std::fs::File::create(&log).unwrap())
-        .stderr(std::fs::File::create(dir.join("qemu.err")).unwrap())
-        .spawn()
-        .unwrap();
-    let _qemu = PtyQemu(qemu);
-    // "char device redirected to /dev/pts/N (label serial0)"
-    let until = Instant::now() + Duration::from_secs(20);
-    let pts = loop {
-        let t = std::fs::read_to_string(&log).unwrap_or_default()
-            + &std::fs::read_to_string(dir.join("qemu.err")).unwrap_or_default();
-        if let Some(p) = t.split_whitespace().find(|w| w.starts_with("/dev/pts/")) {
-            break p.to_string();
-        }
-        assert!(Instant::now() < until, "QEMU names no pty: {t}");
-        std::thread::sleep(Duration::from_millis(20));
-    };
+    let qemu = PtyQemu::start(&elf, &dir);
+    let pts = qemu.pts.clone();
     let sc = scenario(&dir, "paper", 30.0);
     let sim = dir.join("sim");
     let hil = dir.join("serial");
     simulate_f32(&sc, "mbd", &sim);
-    let o = Command::new(plant_bin())
-        .args([
-            "hil",
-            "--link",
-            &format!("serial:{pts},921600"),
-            "--mode",
-            "lockstep",
-        ])
-        .arg("--scenario")
-        .arg(&sc)
-        .args(["--controller", "mbd", "--out"])
-        .arg(&hil)
-        .output()
-        .unwrap();
+    let o = hil_serial(&pts, &sc, &hil, &[]);
     assert!(o.status.success(), "{}", text(&o));
     assert_eq!(
         std::fs::read(sim.join("trajectory.csv")).unwrap(),
@@ -485,6 +537,95 @@ fn the_serial_link_to_a_board_is_byte_identical_too() {
     let s = summary(&hil);
     assert_eq!(s["ipc"]["link"], format!("serial {pts} at 921600 baud"));
     assert_eq!(s["ipc"]["target_cost"]["unit"], "instructions");
+}
+
+/// A noisy line both ways (was: a flip on the node's command and then one on the plant's
+/// retry made the node answer every retry with the NAK it kept as its last frame, and a
+/// frame whose closing zero was flipped left both ends waiting in silence: `stalled`, exit
+/// 1, in 4 of 16 runs at 1 %). A seeded proxy between the plant and QEMU's UART flips one
+/// bit (any bit, closing zeros too) in 1 % or 2 % of the frames of each way, retries
+/// included: every run is byte-identical to `simulate --precision f32`, without a fault;
+/// the node counts (and NAKs) every broken frame the proxy made for it, and the plant
+/// drops every one made for it and sends again for each.
+#[test]
+fn a_noisy_line_both_ways_costs_round_trips_and_every_run_is_byte_identical() {
+    let Some(elf) = node_elf("--link serial through a bit-flipping proxy") else {
+        return;
+    };
+    let dir = scratch("mcu-noisy");
+    let qemu = PtyQemu::start(&elf, &dir);
+    let sc = scenario(&dir, "paper", 20.0);
+    let sim = dir.join("sim");
+    simulate_f32(&sc, "mbd", &sim);
+    let expected = std::fs::read(sim.join("trajectory.csv")).unwrap();
+    let mut flipped = [0u64; 2];
+    for (seed, p) in [
+        (1u64, 0.01),
+        (2, 0.01),
+        (3, 0.01),
+        (4, 0.02),
+        (5, 0.02),
+        (6, 0.02),
+    ] {
+        let proxy = tests::pty::Proxy::start(&qemu.pts, seed, p, p);
+        let out = dir.join(format!("seed-{seed}"));
+        // The lockstep deadline is a verdict on time: QEMU's pty backend goes deaf for up
+        // to a second at a time on a loaded machine (its reconnect poll; the plant's
+        // resends carry the run through it), which is no fault of the protocol tested here.
+        let o = hil_serial(&proxy.path, &sc, &out, &["--deadline-ms", "30000"]);
+        assert!(
+            o.status.success(),
+            "seed {seed}, {p}: {} {:?}",
+            text(&o),
+            proxy.ways()
+        );
+        let s = summary(&out);
+        let run_id = s["ipc"]["run_id"].as_str().unwrap().to_string();
+        let at_node = qemu.broken_frames_of_run(&run_id);
+        // The node's NAKs went out before its log line; the proxy may not have read them yet.
+        let until = Instant::now() + Duration::from_secs(10);
+        while proxy.ways()[1].naks_sent < at_node && Instant::now() < until {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let [to_node, to_plant] = proxy.stop();
+        let why = format!("seed {seed}, {p}: {to_node:?} {to_plant:?} {}", s["ipc"]);
+        assert_eq!(s["ipc"]["faults"].as_array().unwrap().len(), 0, "{why}");
+        assert_eq!(
+            std::fs::read(out.join("trajectory.csv")).unwrap(),
+            expected,
+            "{why}"
+        );
+        assert_eq!(
+            at_node, to_node.broken,
+            "every broken frame reached the node: {why}"
+        );
+        assert_eq!(to_plant.naks_sent, to_node.broken, "the node NAKed each: {why}");
+        let frames = &s["ipc"]["frames"];
+        let n = |k: &str| frames[k].as_u64().unwrap();
+        // What came after the plant's last read (a late copy of the last command, a NAK
+        // of a resend the last command overtook) it did not see.
+        assert!(n("dropped") <= to_plant.broken, "{why}");
+        assert!(n("naks") <= to_plant.naks_received, "{why}");
+        assert!(
+            n("dropped") + n("naks") + 2 >= to_plant.broken + to_plant.naks_received,
+            "the plant saw all but the last: {why}"
+        );
+        assert!(
+            n("resent") <= n("dropped") + n("naks") + n("timeouts"),
+            "a resend for a reason: {why}"
+        );
+        assert!(
+            n("resent") >= n("timeouts") + u64::from(n("dropped") + n("naks") > 0),
+            "{why}"
+        );
+        flipped[0] += to_node.flipped;
+        flipped[1] += to_plant.flipped;
+        eprintln!("{why}");
+    }
+    assert!(
+        flipped[0] >= 10 && flipped[1] >= 10,
+        "the line was noisy: {flipped:?}"
+    );
 }
 
 #[test]

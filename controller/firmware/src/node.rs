@@ -18,8 +18,12 @@
 //!
 //! Broken frames (CRC, framing) are answered with a NAK, on which the plant repeats its
 //! last frame; a repeated state (the plant's retry after a broken command) is answered with
-//! the same command again, not stepped twice. At the end of a run it waits for the next
-//! configuration. Between events the core sleeps in WFI if the UART can wake it.
+//! the same command again, not stepped twice. The NAK is never the last frame: a NAK that
+//! took the command's place made the node answer the plant's retry with the NAK, which the
+//! plant answered with the retry, for ever. Every frame goes out after a 0x00 of its own
+//! (an empty frame, ignored), so one whose closing zero the line ate ends at the next
+//! frame's start. At the end of a run it waits for the next configuration. Between events
+//! the core sleeps in WFI if the UART can wake it.
 
 use crate::cost::CostMeter;
 use controller::{Measurement, NoClock, PaperController, Real, StepOutput};
@@ -51,7 +55,9 @@ macro_rules! log {
     };
 }
 
-/// The answer last sent, to send again when the plant asks (a NAK, a repeated state).
+/// The answer last sent (a READY, a REFUSED or a command, never a NAK), to send again when
+/// the plant asks (a NAK, a repeated state); its first byte the 0x00 that goes before every
+/// frame.
 struct LastFrame {
     buf: [u8; 128],
     len: usize,
@@ -59,8 +65,8 @@ struct LastFrame {
 
 impl LastFrame {
     fn send<U: NodeUart>(&mut self, uart: &mut U, m: &Message) {
-        self.len = match wire::encode(m, &mut self.buf) {
-            Ok(f) => f.len(),
+        self.len = match wire::encode(m, &mut self.buf[1..]) {
+            Ok(f) => 1 + f.len(),
             Err(_) => 0, // cannot happen: a command frame is below 100 bytes (tested in wire)
         };
         self.resend(uart);
@@ -68,6 +74,16 @@ impl LastFrame {
 
     fn resend<U: NodeUart>(&self, uart: &mut U) {
         let _ = uart.write_all(&self.buf[..self.len]);
+        let _ = uart.flush();
+    }
+}
+
+/// A NAK (after its own leading 0x00), leaving the last frame as it is.
+fn send_nak<U: NodeUart>(uart: &mut U) {
+    let mut buf = [0u8; 8];
+    if let Ok(f) = wire::encode(&Message::Nak, &mut buf[1..]) {
+        let len = 1 + f.len();
+        let _ = uart.write_all(&buf[..len]);
         let _ = uart.flush();
     }
 }
@@ -209,6 +225,8 @@ impl<U: NodeUart, M: CostMeter> Node<U, M> {
                 r.resyncs
             );
             self.end_run();
+            // The next run's count starts here (its configuration may come broken too).
+            self.bad_frames = 0;
             return;
         }
         match r.last_seq {
@@ -216,6 +234,10 @@ impl<U: NodeUart, M: CostMeter> Node<U, M> {
             Some(l) if s.seq < l => {}                                 // older than answered
             _ => match r.half_period {
                 None => self.answer(s),
+                // A repeat of the state waiting for its step (the plant's retry after a
+                // broken frame or its silence): it is there already, and where it comes
+                // says nothing of the grid.
+                Some(_) if r.pending.is_some_and(|p| p.seq == s.seq) => {}
                 Some(half) => {
                     if r.pending.is_none_or(|p| p.seq < s.seq) {
                         r.pending = Some(s);
@@ -320,7 +342,7 @@ pub fn run<U: NodeUart, M: CostMeter>(
                 Some(Ok(m)) => node.on_frame(m),
                 Some(Err(_)) => {
                     node.bad_frames = node.bad_frames.wrapping_add(1);
-                    node.send(&Message::Nak);
+                    send_nak(&mut node.uart);
                 }
             }
             continue;

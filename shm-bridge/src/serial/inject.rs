@@ -46,7 +46,8 @@ impl<S: ByteStream> ByteStream for BitFlipper<S> {
         let n = self.inner.read_timeout(buf, timeout)?;
         for b in &mut buf[..n] {
             if *b == 0 {
-                self.rx_frames += 1;
+                // The 0x00 before a frame ends an empty one: not a frame.
+                self.rx_frames += u64::from(self.rx_at > 0);
                 self.rx_at = 0;
                 continue;
             }
@@ -75,6 +76,10 @@ impl<S: ByteStream> ByteStream for BitFlipper<S> {
 
     fn pid(&self) -> u32 {
         self.inner.pid()
+    }
+
+    fn line_time(&self, bytes: usize) -> Duration {
+        self.inner.line_time(bytes)
     }
 
     fn name(&self) -> String {

@@ -1,16 +1,23 @@
 //! The serial plant link: the plant's end of a byte link to a node ([`SerialPlant`]) over
 //! any [`ByteStream`], with its framing, retries and counts.
 
-use super::stream::{failed, is_gone, ByteStream, READ_SLICE};
+use super::stream::{failed, is_gone, ByteStream, READ_SLICE, RESEND_AFTER};
 use crate::clock::monotonic_ns;
 use crate::link::{FrameCounts, LinkError, Peer, PlantLink, TargetCost};
 use crate::messages::{CommandMsg, ConfigMsg, StateMsg};
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
-use wire::{CostUnit, Decoder, Message, COMMAND_READY, COMMAND_STEP, MAX_FRAME};
+use wire::{CostUnit, Decoder, Message, COMMAND_READY, COMMAND_STEP, MAX_FRAME, STATE_RUN};
 
 /// While no READY came: how often the configuration is sent again.
 const CONFIG_REPEAT: Duration = Duration::from_secs(1);
+/// The least time between two resends asked for by broken frames or NAKs (beyond the last
+/// frame's time on the line): a board that floods garbage or NAKs gets one resend per
+/// frame time, not one per frame it sends, so the plant's writes never outrun the line.
+const RESEND_GAP: Duration = Duration::from_millis(1);
+/// A state and its command on the line (76 and 89 bytes, and their leading zeros), for the
+/// resend time.
+const ROUND_TRIP_BYTES: usize = 170;
 /// The plant's end of a byte link to a node.
 pub struct SerialPlant<S: ByteStream> {
     stream: S,
@@ -18,7 +25,16 @@ pub struct SerialPlant<S: ByteStream> {
     run_id: u64,
     config_sent: Option<Instant>,
     ready: bool,
+    /// The last frame sent, after the 0x00 that goes before every frame.
     last_sent: Vec<u8>,
+    /// When the last frame was written.
+    last_write: Option<Instant>,
+    /// A resend a broken frame or a NAK asked for, not made yet (within [`RESEND_GAP`]).
+    owed: bool,
+    /// The seq of the state sent last while its command has not come.
+    awaiting: Option<u64>,
+    /// How long a state may wait for its command before it is sent again.
+    resend_after: Duration,
     decoder: Box<Decoder<MAX_FRAME>>,
     pending: VecDeque<CommandMsg>,
     /// The cost of the last command received, by its seq.
@@ -36,10 +52,11 @@ impl<S: ByteStream> SerialPlant<S> {
             .to_wire()
             .map_err(|f| LinkError::Invalid(format!("bad configuration field `{f}`")))?;
         wire_cfg.period_ns = period.map_or(0, |p| p.as_nanos().clamp(1, u64::MAX as u128) as u64);
-        let mut buf = vec![0u8; MAX_FRAME];
-        let config = wire::encode(&Message::Config(wire_cfg), &mut buf)
-            .map_err(|_| LinkError::Invalid("the configuration does not fit a frame".into()))?
-            .to_vec();
+        let config = leading_zero_frame(&Message::Config(wire_cfg))
+            .map_err(|_| LinkError::Invalid("the configuration does not fit a frame".into()))?;
+        // A node that keeps the period answers half a period after the state is due.
+        let resend_after =
+            RESEND_AFTER + period.map_or(Duration::ZERO, |p| p / 2) + 2 * stream.line_time(ROUND_TRIP_BYTES);
         Ok(SerialPlant {
             stream,
             config,
@@ -47,6 +64,10 @@ impl<S: ByteStream> SerialPlant<S> {
             config_sent: None,
             ready: false,
             last_sent: Vec::new(),
+            last_write: None,
+            owed: false,
+            awaiting: None,
+            resend_after,
             decoder: Box::new(Decoder::new()),
             pending: VecDeque::new(),
             cost: None,
@@ -71,28 +92,77 @@ impl<S: ByteStream> SerialPlant<S> {
             // asks `node()`, which says so.
             return Ok(());
         }
+        self.last_write = Some(Instant::now());
+        self.owed = false;
         match self.stream.write_all(&self.last_sent) {
             Ok(()) => Ok(()),
             Err(e) if is_gone(&e) => {
                 self.gone = true;
                 Ok(())
             }
+            // A device that does not take the frame in time (a board that does not read):
+            // the frame is lost, and the resend time sends it again.
+            Err(e) if e.kind() == std::io::ErrorKind::TimedOut => {
+                self.counts.write_timeouts += 1;
+                Ok(())
+            }
             Err(e) => Err(failed(&format!("write to {}", self.stream.name()), e)),
         }
     }
 
-    fn resend(&mut self) -> Result<(), LinkError> {
+    /// A broken frame or a NAK asks for the last frame again: sent now, or once the last
+    /// write is [`RESEND_GAP`] and its line time old (one resend for all that ask meanwhile).
+    fn ask_resend(&mut self) -> Result<(), LinkError> {
         if self.last_sent.is_empty() {
             return Ok(());
         }
-        self.counts.resent += 1;
-        self.write_last()
+        self.owed = true;
+        self.resend_when_due()
+    }
+
+    /// The owed resend if its time has come, and the resend of a state whose command did
+    /// not come within the resend time (the line lost a frame whole, or its closing zero).
+    fn resend_when_due(&mut self) -> Result<(), LinkError> {
+        let since = self.last_write.map_or(Duration::MAX, |w| w.elapsed());
+        if self.owed && since >= RESEND_GAP + self.stream.line_time(self.last_sent.len()) {
+            self.counts.resent += 1;
+            return self.write_last();
+        }
+        if let Some(seq) = self.awaiting.filter(|_| since >= self.resend_after) {
+            log::debug!(
+                "plant: no command for state {seq} {:.1} ms after it was sent; sending it again",
+                since.as_secs_f64() * 1e3
+            );
+            self.counts.timeouts += 1;
+            self.counts.resent += 1;
+            return self.write_last();
+        }
+        Ok(())
+    }
+
+    /// How long until [`Self::resend_when_due`] has something to do (at most `cap`).
+    fn until_resend(&self, cap: Duration) -> Duration {
+        let since = self.last_write.map_or(Duration::MAX, |w| w.elapsed());
+        let mut wait = cap;
+        if self.owed {
+            let gap = RESEND_GAP + self.stream.line_time(self.last_sent.len());
+            wait = wait.min(gap.saturating_sub(since));
+        }
+        if self.awaiting.is_some() {
+            wait = wait.min(self.resend_after.saturating_sub(since));
+        }
+        wait
     }
 
     fn take(&mut self, m: Message) -> Result<(), LinkError> {
         match m {
             Message::Command(c) => {
                 self.counts.received += 1;
+                if c.run_id == self.run_id && c.kind == COMMAND_STEP && self.awaiting == Some(c.seq) {
+                    // The state is answered: neither a timeout nor an owed resend is due.
+                    self.awaiting = None;
+                    self.owed = false;
+                }
                 if c.run_id == self.run_id && c.kind == COMMAND_READY {
                     self.ready = true;
                 }
@@ -118,13 +188,23 @@ impl<S: ByteStream> SerialPlant<S> {
             Message::Nak => {
                 self.counts.received += 1;
                 self.counts.naks += 1;
-                self.resend()?;
+                self.ask_resend()?;
             }
             // Not for the plant: a node never sends these.
             Message::Config(_) | Message::State(_) => self.counts.received += 1,
         }
         Ok(())
     }
+}
+
+/// `m`'s frame after a 0x00 of its own (an empty frame, which a receiver ignores): a frame
+/// whose closing zero the line ate then ends at the next frame's start, and only it is
+/// lost.
+fn leading_zero_frame(m: &Message) -> Result<Vec<u8>, wire::BufferTooSmall> {
+    let mut buf = vec![0u8; MAX_FRAME + 1];
+    let len = wire::encode(m, &mut buf[1..])?.len();
+    buf.truncate(1 + len);
+    Ok(buf)
 }
 
 impl<S: ByteStream> PlantLink for SerialPlant<S> {
@@ -137,16 +217,17 @@ impl<S: ByteStream> PlantLink for SerialPlant<S> {
         };
         if due {
             self.config_sent = Some(Instant::now());
+            self.awaiting = None;
             self.send(self.config.clone())?;
         }
         Ok(())
     }
 
     fn send_state(&mut self, s: &StateMsg) -> Result<(), LinkError> {
-        let mut buf = [0u8; MAX_FRAME];
-        let frame = wire::encode(&Message::State(s.to_wire()), &mut buf)
-            .map_err(|_| LinkError::Failed("a state does not fit a frame".into()))?
-            .to_vec();
+        let frame = leading_zero_frame(&Message::State(s.to_wire()))
+            .map_err(|_| LinkError::Failed("a state does not fit a frame".into()))?;
+        // A state of the run waits for its command; the end of the run for nothing.
+        self.awaiting = (s.status == STATE_RUN).then_some(s.seq);
         self.send(frame)
     }
 
@@ -180,7 +261,8 @@ impl<S: ByteStream> PlantLink for SerialPlant<S> {
                 return Ok(None);
             }
             last_look = past;
-            let wait = deadline.saturating_duration_since(Instant::now()).min(READ_SLICE);
+            self.resend_when_due()?;
+            let wait = self.until_resend(deadline.saturating_duration_since(Instant::now()).min(READ_SLICE));
             match self.stream.read_timeout(&mut buf, wait) {
                 Ok(n) => {
                     for &b in &buf[..n] {
@@ -190,7 +272,7 @@ impl<S: ByteStream> PlantLink for SerialPlant<S> {
                             Some(Err(e)) => {
                                 self.counts.dropped += 1;
                                 log::debug!("plant: a broken frame from the node ({e:?}); asking again");
-                                self.resend()?;
+                                self.ask_resend()?;
                             }
                         }
                     }
@@ -240,6 +322,8 @@ mod tests {
         corrupt_next: bool,
         /// Answer the next frame with a NAK.
         nak_next: bool,
+        /// Lose the next answer whole (or its closing zero): nothing comes.
+        lose_next: bool,
         /// Close the stream after this many answers.
         close_after: Option<usize>,
         answers: usize,
@@ -254,6 +338,10 @@ mod tests {
             let mut buf = [0u8; MAX_FRAME];
             let mut f = wire::encode(m, &mut buf).unwrap().to_vec();
             self.last = f.clone();
+            if std::mem::take(&mut self.lose_next) {
+                self.answers += 1;
+                return;
+            }
             if std::mem::take(&mut self.corrupt_next) {
                 f[4] ^= 0x10;
             }
@@ -411,6 +499,29 @@ mod tests {
         assert_eq!(c.seq, 5);
         let n = l.frame_counts().unwrap();
         assert_eq!((n.dropped, n.resent, n.naks), (0, 1, 1));
+    }
+
+    #[test]
+    fn a_state_whose_answer_the_line_lost_is_sent_again_after_the_resend_time() {
+        let mut l = link(MockNode::default());
+        handshake(&mut l);
+        l.stream().lose_next = true;
+        l.send_state(&state(6)).unwrap();
+        let c = l
+            .recv_command(Instant::now() + 4 * RESEND_AFTER, &|| false)
+            .unwrap()
+            .unwrap();
+        assert_eq!(c.seq, 6);
+        let n = l.frame_counts().unwrap();
+        assert_eq!((n.dropped, n.naks, n.timeouts, n.resent), (0, 0, 1, 1));
+        assert_eq!(l.stream().states_seen, 2, "the state went twice");
+        // Answered: no resend is due any more.
+        assert_eq!(
+            l.recv_command(Instant::now() + 2 * RESEND_AFTER, &|| false)
+                .unwrap(),
+            None
+        );
+        assert_eq!(l.frame_counts().unwrap().resent, 1);
     }
 
     #[test]

@@ -30,7 +30,20 @@ pub trait ByteStream {
     fn why_gone(&mut self) -> String {
         String::new()
     }
+    /// How long `bytes` bytes take on the line (0 where it has no baud rate: a socket).
+    fn line_time(&self, _bytes: usize) -> Duration {
+        Duration::ZERO
+    }
 }
+
+/// How long a state may go without an answer before the plant sends it again, beyond the
+/// time the frames take on the line: a node's tick and the scheduling of a loaded machine.
+/// A frame the line lost whole (or its closing zero) costs this, not a tick; a resend that
+/// was not needed costs the node a repeated answer (a duplicate the plant counts).
+pub const RESEND_AFTER: Duration = Duration::from_millis(50);
+
+/// How long a write may wait for the device to take it, beyond the frame's line time.
+const WRITE_TIMEOUT: Duration = Duration::from_millis(100);
 
 /// Whether an I/O error means the other end went away.
 pub(crate) fn is_gone(e: &std::io::Error) -> bool {
@@ -107,11 +120,27 @@ impl ByteStream for SerialDevice {
     }
 
     fn write_all(&mut self, bytes: &[u8]) -> std::io::Result<()> {
+        // The read's timeout (1 ms at least) is the write's too in serialport: a board that
+        // floods and reads slowly made a write wait longer than that, which was taken for
+        // the device gone (`died` at tick 0). A write not taken in time is a lost frame.
+        self.port
+            .set_timeout(WRITE_TIMEOUT + 2 * self.line_time(bytes.len()))
+            .map_err(std::io::Error::other)?;
         let r = Write::write_all(&mut self.port, bytes).and_then(|()| self.port.flush());
-        r.map_err(|e| {
-            self.gone = true;
-            std::io::Error::new(ErrorKind::UnexpectedEof, e)
+        r.map_err(|e| match e.kind() {
+            ErrorKind::TimedOut | ErrorKind::WouldBlock | ErrorKind::Interrupted => {
+                std::io::Error::new(ErrorKind::TimedOut, e)
+            }
+            _ => {
+                self.gone = true;
+                std::io::Error::new(ErrorKind::UnexpectedEof, e)
+            }
         })
+    }
+
+    fn line_time(&self, bytes: usize) -> Duration {
+        // 8N1: ten bits a byte.
+        Duration::from_secs_f64(bytes as f64 * 10.0 / f64::from(self.baud.max(1)))
     }
 
     fn peer(&mut self) -> Peer {
