@@ -105,8 +105,18 @@ pub struct Board {
 
 impl Board {
     pub fn start(
+        answer: impl FnMut(Result<Message, FrameError>) -> Vec<u8> + Send + 'static,
+        idle: impl FnMut() -> Vec<u8> + Send + 'static,
+    ) -> Board {
+        Board::busy(answer, idle, Duration::ZERO)
+    }
+
+    /// A board that is busy for `pause` after each look at the line (it reads slower than
+    /// the plant may write).
+    pub fn busy(
         mut answer: impl FnMut(Result<Message, FrameError>) -> Vec<u8> + Send + 'static,
         mut idle: impl FnMut() -> Vec<u8> + Send + 'static,
+        pause: Duration,
     ) -> Board {
         let pty = Pty::open();
         let path = pty.path.clone();
@@ -116,20 +126,32 @@ impl Board {
             let Pty {
                 mut master, _slave, ..
             } = pty;
+            // Writes never block (a plant that stopped reading, or is gone, must not keep
+            // the board from reading or from ending): what the pty does not take waits, and
+            // the flood pauses while anything waits.
+            if let Ok(flags) = rustix::fs::fcntl_getfl(&master) {
+                let _ = rustix::fs::fcntl_setfl(&master, flags | OFlags::NONBLOCK);
+            }
             let mut decoder = Decoder::<MAX_FRAME>::new();
             let mut buf = [0u8; 4096];
+            let mut backlog: Vec<u8> = Vec::new();
             while !flag.load(Ordering::Relaxed) {
                 let n = read_some(&mut master, &mut buf).unwrap_or_default();
-                let mut out = Vec::new();
                 for &b in &buf[..n] {
                     if let Some(m) = decoder.feed(b) {
-                        out.extend(answer(m));
+                        backlog.extend(answer(m));
                     }
                 }
-                out.extend(idle());
-                if !out.is_empty() && master.write_all(&out).is_err() {
-                    std::thread::sleep(POLL);
+                if backlog.is_empty() {
+                    backlog = idle();
                 }
+                match master.write(&backlog) {
+                    Ok(k) => {
+                        backlog.drain(..k);
+                    }
+                    Err(_) => std::thread::sleep(Duration::from_millis(1)),
+                }
+                std::thread::sleep(pause);
             }
         });
         Board {

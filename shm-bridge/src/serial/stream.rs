@@ -64,8 +64,14 @@ pub struct SerialDevice {
 }
 
 impl SerialDevice {
-    /// Opens `path` at `baud` (exclusively: a second plant on it is refused).
+    /// Opens `path` at `baud` (exclusively: a second plant on it is refused). A path that is
+    /// not a terminal (/dev/null, a directory, a FIFO, a regular file) is a bad argument.
     pub fn open(path: &str, baud: u32) -> Result<Self, LinkError> {
+        not_a_terminal(path).map_or(Ok(()), |why| {
+            Err(LinkError::Invalid(format!(
+                "--link serial:{path}: {why}, not a serial device (a terminal)"
+            )))
+        })?;
         let port = serialport::new(path, baud)
             .data_bits(serialport::DataBits::Eight)
             .parity(serialport::Parity::None)
@@ -93,6 +99,34 @@ impl SerialDevice {
             gone: false,
         })
     }
+}
+
+/// Why `path` is not a terminal, if it exists and is not one (a missing path is the
+/// serial port's own error). Opened without blocking (a FIFO) and without becoming the
+/// controlling terminal, and closed again.
+fn not_a_terminal(path: &str) -> Option<String> {
+    use rustix::fs::{FileType, Mode, OFlags};
+    let meta = std::fs::metadata(path).ok()?;
+    let kind = FileType::from_raw_mode(std::os::unix::fs::MetadataExt::mode(&meta));
+    let what = match kind {
+        FileType::CharacterDevice => None,
+        FileType::Directory => Some("a directory"),
+        FileType::Fifo => Some("a FIFO"),
+        FileType::RegularFile => Some("a regular file"),
+        FileType::Socket => Some("a socket"),
+        FileType::BlockDevice => Some("a block device"),
+        _ => Some("not a device"),
+    };
+    if let Some(w) = what {
+        return Some(w.into());
+    }
+    let fd = rustix::fs::open(
+        path,
+        OFlags::RDWR | OFlags::NOCTTY | OFlags::NONBLOCK | OFlags::CLOEXEC,
+        Mode::empty(),
+    )
+    .ok()?;
+    (!rustix::termios::isatty(&fd)).then(|| "a character device that is not a terminal".into())
 }
 
 impl ByteStream for SerialDevice {

@@ -127,6 +127,8 @@ impl<'a, L: PlantLink> HilPort<'a, L> {
     /// meanwhile.
     pub(crate) fn connect(&mut self, stop: &dyn Stop) -> Result<(), PlantError> {
         let until = Instant::now() + self.opts.connect_timeout;
+        // READYs of another run: the first one's run id and node pid, and how many.
+        let mut other_ready: Option<(u64, u32, usize)> = None;
         loop {
             self.link.offer_config().map_err(link_error)?;
             let slice = (Instant::now() + Duration::from_millis(1)).min(until);
@@ -157,7 +159,14 @@ impl<'a, L: PlantLink> HilPort<'a, L> {
                         c.node_pid, c.precision_bits
                     )));
                 }
-                self.foreign += usize::from(c.run_id != self.run_id);
+                if c.run_id != self.run_id {
+                    self.foreign += 1;
+                    if c.kind == COMMAND_READY {
+                        // Counted and named at the timeout: a node is there, serving
+                        // another run (was: ignored, and "no controller node connected").
+                        other_ready.get_or_insert((c.run_id, c.node_pid, 0)).2 += 1;
+                    }
+                }
             }
             if let Some(sig) = stop.requested() {
                 // Nothing ran: nothing of an earlier run in the output directory is touched.
@@ -170,8 +179,15 @@ impl<'a, L: PlantLink> HilPort<'a, L> {
                 ));
             }
             if Instant::now() >= until || self.child.exited() {
+                let other = other_ready.map_or(String::new(), |(id, pid, n)| {
+                    let pid = if pid == 0 { String::new() } else { format!(", pid {pid}") };
+                    format!(
+                        "; a node of another run answered instead ({n} READY of run {id:016x}{pid}, this run is {:016x}): a node still serving an earlier plant's run?",
+                        self.run_id
+                    )
+                });
                 return Err(PlantError::run(format!(
-                    "no controller node connected to {} within {:.1} s",
+                    "no controller node connected to {} within {:.1} s{other}",
                     self.link.name(),
                     self.opts.connect_timeout.as_secs_f64()
                 )));
