@@ -30,7 +30,20 @@ pub trait ByteStream {
     fn why_gone(&mut self) -> String {
         String::new()
     }
+    /// How long `bytes` bytes take on the line (0 where it has no baud rate: a socket).
+    fn line_time(&self, _bytes: usize) -> Duration {
+        Duration::ZERO
+    }
 }
+
+/// How long a state may go without an answer before the plant sends it again, beyond the
+/// time the frames take on the line: a node's tick and the scheduling of a loaded machine.
+/// A frame the line lost whole (or its closing zero) costs this, not a tick; a resend that
+/// was not needed costs the node a repeated answer (a duplicate the plant counts).
+pub const RESEND_AFTER: Duration = Duration::from_millis(50);
+
+/// How long a write may wait for the device to take it, beyond the frame's line time.
+const WRITE_TIMEOUT: Duration = Duration::from_millis(100);
 
 /// Whether an I/O error means the other end went away.
 pub(crate) fn is_gone(e: &std::io::Error) -> bool {
@@ -51,8 +64,14 @@ pub struct SerialDevice {
 }
 
 impl SerialDevice {
-    /// Opens `path` at `baud` (exclusively: a second plant on it is refused).
+    /// Opens `path` at `baud` (exclusively: a second plant on it is refused). A path that is
+    /// not a terminal (/dev/null, a directory, a FIFO, a regular file) is a bad argument.
     pub fn open(path: &str, baud: u32) -> Result<Self, LinkError> {
+        not_a_terminal(path).map_or(Ok(()), |why| {
+            Err(LinkError::Invalid(format!(
+                "--link serial:{path}: {why}, not a serial device (a terminal)"
+            )))
+        })?;
         let port = serialport::new(path, baud)
             .data_bits(serialport::DataBits::Eight)
             .parity(serialport::Parity::None)
@@ -82,6 +101,34 @@ impl SerialDevice {
     }
 }
 
+/// Why `path` is not a terminal, if it exists and is not one (a missing path is the
+/// serial port's own error). Opened without blocking (a FIFO) and without becoming the
+/// controlling terminal, and closed again.
+fn not_a_terminal(path: &str) -> Option<String> {
+    use rustix::fs::{FileType, Mode, OFlags};
+    let meta = std::fs::metadata(path).ok()?;
+    let kind = FileType::from_raw_mode(std::os::unix::fs::MetadataExt::mode(&meta));
+    let what = match kind {
+        FileType::CharacterDevice => None,
+        FileType::Directory => Some("a directory"),
+        FileType::Fifo => Some("a FIFO"),
+        FileType::RegularFile => Some("a regular file"),
+        FileType::Socket => Some("a socket"),
+        FileType::BlockDevice => Some("a block device"),
+        _ => Some("not a device"),
+    };
+    if let Some(w) = what {
+        return Some(w.into());
+    }
+    let fd = rustix::fs::open(
+        path,
+        OFlags::RDWR | OFlags::NOCTTY | OFlags::NONBLOCK | OFlags::CLOEXEC,
+        Mode::empty(),
+    )
+    .ok()?;
+    (!rustix::termios::isatty(&fd)).then(|| "a character device that is not a terminal".into())
+}
+
 impl ByteStream for SerialDevice {
     fn read_timeout(&mut self, buf: &mut [u8], timeout: Duration) -> std::io::Result<usize> {
         // serialport reads at least 1 ms (a zero timeout blocks on some platforms).
@@ -107,11 +154,27 @@ impl ByteStream for SerialDevice {
     }
 
     fn write_all(&mut self, bytes: &[u8]) -> std::io::Result<()> {
+        // The read's timeout (1 ms at least) is the write's too in serialport: a board that
+        // floods and reads slowly made a write wait longer than that, which was taken for
+        // the device gone (`died` at tick 0). A write not taken in time is a lost frame.
+        self.port
+            .set_timeout(WRITE_TIMEOUT + 2 * self.line_time(bytes.len()))
+            .map_err(std::io::Error::other)?;
         let r = Write::write_all(&mut self.port, bytes).and_then(|()| self.port.flush());
-        r.map_err(|e| {
-            self.gone = true;
-            std::io::Error::new(ErrorKind::UnexpectedEof, e)
+        r.map_err(|e| match e.kind() {
+            ErrorKind::TimedOut | ErrorKind::WouldBlock | ErrorKind::Interrupted => {
+                std::io::Error::new(ErrorKind::TimedOut, e)
+            }
+            _ => {
+                self.gone = true;
+                std::io::Error::new(ErrorKind::UnexpectedEof, e)
+            }
         })
+    }
+
+    fn line_time(&self, bytes: usize) -> Duration {
+        // 8N1: ten bits a byte.
+        Duration::from_secs_f64(bytes as f64 * 10.0 / f64::from(self.baud.max(1)))
     }
 
     fn peer(&mut self) -> Peer {
