@@ -211,6 +211,9 @@ fn a_failed_expectation_exits_1_naming_its_value_and_tick_in_the_report_and_juni
     let report = std::fs::read_to_string(dir.join("out/report.md")).unwrap();
     assert!(report.find("## Failures").unwrap() < report.find("## Cases").unwrap());
     assert!(report.contains(&format!("tick {tick}")), "{report}");
+    // The failed case's figures, drawn with the fault window shaded, linked from the report.
+    assert!(report.contains("(tight/mbd/cross_track.png)"), "{report}");
+    assert!(dir.join("out/tight/mbd/cross_track.png").is_file());
     let xml = std::fs::read_to_string(junit).unwrap();
     assert!(
         xml.contains("failures=\"1\"") && xml.contains(&format!("at tick {tick}")),

@@ -203,3 +203,58 @@ fn rms_of_a_run_shorter_than_its_window_is_null() {
     }
     assert!(stdout.contains("n/a"), "{stdout}");
 }
+
+#[test]
+fn the_plant_s_own_path_agrees_with_the_f64_guidance_to_the_bit_on_unfaulted_runs() {
+    // The plant judges the path from the true state with its own tracker; on a run without
+    // faults an f64 controller's guidance, fed that same state, must give the same legs and
+    // cross-track errors bit for bit (so the metrics did not move when they became the
+    // plant's), and an f32 one the same legs.
+    use controller::ControllerKind;
+    use plant_sim::{metrics::plant_view, simulate, Precision, Scenario, SimOptions};
+    for name in ["paper", "sharp", "sharp-dist1"] {
+        let sc = Scenario::builtin(name).unwrap();
+        for (method, precision) in [
+            (ControllerKind::Mbd, Precision::F64),
+            (ControllerKind::Smpc, Precision::F64),
+            (ControllerKind::Mbd, Precision::F32),
+        ] {
+            let run = simulate(
+                &sc,
+                SimOptions {
+                    method,
+                    precision,
+                    ..SimOptions::default()
+                },
+            )
+            .unwrap();
+            let mine = plant_view(&sc, &run.rows);
+            let mut leg_differs = 0;
+            for (a, b) in run.rows.iter().zip(&mine) {
+                if precision == Precision::F64 {
+                    assert_eq!(
+                        (a.leg, a.y_e.to_bits()),
+                        (b.leg, b.y_e.to_bits()),
+                        "{name} {method:?} t = {}",
+                        a.t
+                    );
+                    assert_eq!(a.u_d, b.u_d, "{name} t = {}", a.t);
+                } else {
+                    leg_differs += usize::from(a.leg != b.leg);
+                    assert!(
+                        (a.y_e - b.y_e).abs() < 1e-3 || a.leg != b.leg,
+                        "{name} f32 t = {}",
+                        a.t
+                    );
+                }
+            }
+            // f32's switch may fall a tick apart from f64's at a way-point.
+            assert!(leg_differs <= 4, "{name} f32: {leg_differs} ticks on another leg");
+            assert_eq!(
+                run.waypoints_reached,
+                mine.last().map_or(0, |_| sc.waypoints.len() - 1),
+                "{name}"
+            );
+        }
+    }
+}

@@ -8,7 +8,7 @@
 //! is below it; after the final way-point the final leg's line is held), and y_e is eq (7)
 //! on the current leg, computed in f64 from the true state with the same operations as the
 //! guidance: for an f64 controller on an unfaulted run the two agree to the bit, which
-//! tests/tests/path.rs checks.
+//! tests/tests/metrics.rs checks.
 
 /// The legs of a way-point path and where along them the vessel is.
 #[derive(Clone, Debug)]

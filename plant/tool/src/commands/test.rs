@@ -6,6 +6,7 @@
 
 use super::hil::default_firmware;
 use super::{named, stop_flag};
+use crate::figures::{write_figures, Track, FIGURES};
 use crate::hil::options::{HilMode, HilOptions, Link, NodeSource, Qemu, SharedMemory};
 use crate::hil::{run_hil, HilSummary};
 use controller::ControllerKind;
@@ -69,6 +70,8 @@ struct Outcome {
     seconds: f64,
     dir: PathBuf,
     digest: Option<String>,
+    /// The figures of a failed case were drawn into its directory.
+    figures: bool,
 }
 
 impl Outcome {
@@ -304,14 +307,20 @@ fn run_case(c: &Case, link: Option<&Link>, precision: Precision, out: &Path, sto
         seconds: 0.0,
         dir: dir.clone(),
         digest: None,
+        figures: false,
     };
     let res = std::fs::create_dir_all(&dir)
         .map_err(|e| PlantError::run(format!("cannot create {}: {e}", dir.display())))
         .and_then(|_| match link {
             None => {
                 super::simulate::simulate_to(&c.scenario, c.controller, precision, None, &dir, None, stop)
-                    .map(|(summary, _, verdicts)| {
-                        (summary.failure.or(summary.stopped.map(|s| s.signal)), verdicts)
+                    .map(|(summary, run, verdicts)| {
+                        (
+                            summary.failure.or(summary.stopped.map(|s| s.signal)),
+                            verdicts,
+                            run.rows,
+                            precision,
+                        )
                     })
             }
             Some(l) => {
@@ -334,14 +343,36 @@ fn run_case(c: &Case, link: Option<&Link>, precision: Precision, out: &Path, sto
                         c.controller.name(),
                         Some(&trajectory),
                     )?;
-                    Ok((summary.failure.or(summary.stopped.map(|s| s.signal)), verdicts))
+                    let p = if res.precision == "f32" {
+                        Precision::F32
+                    } else {
+                        Precision::F64
+                    };
+                    Ok((
+                        summary.failure.or(summary.stopped.map(|s| s.signal)),
+                        verdicts,
+                        res.sim.rows,
+                        p,
+                    ))
                 })
             }
         });
     match res {
-        Ok((failure, verdicts)) => {
+        Ok((failure, verdicts, rows, p)) => {
             o.error = failure.map(|f| format!("the run ended early: {f}"));
             o.verdicts = verdicts;
+            // A failed case gets its figures, the fault windows shaded, for the report to link
+            // (the leg and cross-track error drawn are the plant's, not the controller's).
+            if !o.passed() && !rows.is_empty() {
+                let rows = plant_sim::metrics::plant_view(&c.scenario, &rows);
+                let track = Track {
+                    label: c.controller.label(),
+                    rows: &rows,
+                    method: c.controller,
+                    precision: p,
+                };
+                o.figures = write_figures(&c.scenario, &[track], &dir).is_ok();
+            }
         }
         Err(e) => o.error = Some(e.message().to_string()),
     }
@@ -372,11 +403,26 @@ fn report_md(
         s += "## Failures\n\n";
         for o in &failed {
             s += &format!(
-                "- **{} {}** ({}), [summary]({}/summary.json)\n",
+                "- **{} {}** ({}), [summary]({}/summary.json){}\n",
                 o.scenario,
                 o.controller.name(),
                 o.file.display(),
-                rel(&o.dir)
+                rel(&o.dir),
+                if o.figures {
+                    FIGURES
+                        .iter()
+                        .map(|f| {
+                            format!(
+                                ", [{}]({}/{})",
+                                f.file.trim_end_matches(".png"),
+                                rel(&o.dir),
+                                f.file
+                            )
+                        })
+                        .collect::<String>()
+                } else {
+                    String::new()
+                }
             );
             if let Some(e) = &o.error {
                 s += &format!("  - the run: {e}\n");

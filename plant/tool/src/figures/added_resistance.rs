@@ -158,6 +158,7 @@ pub(crate) fn added_resistance_figure(
             lines: lines.clone(),
             bounds: vec![],
             marks: &marks,
+            faults: fault_windows(tracks),
             note,
             legend: true,
         },
@@ -186,6 +187,7 @@ pub(crate) fn added_resistance_figure(
             lines: zoomed,
             bounds: vec![],
             marks: &marks,
+            faults: fault_windows(tracks),
             note: Some(format!(
                 "zoom on the way-point switch at t = {ts:.1} s (the lines of the panel above)"
             )),

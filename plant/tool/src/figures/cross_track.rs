@@ -24,6 +24,7 @@ pub(crate) fn cross_track_figure(
             lines,
             bounds: vec![],
             marks: &switch_times(tracks),
+            faults: fault_windows(tracks),
             note: Some(format!(
                 "y_e is measured from the current leg: at a switch ({} m before the way-point) it jumps to the offset from the new leg",
                 sc.guidance.switch_distance

@@ -26,6 +26,8 @@ pub(crate) const BOUND_COLOR: RGBColor = RGBColor(200, 0, 0);
 pub(crate) const TRUE_COLOR: RGBColor = RGBColor(150, 150, 150);
 pub(crate) const LEAD1_COLOR: RGBColor = RGBColor(44, 160, 44);
 pub(crate) const LEAD2_COLOR: RGBColor = RGBColor(148, 103, 189);
+/// The shading of a fault's window (a light orange under everything else).
+pub(crate) const FAULT_COLOR: RGBColor = RGBColor(253, 226, 196);
 
 /// Registers the embedded font with plotters (once per process).
 pub(crate) fn register_font() -> Result<(), PlantError> {
@@ -215,6 +217,8 @@ pub(crate) struct Panel<'l> {
     pub(crate) bounds: Vec<(f64, String)>,
     /// Times of the way-point switches.
     pub(crate) marks: &'l [f64],
+    /// The windows [from, to] s in which a scheduled fault was active, shaded.
+    pub(crate) faults: Vec<(f64, f64)>,
     /// A line of text under the legend (e.g. what is left out).
     pub(crate) note: Option<String>,
     /// Draw the legend strip (off for a zoom whose lines the panel above names).
@@ -245,6 +249,15 @@ pub(crate) fn draw_panel(area: &Area<'_>, p: &Panel<'_>, rec: &mut Record) -> Fi
         .collect();
     if !marks.is_empty() {
         items.push(mark_entry());
+    }
+    if !p.faults.is_empty() {
+        items.push(Entry {
+            label: "fault active".into(),
+            color: FAULT_COLOR,
+            width: 8,
+            dash: None,
+            marker: false,
+        });
     }
     if !p.legend {
         items.clear();
@@ -284,6 +297,12 @@ pub(crate) fn draw_panel(area: &Area<'_>, p: &Panel<'_>, rec: &mut Record) -> Fi
         .light_line_style(RGBColor(238, 238, 238))
         .bold_line_style(RGBColor(215, 215, 215))
         .draw()?;
+    for (a, b) in &p.faults {
+        chart.draw_series(std::iter::once(Rectangle::new(
+            [(a.max(p.x.0), y.0), (b.min(p.x.1), y.1)],
+            FAULT_COLOR.filled(),
+        )))?;
+    }
     for t in &marks {
         draw_line(
             &mut chart,
@@ -563,6 +582,30 @@ pub(crate) fn switch_times(tracks: &[Track<'_>]) -> Vec<f64> {
         }
     }
     merged
+}
+
+/// The windows in which any scheduled fault was active in any run (trajectory.csv's
+/// `faults` column), each [its first tick's t, its last tick's t + Ts].
+pub(crate) fn fault_windows(tracks: &[Track<'_>]) -> Vec<(f64, f64)> {
+    let mut out: Vec<(f64, f64)> = Vec::new();
+    for t in tracks {
+        let ts = t.rows.get(1).map_or(0.1, |r| r.t) - t.rows.first().map_or(0.0, |r| r.t);
+        let mut open: Option<f64> = None;
+        for r in t.rows {
+            match (r.faults != 0, open) {
+                (true, None) => open = Some(r.t),
+                (false, Some(a)) => {
+                    out.push((a, r.t));
+                    open = None;
+                }
+                _ => {}
+            }
+        }
+        if let (Some(a), Some(last)) = (open, t.rows.last()) {
+            out.push((a, last.t + ts));
+        }
+    }
+    out
 }
 
 pub(crate) fn runs_text(tracks: &[Track<'_>]) -> String {

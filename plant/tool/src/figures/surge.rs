@@ -42,6 +42,7 @@ pub(crate) fn surge_figure(
             lines: speed,
             bounds: vec![],
             marks: &marks,
+            faults: fault_windows(tracks),
             note: None,
             legend: true,
         },
@@ -94,6 +95,7 @@ pub(crate) fn surge_figure(
             lines: err,
             bounds: vec![],
             marks: &marks,
+            faults: fault_windows(tracks),
             note: Some(format!(
                 "not drawn: the first {SETTLE:.0} s and {SETTLE:.0} s after each step of u_d (start-up, |u - u_d| up to tenths of a m/s)"
             )),
@@ -122,6 +124,7 @@ pub(crate) fn surge_figure(
                 vec![]
             },
             marks: &marks,
+            faults: fault_windows(tracks),
             note: (!near).then(|| {
                 format!(
                     "bounds |tau_x| ≤ {b} N, |Δtau_x| ≤ {} N per tick (not reached; not drawn)",
