@@ -216,6 +216,7 @@ pub fn exec(args: Args) -> Result<(), PlantError> {
         .build()
         .map_err(|e| PlantError::run(format!("cannot start {jobs} threads: {e}")))?;
     let start = Instant::now();
+    let bar = crate::progress::progress_bar(cases.len() as u64, "cases");
     let outcomes = Mutex::new(Vec::new());
     let link_name = args.link.as_str();
     pool.install(|| {
@@ -224,21 +225,26 @@ pub fn exec(args: Args) -> Result<(), PlantError> {
                 return;
             }
             let o = run_case(c, link.as_ref(), args.precision, &args.out, stop.as_atomic());
-            println!(
-                "{} {} {} {} ({}){} {:.1} s",
-                if o.passed() { "pass" } else { "FAIL" },
-                o.file.display(),
-                o.controller.name(),
-                link_name,
-                verdict_count(&o),
-                o.error.as_ref().map_or(String::new(), |e| format!(": {e}")),
-                o.seconds
-            );
+            bar.inc(1);
+            // The line above the bar (and on stdout whether or not the bar is drawn).
+            bar.suspend(|| {
+                println!(
+                    "{} {} {} {} ({}){} {:.1} s",
+                    if o.passed() { "pass" } else { "FAIL" },
+                    o.file.display(),
+                    o.controller.name(),
+                    link_name,
+                    verdict_count(&o),
+                    o.error.as_ref().map_or(String::new(), |e| format!(": {e}")),
+                    o.seconds
+                )
+            });
             if let Ok(mut v) = outcomes.lock() {
                 v.push(o);
             }
         })
     });
+    bar.finish_and_clear();
     let mut outcomes = outcomes.into_inner().unwrap_or_default();
     // The cases in their files' and controllers' order, whatever finished first.
     let order = |o: &Outcome| {
