@@ -168,6 +168,13 @@ pub fn check(specs: &[ExpectSpec], faults: usize, duration: f64) -> Result<(), S
                 return Err(format!("{}: {b} s is not after `from` ({a} s)", field("to")));
             }
         }
+        if e.abs_max.is_some_and(|b| b < 0.0) {
+            return Err(format!(
+                "{}: a bound on |value| must be >= 0, got {:?}",
+                field("abs_max"),
+                e.abs_max.unwrap_or(0.0)
+            ));
+        }
         if let (Some(lo), Some(hi)) = (e.min, e.max) {
             if lo > hi {
                 return Err(format!(
