@@ -6,15 +6,17 @@
 //! `mbd-ship/NAME/state-ready` and `mbd-ship/NAME/command-ready` that wake the other side.
 //!
 //! Ownership: each service has room for one publisher (one notifier), so one plant and one
-//! commanding node own a run; a second plant or node is refused at once, and the message
-//! names the pid that owns the service (iceoryx2 knows the node behind every port). Up to
+//! commanding node own a run; a second plant is refused at once, a second node after
+//! 1 s of trying again (the holder may be leaving), and the message names the pid that owns
+//! the service (iceoryx2 knows the node behind every port). Up to
 //! [`MAX_OBSERVERS`] subscribers and listeners leave room for passive observers (a monitor,
 //! a logger) beside the two owners. A killed owner's slot is freed by iceoryx2's dead-node
 //! cleanup, which every endpoint runs when it starts.
 
 use crate::link::{LinkError, NodeLink, Peer, PlantLink, WaitMode};
-use crate::messages::{CommandMsg, ConfigMsg, StateMsg};
+use crate::messages::{CommandMsg, ConfigMsg, StateMsg, COMMAND_READY};
 use core::time::Duration;
+use iceoryx2::identifiers::UniqueNodeId;
 use iceoryx2::node::NodeView;
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::{Notifier, NotifierCreateError};
@@ -43,6 +45,10 @@ const WAIT_SLICE: Duration = Duration::from_millis(50);
 /// timed wait (a socket receive timeout) can return milliseconds after the time asked for,
 /// which on a 1 kHz paced tick made every tick a node did not answer start a period late.
 const WAIT_GUARD: Duration = Duration::from_millis(5);
+/// A node refused because another node holds the run's command side retries for this
+/// long: the holder may be on its way out (an orphan of a killed plant leaves when a new
+/// run's configuration appears), and a node started at once must not be refused for it.
+const TAKEOVER_GRACE: Duration = Duration::from_secs(1);
 
 fn failed<E: std::fmt::Debug>(what: &str) -> impl FnOnce(E) -> LinkError + '_ {
     move |e| LinkError::Failed(format!("iceoryx2: {what}: {e:?}"))
@@ -261,8 +267,36 @@ pub fn cleanup_stale_nodes() -> u64 {
     cleaned
 }
 
+/// Whether the node with id `id` is registered and alive (a node of the same name started
+/// since is another node).
+fn id_alive(id: &UniqueNodeId) -> bool {
+    let mut alive = false;
+    let _ = Node::<Ipc>::list(Config::global_config(), |state| {
+        if let NodeState::Alive(v) = &state {
+            if v.id() == id {
+                alive = true;
+                return CallbackProgression::Stop;
+            }
+        }
+        CallbackProgression::Continue
+    });
+    alive
+}
+
+/// The node that owns the publisher of `f`, if there is one.
+fn publisher_owner<T: ZeroCopySend + std::fmt::Debug + Copy + 'static>(
+    f: &PubSubFactory<Ipc, T, ()>,
+) -> Option<UniqueNodeId> {
+    let mut owner = None;
+    f.dynamic_config().list_publishers(|p| {
+        owner = Some(p.node_id);
+        CallbackProgression::Stop
+    });
+    owner
+}
+
 /// The pid of the live node with id `id`, if there is one.
-fn pid_of(id: &iceoryx2::identifiers::UniqueNodeId) -> Option<i32> {
+fn pid_of(id: &UniqueNodeId) -> Option<i32> {
     let mut pid = None;
     let _ = Node::<Ipc>::list(Config::global_config(), |state| {
         if let NodeState::Alive(v) = &state {
@@ -282,12 +316,7 @@ fn in_use<T: ZeroCopySend + std::fmt::Debug + Copy + 'static>(
     service: &str,
     what: &str,
 ) -> LinkError {
-    let mut owner = None;
-    f.dynamic_config().list_publishers(|p| {
-        owner = Some(p.node_id);
-        CallbackProgression::Stop
-    });
-    let pid = owner.as_ref().and_then(pid_of);
+    let pid = publisher_owner(f).as_ref().and_then(pid_of);
     LinkError::InUse(match pid {
         Some(p) => format!("service {service} is in use by pid {p} ({what})"),
         None => format!("service {service} is in use ({what})"),
@@ -348,6 +377,10 @@ pub struct IceoryxPlant {
     node: Node<Ipc>,
     service: String,
     mode: WaitMode,
+    run_id: u64,
+    command_service: PubSubFactory<Ipc, CommandMsg, ()>,
+    /// The node whose READY of this run came last: the one the run's liveness is about.
+    served_by: Option<UniqueNodeId>,
     config_pub: Publisher<Ipc, ConfigMsg, ()>,
     state_pub: Publisher<Ipc, StateMsg, ()>,
     command_sub: Subscriber<Ipc, CommandMsg, ()>,
@@ -400,6 +433,9 @@ impl IceoryxPlant {
             node,
             service: service.to_string(),
             mode,
+            run_id: config.run_id,
+            command_service,
+            served_by: None,
         };
         ep.config_pub.send_copy(*config).map_err(failed("send config"))?;
         Ok(ep)
@@ -431,14 +467,28 @@ impl PlantLink for IceoryxPlant {
             got = sub.receive().map_err(failed("receive command"))?.map(|s| *s);
             Ok(got.is_some())
         })?;
+        if got.is_some_and(|c| c.run_id == self.run_id && c.kind == COMMAND_READY) {
+            // The node that sent it owns the command side (one publisher): from now on the
+            // run's node is that one, by its id.
+            self.served_by = publisher_owner(&self.command_service);
+        }
         Ok(got)
     }
 
+    /// The node that joined the run (its last READY), by its iceoryx2 id: a replacement
+    /// started under the same name is not it, so a node killed and replaced at once is
+    /// gone, not silent (was: any node of the run's name kept it alive, and the dead
+    /// node's silence was a stall). Before any READY: any node of the run's name.
     fn node(&mut self) -> Peer {
         self.node.try_cleanup_dead_nodes();
-        match node_alive(&controller_node_name(&self.service)) {
-            Some(true) => Peer::Alive,
-            _ => Peer::Gone,
+        let alive = match &self.served_by {
+            Some(id) => id_alive(id),
+            None => node_alive(&controller_node_name(&self.service)) == Some(true),
+        };
+        if alive {
+            Peer::Alive
+        } else {
+            Peer::Gone
         }
     }
 
@@ -451,6 +501,10 @@ impl PlantLink for IceoryxPlant {
 pub struct IceoryxNode {
     node: Node<Ipc>,
     mode: WaitMode,
+    /// The run served (the configuration taken) and its plant's node, by id.
+    run: Option<(u64, Option<UniqueNodeId>)>,
+    /// A configuration of another run came while serving: a new plant is on the service.
+    superseded: Option<u64>,
     config_sub: Subscriber<Ipc, ConfigMsg, ()>,
     state_service: PubSubFactory<Ipc, StateMsg, ()>,
     state_sub: Subscriber<Ipc, StateMsg, ()>,
@@ -468,24 +522,40 @@ impl IceoryxNode {
         quiet_iceoryx2();
         let node = create_node(&controller_node_name(service))?;
         let command_service = pubsub::<CommandMsg>(&node, service, "command", 0)?;
-        let command_pub = command_service
-            .publisher_builder()
-            .create()
-            .map_err(|e| match e {
-                PublisherCreateError::ExceedsMaxSupportedPublishers => {
-                    in_use(&command_service, service, "another controller node")
+        // Refused while another node holds the command side, for up to TAKEOVER_GRACE: a
+        // node on its way out (an orphan that saw a new run's configuration) is waited for.
+        let until = Instant::now() + TAKEOVER_GRACE;
+        let retry = || {
+            let again = Instant::now() < until;
+            if again {
+                cleanup_stale_nodes();
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            again
+        };
+        let command_pub = loop {
+            match command_service.publisher_builder().create() {
+                Ok(p) => break p,
+                Err(PublisherCreateError::ExceedsMaxSupportedPublishers) if retry() => {}
+                Err(PublisherCreateError::ExceedsMaxSupportedPublishers) => {
+                    return Err(in_use(&command_service, service, "another controller node"))
                 }
-                e => failed("command publisher")(e),
-            })?;
-        let command_ready = event(&node, service, "command-ready")?
-            .notifier_builder()
-            .create()
-            .map_err(|e| match e {
-                NotifierCreateError::ExceedsMaxSupportedNotifiers => LinkError::InUse(format!(
-                    "service {service} is in use (another controller node's notifier)"
-                )),
-                e => failed("command notifier")(e),
-            })?;
+                Err(e) => return Err(failed("command publisher")(e)),
+            }
+        };
+        let command_ready_service = event(&node, service, "command-ready")?;
+        let command_ready = loop {
+            match command_ready_service.notifier_builder().create() {
+                Ok(n) => break n,
+                Err(NotifierCreateError::ExceedsMaxSupportedNotifiers) if retry() => {}
+                Err(NotifierCreateError::ExceedsMaxSupportedNotifiers) => {
+                    return Err(LinkError::InUse(format!(
+                        "service {service} is in use (another controller node's notifier)"
+                    )))
+                }
+                Err(e) => return Err(failed("command notifier")(e)),
+            }
+        };
         let config = pubsub::<ConfigMsg>(&node, service, "config", 1)?;
         let state_service = pubsub::<StateMsg>(&node, service, "state", 0)?;
         let state_ready = event(&node, service, "state-ready")?;
@@ -507,6 +577,8 @@ impl IceoryxNode {
             state_service,
             node,
             mode,
+            run: None,
+            superseded: None,
         })
     }
 }
@@ -522,7 +594,8 @@ impl NodeLink for IceoryxNode {
             while let Some(s) = self.config_sub.receive().map_err(failed("receive config"))? {
                 got = Some(*s);
             }
-            if got.is_some() {
+            if let Some(c) = got {
+                self.run = Some((c.run_id, publisher_owner(&self.state_service)));
                 return Ok(got);
             }
             if Instant::now() >= deadline || stop() {
@@ -544,23 +617,47 @@ impl NodeLink for IceoryxNode {
         deadline: Instant,
         stop: &dyn Fn() -> bool,
     ) -> Result<Option<StateMsg>, LinkError> {
+        if self.superseded.is_some() {
+            return Ok(None);
+        }
         let mut got = None;
-        let sub = &self.state_sub;
+        let mut newer = None;
+        let run = self.run.map(|(id, _)| id);
+        let (sub, config_sub) = (&self.state_sub, &self.config_sub);
         wait_until(&self.state_ready, self.mode, deadline, stop, || {
+            // A configuration of another run: a new plant took the service (its plant was
+            // killed, with no end of run): this node's run is over.
+            while let Some(c) = config_sub.receive().map_err(failed("receive config"))? {
+                if run.is_some_and(|r| r != c.run_id) {
+                    newer = Some(c.run_id);
+                }
+            }
             while let Some(s) = sub.receive().map_err(failed("receive state"))? {
                 got = Some(*s);
             }
-            Ok(got.is_some())
+            Ok(got.is_some() || newer.is_some())
         })?;
+        self.superseded = newer;
         Ok(got)
     }
 
+    /// Gone when the state publisher is gone, or is another plant's than the one whose
+    /// configuration this node took, or a configuration of another run came.
     fn plant(&mut self) -> Peer {
+        if self.superseded.is_some() {
+            return Peer::Gone;
+        }
         self.node.try_cleanup_dead_nodes();
         if self.state_service.dynamic_config().number_of_publishers() == 0 {
-            Peer::Gone
-        } else {
-            Peer::Alive
+            return Peer::Gone;
         }
+        match self.run {
+            Some((_, Some(plant))) if publisher_owner(&self.state_service) != Some(plant) => Peer::Gone,
+            _ => Peer::Alive,
+        }
+    }
+
+    fn superseded(&self) -> Option<u64> {
+        self.superseded
     }
 }

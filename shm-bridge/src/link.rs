@@ -143,4 +143,9 @@ pub trait NodeLink {
     ) -> Result<Option<StateMsg>, LinkError>;
     /// Whether the plant is still there.
     fn plant(&mut self) -> Peer;
+    /// The run id of a configuration of another run that came while this node served one
+    /// (a new plant on the service: its own plant is gone), if the link can tell.
+    fn superseded(&self) -> Option<u64> {
+        None
+    }
 }

@@ -505,3 +505,146 @@ fn soak_lockstep_memory_stays_flat() {
         "plant memory grew: {m}"
     );
 }
+
+/// kill -9 of the plant, then a new plant at once on the same service (issue 21, item 3):
+/// the orphaned node, whose idle check is far off, sees the new run's configuration and
+/// leaves, so a node started for the new run serves it. Was: the orphan stayed, every new
+/// node was refused ("in use by pid <the orphan>") and the new plant gave up after its
+/// connect timeout.
+#[test]
+fn a_new_plant_after_a_killed_one_is_served_by_a_new_node_and_the_orphan_leaves() {
+    use std::io::{BufRead, BufReader};
+    let dir = scratch("hil-replant");
+    let svc = service("replant");
+    let sc = short_scenario(&dir, 60.0);
+    let mut orphan = Command::new(node_bin())
+        .args(["--service", &svc, "--idle-check", "120"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = Command::new(plant_bin())
+        .args(["hil", "--scenario", sc.to_str().unwrap(), "--controller", "mbd"])
+        .args(["--mode", "paced", "--rate-scale", "2", "--service", &svc, "--out"])
+        .arg(dir.join("first"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // The orphan-to-be serves the first run before its plant is killed.
+    let mut log = BufReader::new(orphan.stderr.take().unwrap());
+    let mut line = String::new();
+    while !line.contains("serving run") {
+        line.clear();
+        assert!(
+            log.read_line(&mut line).unwrap() > 0,
+            "the node ended before serving"
+        );
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    first.kill().unwrap(); // SIGKILL: no end of run for the node
+    first.wait().unwrap();
+    let second = dir.join("second");
+    let plant = Command::new(plant_bin())
+        .args(["hil", "--scenario", sc.to_str().unwrap(), "--controller", "mbd"])
+        .args([
+            "--mode",
+            "lockstep",
+            "--service",
+            &svc,
+            "--connect-timeout",
+            "10",
+            "--out",
+        ])
+        .arg(&second)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let node = Command::new(node_bin())
+        .args(["--service", &svc])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let node_pid = node.id();
+    let o = plant.wait_with_output().unwrap();
+    let n = node.wait_with_output().unwrap();
+    let t0 = Instant::now();
+    let orphan_status = loop {
+        if let Some(s) = orphan.try_wait().unwrap() {
+            break Some(s);
+        }
+        if t0.elapsed() > Duration::from_secs(10) {
+            let _ = orphan.kill();
+            let _ = orphan.wait();
+            break None;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert!(
+        n.status.success(),
+        "the new node serves the new run: {}",
+        String::from_utf8_lossy(&n.stderr)
+    );
+    assert!(
+        o.status.success(),
+        "the new run starts and finishes: {}",
+        text(&o)
+    );
+    assert_eq!(rows(&second).len(), 600);
+    assert_eq!(
+        summary(&second)["ipc"]["node_pids"],
+        serde_json::json!([node_pid])
+    );
+    let orphan_status = orphan_status.expect("the orphaned node left");
+    assert!(
+        orphan_status.success(),
+        "the orphan leaves cleanly: {orphan_status:?}"
+    );
+}
+
+/// A node that dies and is replaced at once (issue 21, item 4) is `died`, not `stalled`:
+/// the plant watches the node that joined the run, not any node of the run's name. The
+/// node aborts (like kill -9) right after a command, so the replacement is up well before
+/// the next tick's miss (was: the replacement's node, of the same name, was taken for the
+/// dead one, and the silence made a `stalled`).
+#[test]
+fn a_node_killed_and_replaced_at_once_is_recorded_as_died() {
+    let dir = scratch("hil-replace-at-once");
+    let svc = service("replace-at-once");
+    // 100 ms ticks: the abort comes right after tick 19's command, its first miss is tick
+    // 20's, about 200 ms later.
+    let sc = short_scenario(&dir, 8.0);
+    let out = dir.join("hil");
+    node_bin();
+    let mut node = start_node(&svc, &["--fault-after", "20", "--fault", "abort"]);
+    let plant = Command::new(plant_bin())
+        .args(["hil", "--scenario", sc.to_str().unwrap(), "--controller", "mbd"])
+        .args(["--mode", "paced", "--rate-scale", "1", "--service", &svc])
+        .args(["--on-fault", "wait", "--reconnect-timeout", "20", "--out"])
+        .arg(&out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let first_pid = node.id();
+    node.wait().unwrap();
+    let mut node2 = start_node(&svc, &[]);
+    let o = plant.wait_with_output().unwrap();
+    let status2 = node2.wait().unwrap();
+    assert!(o.status.success(), "the resumed run finishes: {}", text(&o));
+    assert!(status2.success(), "the replacement served the run: {status2:?}");
+    let s = summary(&out);
+    let f = &s["ipc"]["faults"][0];
+    assert_eq!(f["kind"], "died", "{}", s["ipc"]);
+    assert_eq!(f["last_answered_tick"], 19, "{f}");
+    assert!(f["resumed_tick"].is_u64(), "the replacement resumed the run: {f}");
+    assert_eq!(
+        s["ipc"]["node_pids"],
+        serde_json::json!([first_pid, node2.id()]),
+        "{}",
+        s["ipc"]
+    );
+}

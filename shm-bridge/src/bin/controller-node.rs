@@ -207,8 +207,14 @@ fn serve<T: Real, L: NodeLink>(link: &mut L, args: &Args, stop: &StopFlag) -> Re
         }
         let Some(s) = got else {
             if link.plant() == Peer::Gone {
+                let why = match link.superseded() {
+                    Some(id) => format!(
+                        "the plant is gone and run {id:016x} of another plant is on the service (left to a node of its own)"
+                    ),
+                    None => "the plant is gone".into(),
+                };
                 eprintln!(
-                    "controller-node: the plant is gone; exiting ({})",
+                    "controller-node: {why}; exiting ({})",
                     summary(answered, dropped, foreign)
                 );
                 return Ok(());
