@@ -3,7 +3,7 @@
 //! [`coupled`](crate::coupled). One value owns every buffer; [`Controller::step`] allocates nothing and never panics on
 //! bad input: it reports a status.
 
-use crate::coupled::CoupledMpc;
+use crate::coupled::{CoupledMpc, CoupledStages};
 use crate::decoupled::Decoupled;
 use crate::guidance::{Guidance, GuidanceConfig, GuidanceError, GuidanceOutput, MAX_WAYPOINTS};
 use crate::heading::HeadingMpc;
@@ -304,6 +304,9 @@ pub struct Telemetry<T> {
     pub predictor_ns: u64,
     /// Time of the surge MPC step, in [`Clock`] units.
     pub surge_solve_ns: u64,
+    /// The coupled MPC's stages, in [`Clock`] units (its whole step is `heading_solve_ns`;
+    /// zero for SMPC and MBD).
+    pub coupled: CoupledStages,
 }
 
 /// The result of one tick.

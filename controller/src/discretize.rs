@@ -102,6 +102,168 @@ pub fn zoh_affine<T: Real>(
     ))
 }
 
+/// (Ad, Bd, g) of eq (C4') as arrays (row-major; Bd's columns tau_x, tau_z).
+pub type AffineZoh<T> = ([[T; 4]; 4], [[T; 2]; 4], [T; 4]);
+
+/// The most Taylor terms [`zoh_affine_integrator`] takes (f64 at the largest norm it keeps
+/// unscaled, 1/2, needs 13; f32 at the paper's norms 6).
+const TAYLOR_MAX_TERMS: usize = 16;
+
+/// docs/model.md eq (C4'): the coupled MPC's affine ZOH, eq (C4), for a model whose fourth
+/// state is the integral of the third (psi' = r): x = (nu, psi), nu' = J nu + Bn tau + fn,
+/// psi' = r. The same Ad, Bd and g as [`zoh_affine`] (to rounding: both are within a few
+/// ulps of the exact exponential), at about a tenth of the arithmetic: with
+/// phi1(X) = sum_k X^k / (k+1)! and phi2(X) = sum_k X^k / (k+2)! of the 3 x 3 X = J Ts,
+///
+/// ```text
+/// Ad = [[I + X phi1, 0], [Ts e3' phi1, 1]]
+/// Bd = [[Ts phi1 Bn], [Ts^2 e3' phi2 Bn]]
+/// g  = [[Ts phi1 fn], [Ts^2 e3' phi2 fn + Ts r]]
+/// ```
+///
+/// (the blocks of exp([[Ac, Bc, f], [0, 0, 0]] Ts) for Ac = [[J, 0], [e3', 0]]), phi1 by
+/// Horner's rule on 3 x 3 products and the row e3' phi2 on row vectors, truncated where the
+/// next term's bound |X|^(K+1) / (K+2)! is below eps/8 (|X| the 1-norm). A norm above 1/2
+/// is halved s times first and the result squared back: Ad(2h) = Ad(h)^2,
+/// (Bd, g)(2h) = (I + Ad(h)) (Bd, g)(h). The 7 x 7 Pade exponential of [`zoh_affine`] costs
+/// eight 7 x 7 products and a 7 x 7 solve per sample; this costs K 3 x 3 products (K = 6 in
+/// f32 at CyberShip II's |X| ~ 0.3, 12 in f64). `None` if an input is not finite.
+pub fn zoh_affine_integrator<T: Real>(
+    j: &[[T; 3]; 3],
+    bn: &[[T; 2]; 3],
+    fnu: &[T; 3],
+    r: T,
+    ts: T,
+) -> Option<AffineZoh<T>> {
+    let finite = j
+        .iter()
+        .flatten()
+        .chain(bn.iter().flatten())
+        .chain(fnu.iter())
+        .all(|v| v.is_finite());
+    if !(finite && r.is_finite() && ts.is_finite()) {
+        return None;
+    }
+    // X = J h with h = Ts / 2^s, |X|_1 <= 1/2.
+    let mut norm = T::zero();
+    for c in 0..3 {
+        norm = norm.max(j[0][c].abs() + j[1][c].abs() + j[2][c].abs());
+    }
+    let half = T::of(0.5);
+    let mut h = ts;
+    let mut squarings = 0u32;
+    while norm * h > half && squarings < 64 {
+        h *= half;
+        squarings += 1;
+    }
+    let nx = norm * h;
+    let x: [[T; 3]; 3] = core::array::from_fn(|a| core::array::from_fn(|b| j[a][b] * h));
+    // Terms: the smallest K with |X|^(K+1) / (K+2)! <= eps / 8 (the remainder of phi1's
+    // series after X^K / (K+1)! is below twice that for |X| <= 1/2).
+    let mut terms = 1usize;
+    let mut bound = nx * nx / T::of(6.0);
+    while bound > T::EPS * T::of(0.125) && terms < TAYLOR_MAX_TERMS {
+        terms += 1;
+        bound = bound * nx / T::of((terms + 2) as f64);
+    }
+    let ident = |a: usize, b: usize| if a == b { T::one() } else { T::zero() };
+    // phi1 = I + X/2 (I + X/3 (... (I + X/(K+1)))).
+    let mut p: [[T; 3]; 3] = core::array::from_fn(|a| core::array::from_fn(|b| ident(a, b)));
+    // e3' phi2 = (e3' + e3' X/3 (I + X/4 (... (I + X/(K+2))))) / 2, as a row.
+    let mut y = [T::zero(), T::zero(), T::one()];
+    for m in (2..=terms + 1).rev() {
+        let inv = T::one() / T::of(m as f64);
+        let xp = mul3(&x, &p);
+        for a in 0..3 {
+            for b in 0..3 {
+                p[a][b] = ident(a, b) + xp[a][b] * inv;
+            }
+        }
+        let inv_y = T::one() / T::of((m + 1) as f64);
+        let yx = row_mul3(&y, &x);
+        for b in 0..3 {
+            y[b] = ident(2, b) + yx[b] * inv_y;
+        }
+    }
+    for v in y.iter_mut() {
+        *v *= half;
+    }
+    // The blocks over h.
+    let xp = mul3(&x, &p);
+    let mut ad = [[T::zero(); 4]; 4];
+    for a in 0..3 {
+        for b in 0..3 {
+            ad[a][b] = ident(a, b) + xp[a][b];
+        }
+        ad[3][a] = h * p[2][a];
+    }
+    ad[3][3] = T::one();
+    // [Bd g] as one 4 x 3 block: columns tau_x, tau_z, the drift.
+    let h2 = h * h;
+    let mut bg = [[T::zero(); 3]; 4];
+    for a in 0..3 {
+        for c in 0..3 {
+            let mut s = T::zero();
+            for k in 0..3 {
+                let col = if c < 2 { bn[k][c] } else { fnu[k] };
+                s += p[a][k] * col;
+            }
+            bg[a][c] = h * s;
+        }
+    }
+    for c in 0..3 {
+        let mut s = T::zero();
+        for k in 0..3 {
+            let col = if c < 2 { bn[k][c] } else { fnu[k] };
+            s += y[k] * col;
+        }
+        bg[3][c] = h2 * s;
+    }
+    bg[3][2] += h * r;
+    // Back to Ts: E(2h) = E(h)^2 on the top block rows.
+    for _ in 0..squarings {
+        let mut bg2 = bg;
+        for a in 0..4 {
+            for c in 0..3 {
+                let mut s = T::zero();
+                for k in 0..4 {
+                    s += ad[a][k] * bg[k][c];
+                }
+                bg2[a][c] += s;
+            }
+        }
+        bg = bg2;
+        let mut ad2 = [[T::zero(); 4]; 4];
+        for a in 0..4 {
+            for b in 0..4 {
+                let mut s = T::zero();
+                for k in 0..4 {
+                    s += ad[a][k] * ad[k][b];
+                }
+                ad2[a][b] = s;
+            }
+        }
+        ad = ad2;
+    }
+    let bd = core::array::from_fn(|a| [bg[a][0], bg[a][1]]);
+    let g = core::array::from_fn(|a| bg[a][2]);
+    Some((ad, bd, g))
+}
+
+/// The 3 x 3 product A B.
+#[inline(always)]
+fn mul3<T: Real>(a: &[[T; 3]; 3], b: &[[T; 3]; 3]) -> [[T; 3]; 3] {
+    core::array::from_fn(|i| {
+        core::array::from_fn(|k| a[i][0] * b[0][k] + a[i][1] * b[1][k] + a[i][2] * b[2][k])
+    })
+}
+
+/// The row vector y' A.
+#[inline(always)]
+fn row_mul3<T: Real>(y: &[T; 3], a: &[[T; 3]; 3]) -> [T; 3] {
+    core::array::from_fn(|k| y[0] * a[0][k] + y[1] * a[1][k] + y[2] * a[2][k])
+}
+
 /// eq (21): ZOH of the scalar model u' = a u + b tau over Ts: A1 = e^{a Ts},
 /// B1 = G b with G = int_0^Ts e^{a t} dt = (e^{a Ts} - 1) / a (-> Ts as a -> 0).
 /// Returns (A1, G); G is also the gain with which an acceleration such as MBD's pc

@@ -134,8 +134,10 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
             input.g.psi_d,
             input.u_d,
             [last.tau_x, last.tau_z],
+            clock,
         );
         tm.heading_solve_ns = clock.now_ns().saturating_sub(t0);
+        tm.coupled = c.stages;
         (tm.heading_qp, tm.surge_qp) = (c.qp, c.qp);
         (tm.heading_fallback, tm.surge_fallback) = (c.fallback, c.fallback);
         (tm.heading_budget_exit, tm.surge_budget_exit) = (c.budget_exit, c.budget_exit);
