@@ -3,7 +3,10 @@
 //! last, `digest: <16 hex> ticks=<n> waypoints=<n> violations=<n>` over semihosting; exits
 //! with status 0 when every way-point was reached without a constraint violation.
 //!
-//! `cargo run --release` runs it under QEMU (see .cargo/config.toml).
+//! `cargo run --release` runs it under QEMU (see .cargo/config.toml); with `--features
+//! coupled` the controller is the coupled MPC instead of MBD, and the tick's stages are
+//! printed too (eqs (C3)-(C10) of docs/model.md: linearization and discretization,
+//! condensing, the QP's setup and solve).
 #![no_std]
 #![no_main]
 
@@ -13,6 +16,13 @@ use core::mem::{size_of, MaybeUninit};
 use cortex_m::peripheral::syst::SystClkSource;
 use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
+
+/// The controller the self-test runs: MBD (the digest test pins its run), or the coupled
+/// MPC with feature `coupled`.
+#[cfg(not(feature = "coupled"))]
+const KIND: ControllerKind = ControllerKind::Mbd;
+#[cfg(feature = "coupled")]
+const KIND: ControllerKind = ControllerKind::Coupled;
 
 /// The controller lives in a static: its ~43 KiB never sit on the stack during a tick.
 static mut CONTROLLER: MaybeUninit<PaperController<f32>> = MaybeUninit::uninit();
@@ -55,11 +65,12 @@ fn main() -> ! {
     cp.SYST.enable_counter();
 
     hprintln!(
-        "mbd firmware: Cortex-M4F, f32, paper scenario, {} ticks",
+        "{} firmware: Cortex-M4F, f32, paper scenario, {} ticks",
+        KIND.name(),
         PAPER_TICKS
     );
     let per_count = calibrate();
-    let ctl = match PaperController::<f32>::new(paper_config(ControllerKind::Mbd)) {
+    let ctl = match PaperController::<f32>::new(paper_config(KIND)) {
         Ok(c) => c,
         Err(_) => fail("controller configuration refused"),
     };
@@ -92,14 +103,23 @@ fn main() -> ! {
     let (mut worst, mut worst_tick) = (0u32, 0usize);
     let (mut worst_plain, mut worst_plain_tick) = (0u32, 0usize);
     let (mut worst_relin, mut worst_relin_tick) = (0u32, 0usize);
+    // The coupled MPC's stages (SysTick counts): their sums and those of the worst tick.
+    let mut stage_sum = [0u64; 4];
+    let mut stage_worst = [0u64; 4];
     let digest = run_paper(ctl, PAPER_TICKS, &mut clock, |k, out, cost| {
         let c = cost as u32;
+        let st = &out.telemetry.coupled;
+        let stages = [st.linearize_ns, st.condense_ns, st.setup_ns, st.solve_ns];
+        for (s, v) in stage_sum.iter_mut().zip(stages.iter()) {
+            *s += *v;
+        }
         if let Some(slot) = costs.get_mut(k) {
             *slot = c;
         }
         if c > worst {
             worst = c;
             worst_tick = k;
+            stage_worst = stages;
         }
         // Ticks without a re-linearization, and the re-linearization ticks (the speed step
         // switches both MPCs to the new operating point prepared ahead).
@@ -142,6 +162,21 @@ fn main() -> ! {
         instr(worst_relin),
         worst_relin_tick
     );
+    if KIND == ControllerKind::Coupled {
+        let mean = |s: u64| s * per_count as u64 / PAPER_TICKS as u64;
+        let at = |s: u64| s * per_count as u64;
+        hprintln!(
+            "coupled stages, mean instructions per tick: linearize+discretize {} condense {} qp setup {} qp solve {}; at the worst tick: {} {} {} {}",
+            mean(stage_sum[0]),
+            mean(stage_sum[1]),
+            mean(stage_sum[2]),
+            mean(stage_sum[3]),
+            at(stage_worst[0]),
+            at(stage_worst[1]),
+            at(stage_worst[2]),
+            at(stage_worst[3])
+        );
+    }
     hprintln!(
         "metrics: speed_dip_max={} cross_track_final={} qp_iter_max={}/{} fallbacks={}",
         digest.speed_dip_max,
