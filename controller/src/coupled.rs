@@ -21,7 +21,6 @@ use crate::model::Vessel;
 use crate::mpc::{clamped_input, feasible_plan, MpcTuning};
 use crate::qp::{ActiveSetQp, QpInfo, QpSettings, QpStatus};
 use crate::real::{wrap_angle, Real};
-use nalgebra::Vector3;
 
 /// States of the coupled prediction x = (u, v, r, psi), eq (C1).
 pub const NX: usize = 4;
@@ -196,8 +195,7 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
             }
             // eq (C3): the Jacobian of (1b) and psi' = r at the nominal state.
             let (u, v, r) = (xbar[0], xbar[1], xbar[2]);
-            let jn = vessel.velocity_jacobian(u, v, r);
-            let acc = vessel.acceleration(Vector3::new(u, v, r), taubar[0], taubar[1], Vector3::zeros());
+            let (acc, jn) = vessel.acceleration_and_jacobian(u, v, r, taubar[0], taubar[1]);
             let jm: [[T; 3]; 3] = core::array::from_fn(|a| core::array::from_fn(|b| jn[(a, b)]));
             // eq (C4'): Ad_j, Bd_j and the drift g_j over one Ts.
             let Some((ad, bd, g)) = zoh_affine_integrator(&jm, &bn, &[acc[0], acc[1], acc[2]], r, self.ts)

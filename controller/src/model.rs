@@ -418,6 +418,68 @@ impl<T: Real> Vessel<T> {
         Matrix3::from_columns(&[ju, jv, jr])
     }
 
+    /// eq (1b)'s acceleration nu' and its Jacobian d nu'/d nu at nu = (u, v, r), in one pass
+    /// and by differentiating C(nu) nu and D(nu) nu of eqs (3), (4) term by term: the coupled
+    /// MPC's (C3) at each of its 70 samples (docs/model.md). The same Jacobian as
+    /// [`velocity_jacobian`](Self::velocity_jacobian)'s differences, which are exact but
+    /// for the cubic surge term (2 X_uuu h^2 / (m - X_u'), 1e-6 1/s) and rounding (in f32,
+    /// 1e-4 of an entry: eps / h), at an eighth of the work: one evaluation of the model
+    /// instead of seven, the part the Cortex-M4F spent most of a coupled sample's
+    /// re-linearization on. At a kink of |u|, |v|, |r| (the component exactly 0) the
+    /// derivative from above, as the forward differences take it.
+    pub fn acceleration_and_jacobian(
+        &self,
+        u: T,
+        v: T,
+        r: T,
+        tau_x: T,
+        tau_z: T,
+    ) -> (Vector3<T>, Matrix3<T>) {
+        let p = &self.params;
+        let half = T::of(0.5);
+        let (two, three) = (T::of(2.0), T::of(3.0));
+        let sgn = |x: T| if x < T::zero() { -T::one() } else { T::one() };
+        let (au, av, ar) = (u.abs(), v.abs(), r.abs());
+        // eq (3): c13 = a v + b r, c23 = mu u.
+        let a = -p.m + p.y_vdot;
+        let b = -p.m * p.xg + half * (p.y_rdot + p.n_vdot);
+        let mu = p.m - p.x_udot;
+        let c13 = a * v + b * r;
+        let c23 = mu * u;
+        // eq (4).
+        let d11 = -p.x_u - p.x_absu_u * au - p.x_uuu * u * u;
+        let d22 = -p.y_v - p.y_absv_v * av - p.y_absr_v * ar;
+        let d23 = -p.y_r - p.y_absv_r * av - p.y_absr_r * ar;
+        let d32 = -p.n_v - p.n_absv_v * av - p.n_absr_v * ar;
+        let d33 = -p.n_r - p.n_absv_r * av - p.n_absr_r * ar;
+        // g = -C(nu) nu - D(nu) nu and its partial derivatives.
+        let g = Vector3::new(
+            -c13 * r - d11 * u,
+            -c23 * r - (d22 * v + d23 * r),
+            c13 * u + c23 * v - (d32 * v + d33 * r),
+        );
+        let dd1_du = -p.x_u - two * p.x_absu_u * au - three * p.x_uuu * u * u;
+        let dd2_dv = d22 - p.y_absv_v * av - p.y_absv_r * sgn(v) * r;
+        let dd2_dr = d23 - p.y_absr_r * ar - p.y_absr_v * sgn(r) * v;
+        let dd3_dv = d32 - p.n_absv_v * av - p.n_absv_r * sgn(v) * r;
+        let dd3_dr = d33 - p.n_absr_r * ar - p.n_absr_v * sgn(r) * v;
+        let dg = Matrix3::new(
+            -dd1_du,
+            -a * r,
+            -(c13 + b * r),
+            -mu * r,
+            -dd2_dv,
+            -c23 - dd2_dr,
+            c13 + mu * v,
+            a * u + c23 - dd3_dv,
+            b * u - dd3_dr,
+        );
+        (
+            self.m_inv * (g + self.actuator_forces(tau_x, tau_z)),
+            self.m_inv * dg,
+        )
+    }
+
     /// M^-1 B of eq (5): the acceleration nu' per unit tau_x (column 0) and tau_z (column 1).
     pub fn input_matrix(&self) -> [Vector3<T>; 2] {
         [

@@ -89,8 +89,36 @@ fn the_structured_zoh_is_the_exponential_of_eq_c4() {
     assert!(zoh_affine_integrator(&cases[0].0, &bn, &[0.0; 3], f64::INFINITY, 0.1).is_none());
 }
 
+/// eq (C3): the analytic Jacobian is the Richardson differences' (to their truncation in
+/// the cubic surge term, 1e-6 1/s) and the acceleration is eq (1b)'s, over states of both
+/// signs, away from the kinks of |u|, |v|, |r|.
+#[test]
+fn the_analytic_jacobian_is_the_differences_of_eq_c3() {
+    for set in [ParamSet::Cs2, ParamSet::Cs2TableLiteral] {
+        let vessel = Vessel::new(VesselParams::named(set)).unwrap();
+        let mut worst = (0.0f64, 0.0f64);
+        for i in 0..200 {
+            // A deterministic spread over |u| < 1.6, |v| < 0.5, |r| < 0.8 (golden-ratio steps).
+            let f = |k: f64| ((i as f64 * k).fract() - 0.5) * 2.0;
+            let (u, v, r) = (1.6 * f(0.618_034), 0.5 * f(0.414_214), 0.8 * f(0.732_051));
+            if u.abs() < 0.01 || v.abs() < 0.01 || r.abs() < 0.01 {
+                continue;
+            }
+            let (tx, tz) = (2.0 * f(0.236_068), f(0.302_776));
+            let (acc, jac) = vessel.acceleration_and_jacobian(u, v, r, tx, tz);
+            let acc_ref = vessel.acceleration(Vector3::new(u, v, r), tx, tz, Vector3::zeros());
+            let jac_ref = vessel.velocity_jacobian(u, v, r);
+            worst.0 = worst.0.max((acc - acc_ref).amax());
+            worst.1 = worst.1.max((jac - jac_ref).amax());
+        }
+        assert!(worst.0 < 1e-13, "{set:?}: acceleration differs by {:e}", worst.0);
+        assert!(worst.1 < 2e-5, "{set:?}: Jacobian differs by {:e}", worst.1);
+    }
+}
+
 /// The QP of one coupled tick by the textbook: the nominal trajectory and the
-/// sensitivities S_j marched with the 7 x 7 exponential of eq (C4) in the increments
+/// sensitivities S_j marched with the 7 x 7 exponential of eq (C4) (of the analytic
+/// Jacobian of eq (C3)) in the increments
 /// [dtau_z; dtau_x], H = sum q s_j' s_j + diag(r) and f = sum q e_j s_j' formed directly.
 fn textbook_qp(
     vessel: &Vessel<f64>,
@@ -129,7 +157,8 @@ fn textbook_qp(
         if j < NU {
             taubar[1] += nominal[j];
         }
-        let jn = vessel.velocity_jacobian(xbar[0], xbar[1], xbar[2]);
+        // eq (C3) (its differences against the analytic form: the test above).
+        let (_, jn) = vessel.acceleration_and_jacobian(xbar[0], xbar[1], xbar[2], taubar[0], taubar[1]);
         let acc = vessel.acceleration(
             Vector3::new(xbar[0], xbar[1], xbar[2]),
             taubar[0],
