@@ -160,7 +160,8 @@ pub enum ConfigError {
     Tuning(&'static str),
     /// The heading or surge Hessian could not be set up.
     Qp(&'static str, QpStatus),
-    /// The coupled MPC's sizes do not fit together (NC = NU + NUU, NU <= NP, NUU <= NPU <= NP).
+    /// The coupled MPC's sizes do not fit together (NC = NU + NUU, NU <= NP, NUU <= NPU <= NP),
+    /// or the crate was built with its feature `no-coupled`.
     Sizes,
 }
 
@@ -384,12 +385,10 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
                 if !CoupledMpc::<T, NP, NU, NPU, NUU, NC>::SIZES_OK {
                     return Err(ConfigError::Sizes);
                 }
-                Variant::Coupled(CoupledMpc::new(
-                    config.qp,
-                    config.heading,
-                    config.surge,
-                    config.ts,
-                ))
+                Variant::Coupled(
+                    CoupledMpc::new(config.qp, config.heading, config.surge, config.ts)
+                        .ok_or(ConfigError::Sizes)?,
+                )
             }
         };
         let mut ctl = Controller {

@@ -17,7 +17,9 @@
 //! acceleration) enters the state update through a gain vector e:
 //! x_{k+j+1} = Ad x_{k+j} + Bd tau_{k+j} + e w_j + d_k.
 
-use crate::qp::{ActiveSetQp, QpInfo, QpSettings, QpSetup, QpStatus, SetupStage};
+use crate::qp::{ActiveSetQp, QpInfo, QpSettings, QpStatus};
+#[cfg(not(feature = "no-prepare-ahead"))]
+use crate::qp::{QpSetup, SetupStage};
 use crate::real::{wrap_angle, Real};
 
 /// The sampled linear model of one MPC: state x (NS), scalar input tau, scalar output c'x.
@@ -153,7 +155,10 @@ struct Ahead<T, const NS: usize, const NP: usize, const NU: usize> {
     model: LinearModel<T, NS>,
     tuning: MpcTuning<T>,
     step_response: [T; NP],
-    /// The QP setup on the new factor; its factor R is written first.
+    /// The QP setup on the new factor; its factor R is written first. Without the feature
+    /// `prepare-ahead` there is none (14.6 KB in f32 for the paper's heading MPC): the
+    /// factor and the setup are built at the change itself, in the QP's own setup.
+    #[cfg(not(feature = "no-prepare-ahead"))]
     setup: QpSetup<T, NU, NU>,
     /// Rows of Theta folded into the factor so far (NP: the factor is complete).
     rows_done: usize,
@@ -198,6 +203,7 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
                 model,
                 tuning,
                 step_response: [z; NP],
+                #[cfg(not(feature = "no-prepare-ahead"))]
                 setup: QpSetup::new(),
                 rows_done: 0,
                 pending: false,
@@ -236,6 +242,7 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
             a.step_response[m] = dot(&model.c, &acc);
             x = model.propagate(&x, T::zero(), T::zero());
         }
+        #[cfg(not(feature = "no-prepare-ahead"))]
         hessian_factor_start(&a.tuning, a.setup.begin_cumulative());
         a.rows_done = 0;
         a.pending = true;
@@ -245,11 +252,21 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
     /// factor (each row costs about NU^2 multiply-adds) while any are left, else the next
     /// stage of the QP setup on it (each about NU^3/6 multiply-adds). True once nothing is
     /// left to do (the setup complete, or its factor refused: [`adopt`](Self::adopt) says).
+    ///
+    /// With the feature `no-prepare-ahead` there is nothing to do ahead (true at once): the
+    /// factor and the setup are [`adopt`](Self::adopt)'s.
     pub fn advance(&mut self, rows: usize) -> bool {
         let a = &mut self.ahead;
         if !a.pending {
             return true;
         }
+        #[cfg(feature = "no-prepare-ahead")]
+        {
+            let _ = rows;
+            a.rows_done = NP;
+            true
+        }
+        #[cfg(not(feature = "no-prepare-ahead"))]
         if a.rows_done < NP {
             let end = (a.rows_done + rows.max(1)).min(NP);
             hessian_factor_rows(
@@ -259,24 +276,29 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
                 a.setup.factor_mut(),
             );
             a.rows_done = end;
-            return false;
+            false
+        } else {
+            a.setup.advance() != Ok(false)
         }
-        a.setup.advance() != Ok(false)
     }
 
     /// Whether the preparation is finished (see [`advance`](Self::advance)).
     pub fn prepared_complete(&self) -> bool {
-        self.ahead.pending
-            && self.ahead.rows_done == NP
-            && !matches!(
-                self.ahead.setup.stage(),
-                SetupStage::Factor | SetupStage::Inverted
-            )
+        #[cfg(not(feature = "no-prepare-ahead"))]
+        let setup_done = !matches!(
+            self.ahead.setup.stage(),
+            SetupStage::Factor | SetupStage::Inverted
+        );
+        #[cfg(feature = "no-prepare-ahead")]
+        let setup_done = true;
+        self.ahead.pending && self.ahead.rows_done == NP && setup_done
     }
 
     /// Switches to the prepared model (completing its preparation first, if it is not) and
     /// its QP setup, keeping the working set (see [`configure`](Self::configure)). If the
-    /// prepared factor is refused, the MPC is left as it was and the status says why; with
+    /// prepared factor is refused, the MPC is left as it was (without the feature
+    /// `prepare-ahead`, its model is, its QP has no setup until the next adopt) and the
+    /// status says why; with
     /// nothing prepared (or a preparation already adopted) it is [`QpStatus::NotSetUp`] and
     /// the MPC is left as it was.
     pub fn adopt(&mut self) -> QpStatus {
@@ -290,7 +312,19 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
             }
         }
         let a = &mut self.ahead;
+        #[cfg(not(feature = "no-prepare-ahead"))]
         let status = self.qp.adopt_setup_warm(&mut a.setup);
+        // Without a second setup: the factor and the setup in the QP's own, the same
+        // operations in the same order as the prepared path's (the same bits; the
+        // firmware built with `no-prepare-ahead` reproduces the paper self-test's digest),
+        // all on this tick. A refused factor leaves the QP without a setup; the controller
+        // then configures the old operating point again.
+        #[cfg(feature = "no-prepare-ahead")]
+        let status = {
+            let (sr, tuning) = (&a.step_response, &a.tuning);
+            self.qp
+                .setup_factored_cumulative_warm(|r| hessian_factor(sr, tuning, r))
+        };
         if status == QpStatus::Optimal {
             a.pending = false;
             self.model = a.model;

@@ -1,3 +1,4 @@
+#![cfg(not(feature = "no-coupled"))]
 //! The coupled MPC's cheaper forms (docs/model.md, eqs (C4'), (C6'), (C9'), (C10')) against
 //! the exact ones they replace: the ZOH of the structured model against the 7 x 7 Pade
 //! exponential, and the condensed QP (its Hessian and linear term, in the increments)

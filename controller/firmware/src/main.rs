@@ -4,7 +4,7 @@
 //! with status 0 when every way-point was reached without a constraint violation.
 //!
 //! `cargo run --release` runs it under QEMU (see .cargo/config.toml); with `--features
-//! coupled` the controller is the coupled MPC instead of MBD, and the tick's stages are
+//! selftest-coupled` the controller is the coupled MPC instead of MBD, and the tick's stages are
 //! printed too (eqs (C3)-(C10) of docs/model.md: linearization and discretization,
 //! condensing, the QP's setup and solve).
 #![no_std]
@@ -18,10 +18,10 @@ use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
 
 /// The controller the self-test runs: MBD (the digest test pins its run), or the coupled
-/// MPC with feature `coupled`.
-#[cfg(not(feature = "coupled"))]
+/// MPC with feature `selftest-coupled`.
+#[cfg(not(feature = "selftest-coupled"))]
 const KIND: ControllerKind = ControllerKind::Mbd;
-#[cfg(feature = "coupled")]
+#[cfg(feature = "selftest-coupled")]
 const KIND: ControllerKind = ControllerKind::Coupled;
 
 /// The controller lives in a static: its ~43 KiB never sit on the stack during a tick.
@@ -79,11 +79,22 @@ fn main() -> ! {
     let ctl: &mut PaperController<f32> = unsafe { CONTROLLER.write(ctl) };
 
     hprintln!(
-        "ram: Controller {} B (heading MPC {} B, surge MPC {} B, guidance {} B)",
+        "ram: Controller {} B (heading MPC {} B, surge MPC {} B, guidance {} B, coupled MPC {} B; {}, {})",
         size_of::<PaperController<f32>>(),
         size_of::<controller::heading::HeadingMpc<f32, 70, 30>>(),
         size_of::<controller::surge::SurgeMpc<f32, 30, 5>>(),
-        size_of::<controller::guidance::Guidance<f32>>()
+        size_of::<controller::guidance::Guidance<f32>>(),
+        size_of::<controller::coupled::CoupledMpc<f32, 70, 30, 30, 5, 35>>(),
+        if !cfg!(feature = "small-ram") {
+            "coupled MPC built in"
+        } else {
+            "no coupled MPC"
+        },
+        if !cfg!(feature = "small-ram") {
+            "speed step prepared ahead"
+        } else {
+            "speed step built on its tick"
+        }
     );
 
     // Paint the stack below the current frame.
