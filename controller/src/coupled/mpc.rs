@@ -179,12 +179,14 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
                         sens[i][c] = s;
                     }
                 }
-                // eq (C8): psi is weighted over NP samples, u over the first NPU.
-                let row = sens[PSI];
-                self.fold_output(&mut d, &row, xbar[PSI] - psi_ref, qh, &nominal_xi, p);
+                // eq (C8): psi is weighted over NP samples, u over the first NPU (both rows
+                // folded in one pass over R: the same operations as one after the other).
+                let mut psi_row = self.output_row(&sens[PSI], xbar[PSI] - psi_ref, qh, &nominal_xi, p);
                 if j < NPU {
-                    let row = sens[U];
-                    self.fold_output(&mut d, &row, xbar[U] - u_d, qs, &nominal_xi, p);
+                    let mut u_row = self.output_row(&sens[U], xbar[U] - u_d, qs, &nominal_xi, p);
+                    fold_rows_sqrt_free(&mut d, &mut self.r, [(&mut psi_row, qh), (&mut u_row, qs)], p);
+                } else {
+                    fold_rows_sqrt_free(&mut d, &mut self.r, [(&mut psi_row, qh)], p);
                 }
             } else {
                 if j == tail {
@@ -297,11 +299,12 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
 
     /// eq (C9'): output row s (the sensitivity of a predicted output to xi) with its error
     /// ebar along the nominal trajectory; the free response's error is e = ebar - s xibar
-    /// (the nominal increments taken out), f += q e s', and s is folded into R with weight
-    /// q. The row is zero past its first `p` entries (the increments that act by its
-    /// sample), and R is still diagonal there (every row folded before ends at or before
-    /// p): the rotations touch R's leading p x p block only ([`fold_row_sqrt_free`]).
-    fn fold_output(&mut self, d: &mut [T; NC], s: &[T; NC], ebar: T, q: T, nominal_xi: &[T; NC], p: usize) {
+    /// (the nominal increments taken out), f += q e s', and the row to fold into R with
+    /// weight q is returned. The row is zero past its first `p` entries (the increments that
+    /// act by its sample), and R is still diagonal there (every row folded before ends at or
+    /// before p): the rotations touch R's leading p x p block only
+    /// ([`fold_rows_sqrt_free`]).
+    fn output_row(&mut self, s: &[T; NC], ebar: T, q: T, nominal_xi: &[T; NC], p: usize) -> [T; NC] {
         let mut e = ebar;
         for (si, ni) in s[..p].iter().zip(nominal_xi[..p].iter()) {
             e -= *si * *ni;
@@ -310,8 +313,7 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
             self.f[c] += q * e * s[c];
         }
         // s is 0 past p (those columns are not marched yet).
-        let mut w = *s;
-        fold_row_sqrt_free(d, &mut self.r, &mut w, q, p);
+        *s
     }
 
     /// The last plan shifted by one tick in each input's block, its last increment 0.
@@ -635,6 +637,53 @@ fn fold_row_sqrt_free<T: Real, const N: usize>(
         }
         if !(delta > T::zero()) {
             break;
+        }
+    }
+}
+
+/// [`fold_row_sqrt_free`] of R rows w_1, .., w_R (with their weights) one after the other,
+/// in one pass over R: at row i the first row's rotation, then the second's on the row i
+/// the first left, and so on. Row i of R is final for w_1 once w_1's rotation at i is done
+/// (the later ones touch later rows), so these are the same operations on the same values
+/// as R separate folds, the same bits, with each entry of R loaded and stored once per
+/// pass instead of once per row (the M4F's head of the horizon folds its psi and u rows
+/// this way: about a quarter fewer instructions).
+#[inline(always)]
+fn fold_rows_sqrt_free<T: Real, const N: usize, const R: usize>(
+    d: &mut [T; N],
+    rbar: &mut [[T; N]; N],
+    mut rows: [(&mut [T; N], T); R],
+    p: usize,
+) {
+    let p = p.min(N);
+    for i in 0..p {
+        // Each row's rotation at i: (w_i, sbar), or none (w_i 0, or a weight used up).
+        let mut rot = [(T::zero(), T::zero(), false); R];
+        for (k, (w, delta)) in rows.iter_mut().enumerate() {
+            let wi = w[i];
+            if wi == T::zero() || !(*delta > T::zero()) {
+                continue;
+            }
+            let dn = d[i] + *delta * wi * wi;
+            if !(dn > T::zero()) {
+                continue;
+            }
+            let sbar = *delta * wi / dn;
+            *delta = *delta * d[i] / dn;
+            d[i] = dn;
+            rot[k] = (wi, sbar, true);
+        }
+        let row = &mut rbar[i];
+        for c in i + 1..p {
+            let mut r = row[c];
+            for (k, (w, _)) in rows.iter_mut().enumerate() {
+                let (wi, sbar, on) = rot[k];
+                if on {
+                    w[c] -= wi * r;
+                    r += sbar * w[c];
+                }
+            }
+            row[c] = r;
         }
     }
 }
