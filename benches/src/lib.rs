@@ -27,4 +27,5 @@ pub mod osqp_solver;
 pub mod qpdata;
 pub mod random;
 pub mod solvers;
+pub mod stack;
 pub mod stats;
