@@ -16,7 +16,8 @@
 //! exits 0). The counts are also written to `<target>/callgrind/instructions.json`.
 //!
 //! A regression gate: `cargo bench -p benches --bench instructions -- --check` counts the
-//! gated ticks ([`GATED`]: typical, turn onset, speed step, two ticks preparing the step ahead) and fails when one grows by
+//! gated ticks ([`GATED`]: typical, turn onset, speed step, two ticks preparing the step
+//! ahead, two of the coupled MPC) and fails when one grows by
 //! more than 2 % over the figure recorded in `benches/instructions.json`; `-- --record`
 //! writes that file (a visible change in a commit). CI runs `--check`; with `CI=true` a
 //! missing valgrind is a failure, not a skip.
@@ -32,7 +33,7 @@ use std::process::Command;
 const CHILD_ENV: &str = "MBD_CALLGRIND_SPEC";
 
 /// The ticks the regression gate counts: (label, scenario, controller, tick).
-const GATED: [(&str, &str, ControllerKind, usize); 5] = [
+const GATED: [(&str, &str, ControllerKind, usize); 7] = [
     ("typical (straight leg)", "paper", ControllerKind::Mbd, 1000),
     (
         "turn onset (sharp SMPC tick 144)",
@@ -59,6 +60,21 @@ const GATED: [(&str, &str, ControllerKind, usize); 5] = [
         "paper",
         ControllerKind::Mbd,
         1992,
+    ),
+    // The coupled MPC (docs/model.md eqs (C3)-(C10')): a tick on the straight leg (an
+    // early exit of its QP) and the second turn's (14 QP changes), where its worst ticks on
+    // the microcontroller are (docs/mcu.md).
+    (
+        "coupled, straight leg (paper tick 1000)",
+        "paper",
+        ControllerKind::Coupled,
+        1000,
+    ),
+    (
+        "coupled, second turn (paper tick 1202)",
+        "paper",
+        ControllerKind::Coupled,
+        1202,
     ),
 ];
 
