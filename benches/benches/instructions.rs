@@ -63,7 +63,7 @@ const GATED: [(&str, &str, ControllerKind, usize); 7] = [
     ),
     // The coupled MPC (docs/model.md eqs (C3)-(C10')): a tick on the straight leg (an
     // early exit of its QP) and the second turn's (14 QP changes), where its worst ticks on
-    // the microcontroller are (docs/mcu.md).
+    // the microcontroller are (docs/microcontroller.md).
     (
         "coupled, straight leg (paper tick 1000)",
         "paper",

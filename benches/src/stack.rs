@@ -1,6 +1,6 @@
 //! A static bound of a Cortex-M (Thumb-2) firmware's stack, from its ELF alone: the frame of
 //! every function from its own code, the call graph from its branches, the deepest path from
-//! the reset handler, plus the deepest exception on top of it (`stack-bound`, docs/mcu.md).
+//! the reset handler, plus the deepest exception on top of it (`stack-bound`, docs/microcontroller.md).
 //!
 //! - **Frames.** Every instruction of a function that lowers SP is summed: `push` (16 and
 //!   32 bit), `str rt, [sp, #-n]!`, `vpush`, `sub sp, #imm` (the 16-bit form, `sub.w` with a

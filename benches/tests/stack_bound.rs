@@ -1,5 +1,5 @@
 //! The firmware node's stack, bounded statically from its ELF (`benches::stack`, the
-//! `stack-bound` binary; docs/mcu.md): the tick (a state in, the controller's step, the
+//! `stack-bound` binary; docs/microcontroller.md): the tick (a state in, the controller's step, the
 //! command out) within 8 KiB with the panic handler's report and an exception on top, and
 //! the decoder's frames equal to the compiler's own (`.stack_sizes` of a nightly build).
 //! Needs the thumbv7em-none-eabihf target (and for the second test a nightly toolchain with
@@ -76,7 +76,7 @@ fn the_node_tick_stack_is_bounded_within_8_kib() {
         b.bytes
     );
     // The whole image from reset: the configuration builds the controller by value
-    // (docs/mcu.md), far beyond the tick; it is reported, and must at least contain it.
+    // (docs/microcontroller.md), far beyond the tick; it is reported, and must at least contain it.
     let whole = an.bound(None, Some(FORMAT_DEPTH)).expect("a bound from reset");
     eprintln!(
         "stack bound from reset: {} B (path {:?})",

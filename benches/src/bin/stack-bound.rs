@@ -1,5 +1,5 @@
 //! A static bound of a Cortex-M firmware's stack from its ELF (the analysis:
-//! `benches::stack`; docs/mcu.md):
+//! `benches::stack`; docs/microcontroller.md):
 //!
 //! ```text
 //! cargo run --release -p benches --bin stack-bound -- controller/firmware/target/thumbv7em-none-eabihf/release/node

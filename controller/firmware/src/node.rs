@@ -284,7 +284,7 @@ impl<U: NodeUart, M: CostMeter> Node<U, M> {
 
     /// Steps the controller on `s` and sends the command: the tick. Not inlined, so that
     /// the tick is a function of its own in the image, the root of its stack bound
-    /// (`stack-bound --root firmware::node::Node<U,M>::answer`, docs/mcu.md).
+    /// (`stack-bound --root firmware::node::Node<U,M>::answer`, docs/microcontroller.md).
     #[inline(never)]
     fn answer(&mut self, s: State) {
         let (Some(r), Some(ctl)) = (self.run.as_mut(), self.slot.as_mut()) else {
