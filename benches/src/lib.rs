@@ -26,6 +26,7 @@ pub mod maros_meszaros;
 pub mod osqp_solver;
 pub mod qpdata;
 pub mod random;
+pub mod search;
 pub mod solvers;
 pub mod stack;
 pub mod stats;
