@@ -5,6 +5,7 @@
 //! QP's working-set changes). The same seed and number of evaluations give the same search.
 
 use crate::closed_loop::Run;
+use controller::real::Real;
 use controller::{ControllerKind, NoClock, Telemetry};
 use plant_sim::scenario::{Disturbance, Initial};
 use plant_sim::Scenario;
@@ -217,18 +218,18 @@ pub struct TickCost {
 }
 
 /// The changes of a tick's QPs (the coupled MPC reports its one QP in both fields).
-pub fn changes(method: ControllerKind, t: &Telemetry<f64>) -> u16 {
+pub fn changes<T>(method: ControllerKind, t: &Telemetry<T>) -> u16 {
     match method {
         ControllerKind::Coupled => t.heading_qp.iterations,
         _ => t.heading_qp.iterations + t.surge_qp.iterations,
     }
 }
 
-/// Every tick of a native run (f64, the loop of `plant simulate`), with a deterministic
-/// estimate of its cost used only to choose which ticks to count: a change is the
-/// variable part of a tick, a re-linearization and a preparing tick add a fixed part.
-pub fn profile(scenario: &Scenario, method: ControllerKind) -> Result<Vec<TickCost>, String> {
-    let mut run = Run::new(scenario, method)?;
+/// Every tick of a native run (the controller in `T`, the loop of `plant simulate`), with a
+/// deterministic estimate of its cost used only to choose which ticks to count: a change
+/// is the variable part of a tick, a re-linearization and a preparing tick add a fixed part.
+pub fn profile<T: Real>(scenario: &Scenario, method: ControllerKind) -> Result<Vec<TickCost>, String> {
+    let mut run = Run::<T>::new_in(scenario, method)?;
     let mut out = Vec::with_capacity(run.ticks);
     while !run.done() {
         let tick = run.tick;
@@ -344,7 +345,7 @@ mod tests {
 
     /// The test's count: the native run's most changes in a tick (no valgrind).
     fn most_changes(sc: &Scenario) -> Option<TickCost> {
-        let p = profile(sc, ControllerKind::Mbd).ok()?;
+        let p = profile::<f64>(sc, ControllerKind::Mbd).ok()?;
         p.into_iter()
             .map(|mut t| {
                 t.cost = t.changes as u64;

@@ -1,8 +1,8 @@
 //! An adversarial search for the worst tick (`benches::search`): seeded random restarts with
 //! local moves over turn angles, leg lengths, speed schedules, initial states, disturbances
 //! and their seeds, per controller, maximizing the instructions of the scenario's worst tick
-//! as callgrind counts them (f64 `Controller::step` on this host, collection on for that call
-//! only: the same number every run). A scenario's candidate ticks (the `--candidates` with
+//! as callgrind counts them (`Controller::step` on this host, in f32 as on the Cortex-M4F
+//! or in f64, `--precision`; collection on for that call only: the same number every run). A scenario's candidate ticks (the `--candidates` with
 //! the most QP changes, re-linearizations and preparing ticks of a native run) are counted
 //! in one valgrind run. It stops after `--evaluations` (or `--seconds`, which makes the
 //! search depend on the machine's speed), and writes, per controller, the worst case as a
@@ -17,6 +17,7 @@
 use benches::closed_loop::Run;
 use benches::search::{candidates, profile, search, Settings, TickCost};
 use clap::Parser;
+use controller::real::Real;
 use controller::{ControllerKind, Measurement, NoClock, PaperController, StepOutput};
 use plant_sim::scenario::BUILTIN;
 use plant_sim::Scenario;
@@ -53,20 +54,50 @@ struct Args {
     /// The scenarios' qp_budget (1 to 400).
     #[arg(long, default_value_t = 400, value_parser = clap::value_parser!(u16).range(1..=400))]
     qp_budget: u16,
+    /// The controller's float type: f32 (the Cortex-M4F's) or f64.
+    #[arg(long, default_value = "f32", value_parser = ["f32", "f64"])]
+    precision: String,
     /// Directory for worst-<controller>.toml and report.json.
     #[arg(long, default_value = "out/wcet-search")]
     out: PathBuf,
 }
 
-/// The tick under callgrind's collection, one dump after each call.
+/// The f64 tick under callgrind's collection, one dump after each call.
 #[no_mangle]
 #[inline(never)]
-pub fn wcet_search_tick(ctl: &mut PaperController<f64>, m: &Measurement<f64>) -> StepOutput<f64> {
+pub fn wcet_search_tick_f64(ctl: &mut PaperController<f64>, m: &Measurement<f64>) -> StepOutput<f64> {
     ctl.step(m, &mut NoClock)
 }
 
+/// The f32 tick under callgrind's collection.
+#[no_mangle]
+#[inline(never)]
+pub fn wcet_search_tick_f32(ctl: &mut PaperController<f32>, m: &Measurement<f32>) -> StepOutput<f32> {
+    ctl.step(m, &mut NoClock)
+}
+
+/// A float type the search runs the controller in.
+trait Precision: Real {
+    const NAME: &'static str;
+    fn counted(ctl: &mut PaperController<Self>, m: &Measurement<Self>) -> StepOutput<Self>;
+}
+
+impl Precision for f64 {
+    const NAME: &'static str = "f64";
+    fn counted(ctl: &mut PaperController<f64>, m: &Measurement<f64>) -> StepOutput<f64> {
+        wcet_search_tick_f64(ctl, m)
+    }
+}
+
+impl Precision for f32 {
+    const NAME: &'static str = "f32";
+    fn counted(ctl: &mut PaperController<f32>, m: &Measurement<f32>) -> StepOutput<f32> {
+        wcet_search_tick_f32(ctl, m)
+    }
+}
+
 /// Under valgrind: run the scenario, the given ticks through the counted function.
-fn child(spec: &str) {
+fn child<T: Precision>(spec: &str) {
     let v: Value = serde_json::from_str(spec).expect("spec");
     let sc = Scenario::load(v["scenario"].as_str().expect("scenario")).expect("scenario");
     let method =
@@ -78,11 +109,11 @@ fn child(spec: &str) {
         .map(|t| t.as_u64().unwrap() as usize)
         .collect();
     let last = *ticks.iter().max().expect("a tick");
-    let mut run = Run::new(&sc, method).expect("run");
+    let mut run = Run::<T>::new_in(&sc, method).expect("run");
     while run.tick <= last && !run.done() {
         let m = run.measurement();
         let out = if ticks.contains(&run.tick) {
-            wcet_search_tick(std::hint::black_box(&mut run.ctl), std::hint::black_box(&m))
+            T::counted(std::hint::black_box(&mut run.ctl), std::hint::black_box(&m))
         } else {
             run.ctl.step(&m, &mut NoClock)
         };
@@ -91,7 +122,7 @@ fn child(spec: &str) {
 }
 
 /// Counts the instructions of `ticks` (ascending) of a scenario in one callgrind run.
-fn count(
+fn count<T: Precision>(
     exe: &Path,
     dir: &Path,
     sc: &Scenario,
@@ -108,15 +139,15 @@ fn count(
             let _ = std::fs::remove_file(p);
         }
     }
-    let spec = json!({"scenario": file.display().to_string(), "controller": method.name(), "ticks": ticks});
+    let spec = json!({"scenario": file.display().to_string(), "controller": method.name(),
+                      "ticks": ticks, "precision": T::NAME});
+    let f = format!("wcet_search_tick_{}", T::NAME);
     let out = Command::new("valgrind")
         .arg("--tool=callgrind")
         .arg(format!("--callgrind-out-file={}", dir.join("cg.out").display()))
-        .args([
-            "--collect-atstart=no",
-            "--toggle-collect=wcet_search_tick",
-            "--dump-after=wcet_search_tick",
-        ])
+        .arg("--collect-atstart=no")
+        .arg(format!("--toggle-collect={f}"))
+        .arg(format!("--dump-after={f}"))
         .arg(exe)
         .env(CHILD_ENV, spec.to_string())
         .output()
@@ -138,7 +169,7 @@ fn count(
 }
 
 /// The worst counted tick of a scenario, and every counted tick.
-fn worst(
+fn worst<T: Precision>(
     exe: &Path,
     dir: &Path,
     sc: &Scenario,
@@ -146,10 +177,10 @@ fn worst(
     k: usize,
     all: &mut Vec<TickCost>,
 ) -> Option<TickCost> {
-    let p = profile(sc, method).ok()?;
+    let p = profile::<T>(sc, method).ok()?;
     let mut c = candidates(&p, k);
     let ticks: Vec<usize> = c.iter().map(|t| t.tick).collect();
-    match count(exe, dir, sc, method, &ticks) {
+    match count::<T>(exe, dir, sc, method, &ticks) {
         Ok(n) => {
             for (t, n) in c.iter_mut().zip(n) {
                 t.cost = n;
@@ -171,10 +202,22 @@ fn tick_json(t: &TickCost) -> Value {
 
 fn main() -> ExitCode {
     if let Ok(spec) = std::env::var(CHILD_ENV) {
-        child(&spec);
+        if spec.contains("\"precision\":\"f32\"") {
+            child::<f32>(&spec);
+        } else {
+            child::<f64>(&spec);
+        }
         return ExitCode::SUCCESS;
     }
     let args = Args::parse();
+    if args.precision == "f32" {
+        run::<f32>(&args)
+    } else {
+        run::<f64>(&args)
+    }
+}
+
+fn run<T: Precision>(args: &Args) -> ExitCode {
     if Command::new("valgrind").arg("--version").output().is_err() {
         eprintln!("wcet-search: needs valgrind (apt-get install valgrind)");
         return ExitCode::from(2);
@@ -195,7 +238,7 @@ fn main() -> ExitCode {
         for b in BUILTIN {
             let mut sc = Scenario::builtin(b).expect("built-in");
             sc.qp_budget = args.qp_budget;
-            if let Some(w) = worst(&exe, &dir, &sc, method, args.candidates, &mut counted) {
+            if let Some(w) = worst::<T>(&exe, &dir, &sc, method, args.candidates, &mut counted) {
                 eprintln!(
                     "{name} {b}: tick {} {} instructions ({} changes)",
                     w.tick, w.cost, w.changes
@@ -242,7 +285,7 @@ fn main() -> ExitCode {
             &format!("wcet-search-{name}"),
             settings,
             |sc| {
-                let w = worst(&exe, &dir, sc, method, args.candidates, &mut searched);
+                let w = worst::<T>(&exe, &dir, sc, method, args.candidates, &mut searched);
                 if let Some(w) = w {
                     eprintln!(
                         "{name} search: tick {} {} instructions ({} changes)",
@@ -301,7 +344,8 @@ fn main() -> ExitCode {
         );
     }
     let report = json!({
-        "unit": "instructions (callgrind, x86_64, f64 Controller::step)",
+        "unit": format!("instructions (callgrind, x86_64, {} Controller::step)", T::NAME),
+        "precision": T::NAME,
         "seed": args.seed, "evaluations": args.evaluations, "candidates": args.candidates,
         "qp_budget": args.qp_budget, "controllers": report,
     });
