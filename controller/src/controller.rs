@@ -3,7 +3,7 @@
 //! [`coupled`](crate::coupled). One value owns every buffer; [`Controller::step`] allocates nothing and never panics on
 //! bad input: it reports a status.
 
-use crate::coupled::CoupledMpc;
+use crate::coupled::{CoupledMpc, CoupledStages};
 use crate::decoupled::Decoupled;
 use crate::guidance::{Guidance, GuidanceConfig, GuidanceError, GuidanceOutput, MAX_WAYPOINTS};
 use crate::heading::HeadingMpc;
@@ -160,7 +160,8 @@ pub enum ConfigError {
     Tuning(&'static str),
     /// The heading or surge Hessian could not be set up.
     Qp(&'static str, QpStatus),
-    /// The coupled MPC's sizes do not fit together (NC = NU + NUU, NU <= NP, NUU <= NPU <= NP).
+    /// The coupled MPC's sizes do not fit together (NC = NU + NUU, NU <= NP, NUU <= NPU <= NP),
+    /// or the crate was built with its feature `no-coupled`.
     Sizes,
 }
 
@@ -304,6 +305,9 @@ pub struct Telemetry<T> {
     pub predictor_ns: u64,
     /// Time of the surge MPC step, in [`Clock`] units.
     pub surge_solve_ns: u64,
+    /// The coupled MPC's stages, in [`Clock`] units (its whole step is `heading_solve_ns`;
+    /// zero for SMPC and MBD).
+    pub coupled: CoupledStages,
 }
 
 /// The result of one tick.
@@ -381,12 +385,10 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
                 if !CoupledMpc::<T, NP, NU, NPU, NUU, NC>::SIZES_OK {
                     return Err(ConfigError::Sizes);
                 }
-                Variant::Coupled(CoupledMpc::new(
-                    config.qp,
-                    config.heading,
-                    config.surge,
-                    config.ts,
-                ))
+                Variant::Coupled(
+                    CoupledMpc::new(config.qp, config.heading, config.surge, config.ts)
+                        .ok_or(ConfigError::Sizes)?,
+                )
             }
         };
         let mut ctl = Controller {
