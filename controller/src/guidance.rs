@@ -179,20 +179,7 @@ impl<T: Real> Guidance<T> {
 
     /// eq (7) and the along-track distance for leg `leg` at (x, y): (x_e, y_e, gamma_p, length).
     fn leg_frame(&self, leg: usize, x: T, y: T) -> (T, T, T, T) {
-        let (p0, p1) = match (self.waypoints.get(leg), self.waypoints.get(leg + 1)) {
-            (Some(a), Some(b)) => (*a, *b),
-            _ => ([T::zero(); 2], [T::one(), T::zero()]),
-        };
-        let (dx, dy) = (p1[0] - p0[0], p1[1] - p0[1]);
-        // gamma_p = atan2(dy, dx), not tan^-1 of the ratio, which fails on south and west legs.
-        let gamma = dy.atan2(dx);
-        let (s, c) = (gamma.sin(), gamma.cos());
-        let (ex, ey) = (x - p0[0], y - p0[1]);
-        // eq (7): y_e = -(x - x_k) sin gamma_p + (y - y_k) cos gamma_p.
-        let y_e = -ex * s + ey * c;
-        let x_e = ex * c + ey * s;
-        let length = (dx * dx + dy * dy).sqrt();
-        (x_e, y_e, gamma, length)
+        leg_frame(&self.waypoints, leg, x, y)
     }
 
     /// The next leg ahead of the switch (for [`GuidanceConfig::preview`]): `out` this tick's
@@ -276,4 +263,25 @@ impl<T: Real> Guidance<T> {
             leg: self.leg,
         }
     }
+}
+
+/// eq (7) on leg `leg` of `waypoints` (from `waypoints[leg]` to `waypoints[leg + 1]`) at
+/// (x, y): (x_e, y_e, gamma_p, the leg's length). The guidance's own frame, and the one the
+/// plant judges the path by from the true state (plant-sim's `PathTracker`), so that the two
+/// agree to the bit in f64. A leg past the path's end is the unit leg north from the origin.
+pub fn leg_frame<T: Real>(waypoints: &[[T; 2]], leg: usize, x: T, y: T) -> (T, T, T, T) {
+    let (p0, p1) = match (waypoints.get(leg), waypoints.get(leg + 1)) {
+        (Some(a), Some(b)) => (*a, *b),
+        _ => ([T::zero(); 2], [T::one(), T::zero()]),
+    };
+    let (dx, dy) = (p1[0] - p0[0], p1[1] - p0[1]);
+    // gamma_p = atan2(dy, dx), not tan^-1 of the ratio, which fails on south and west legs.
+    let gamma = dy.atan2(dx);
+    let (s, c) = (gamma.sin(), gamma.cos());
+    let (ex, ey) = (x - p0[0], y - p0[1]);
+    // eq (7): y_e = -(x - x_k) sin gamma_p + (y - y_k) cos gamma_p.
+    let y_e = -ex * s + ey * c;
+    let x_e = ex * c + ey * s;
+    let length = (dx * dx + dy * dy).sqrt();
+    (x_e, y_e, gamma, length)
 }

@@ -220,18 +220,16 @@ fn a_failed_expectation_exits_1_naming_its_value_and_tick_in_the_report_and_juni
         "{xml}"
     );
     // The same file through simulate: the verdicts in its summary, exit 1.
-    let o = Command::new(plant_bin())
-        .args([
-            "simulate",
-            "--scenario",
-            f.to_str().unwrap(),
-            "--controller",
-            "mbd",
-            "--out",
-            dir.join("sim").to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
+    let sim = dir.join("sim");
+    let o = tests::hil::run(&[
+        "simulate",
+        "--scenario",
+        f.to_str().unwrap(),
+        "--controller",
+        "mbd",
+        "--out",
+        sim.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     assert!(text(&o).contains("FAIL expect[0]"), "{}", text(&o));
 }

@@ -6,8 +6,9 @@
 //! The leg switch is the one the controller's guidance is configured with (the scenario's
 //! `guidance.switch_distance`: the next leg once the along-track distance left on this one
 //! is below it; after the final way-point the final leg's line is held), and y_e is eq (7)
-//! on the current leg, computed in f64 from the true state with the same operations as the
-//! guidance: for an f64 controller on an unfaulted run the two agree to the bit, which
+//! on the current leg, computed in f64 from the true state by the guidance's own
+//! [`controller::guidance::leg_frame`]: for an f64 controller on an unfaulted run the two
+//! agree to the bit, which
 //! tests/tests/metrics.rs checks.
 
 /// The legs of a way-point path and where along them the vessel is.
@@ -46,20 +47,9 @@ impl PathTracker {
         }
     }
 
-    /// Eq (7) on leg `leg`: (x_e, y_e, gamma_p, length).
+    /// Eq (7) on leg `leg`: (x_e, y_e, gamma_p, length), by the guidance's own function.
     fn leg_frame(&self, leg: usize, x: f64, y: f64) -> (f64, f64, f64, f64) {
-        let (p0, p1) = match (self.waypoints.get(leg), self.waypoints.get(leg + 1)) {
-            (Some(a), Some(b)) => (*a, *b),
-            _ => ([0.0; 2], [1.0, 0.0]),
-        };
-        let (dx, dy) = (p1[0] - p0[0], p1[1] - p0[1]);
-        let gamma = dy.atan2(dx);
-        let (s, c) = (gamma.sin(), gamma.cos());
-        let (ex, ey) = (x - p0[0], y - p0[1]);
-        let y_e = -ex * s + ey * c;
-        let x_e = ex * c + ey * s;
-        let length = (dx * dx + dy * dy).sqrt();
-        (x_e, y_e, gamma, length)
+        controller::guidance::leg_frame(&self.waypoints, leg, x, y)
     }
 
     /// The vessel at (x, y): the leg switches it has passed, and where it is on its leg.
