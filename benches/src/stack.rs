@@ -10,7 +10,7 @@
 //!   an SP write the decoder cannot size (`sub sp, rm` of an unknown rm, `mov sp, rm` that
 //!   lowers it, a `sub` of SP into another register written back) makes the function's frame
 //!   unknown, and the bound is refused. With the compiler's own figure (`.stack_sizes`, a
-//!   nightly build with `-Z emit-stack-sizes`) the two are compared
+//!   build with `-Z emit-stack-sizes`) the two are compared
 //!   ([`Elf::stack_sizes`]).
 //! - **Calls.** `bl` is a call; a `b`, `b<cond>`, `cbz`/`cbnz` whose target is outside the
 //!   function is a tail call (counted like a call, from the caller's full frame: an upper

@@ -1,9 +1,9 @@
 //! The firmware node's stack, bounded statically from its ELF (`benches::stack`, the
 //! `stack-bound` binary; docs/microcontroller.md): the tick (a state in, the controller's step, the
 //! command out) within 8 KiB with the panic handler's report and an exception on top, and
-//! the decoder's frames equal to the compiler's own (`.stack_sizes` of a nightly build).
-//! Needs the thumbv7em-none-eabihf target (and for the second test a nightly toolchain with
-//! it); without them each says on one line that it skipped (a failure under `CI=true`).
+//! the decoder's frames equal to the compiler's own (`.stack_sizes`, `-Z emit-stack-sizes`).
+//! Needs the thumbv7em-none-eabihf target; without it each says on one line that it skipped
+//! (a failure under `CI=true`).
 
 use benches::stack::{Analysis, Elf};
 use std::path::{Path, PathBuf};
@@ -85,43 +85,26 @@ fn the_node_tick_stack_is_bounded_within_8_kib() {
     assert!(whole.bytes >= b.bytes);
 }
 
-/// `None` if a nightly toolchain with the Cortex-M4F target is installed, else why not.
-fn nightly_missing() -> Option<String> {
-    let out = Command::new("rustc")
-        .args(["+nightly", "--print", "sysroot"])
-        .env_remove("RUSTUP_TOOLCHAIN")
-        .env_remove("RUSTC")
-        .output();
-    match out {
-        Ok(o) if o.status.success() => {
-            let root = String::from_utf8_lossy(&o.stdout).trim().to_string();
-            if Path::new(&root)
-                .join("lib/rustlib/thumbv7em-none-eabihf")
-                .is_dir()
-            {
-                None
-            } else {
-                Some("the nightly toolchain has no thumbv7em-none-eabihf target (rustup target add --toolchain nightly thumbv7em-none-eabihf)".into())
-            }
-        }
-        _ => Some("no nightly toolchain (rustup toolchain install nightly)".into()),
-    }
-}
-
-/// The frames the decoder reads off the code are the compiler's own: the node built by a
-/// nightly rustc with `-Z emit-stack-sizes` (the same sources; another compiler's binary)
-/// carries LLVM's frame size of every function it compiled, and none is larger than the
-/// decoder's (a smaller one would make the bound unsafe).
+/// The frames the decoder reads off the code are the compiler's own: the node built with
+/// `-Z emit-stack-sizes` (the same sources, the same rustc as the image the first test
+/// bounds, so the same code) carries LLVM's frame size of every function it compiled, and
+/// none is larger than the decoder's (a smaller one would make the bound unsafe).
+///
+/// `-Z` flags are for nightly compilers; `RUSTC_BOOTSTRAP=1` lets the pinned stable rustc take
+/// this one, for this check only, in a target directory of its own. A nightly is not used: the
+/// registry's nightlies of the last months ship no thumbv7em-none-eabihf rust-std, and a second
+/// compiler would compare the decoder against another binary.
 #[test]
 fn decoded_frames_are_the_compilers_stack_sizes() {
-    if !tests::can_run("stack sizes against the compiler's", nightly_missing()) {
+    if !tests::can_run(
+        "stack sizes against the compiler's",
+        tests::target_missing("thumbv7em-none-eabihf"),
+    ) {
         return;
     }
-    let mut cargo = Command::new("cargo");
+    let mut cargo = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
     cargo
-        .arg("+nightly")
-        .env_remove("RUSTUP_TOOLCHAIN")
-        .env_remove("RUSTC")
+        .env("RUSTC_BOOTSTRAP", "1")
         // The config's rustflags are replaced by RUSTFLAGS: link.x again.
         .env("RUSTFLAGS", "-C link-arg=-Tlink.x -Z emit-stack-sizes");
     let elf = build_node(cargo, Some(firmware_dir().join("target/stack-sizes")));

@@ -10,7 +10,8 @@
 //! were taken, and the largest frames. `--max BYTES` fails (exit 1) over it; a bound that
 //! cannot be given (a cycle without `--cycle-depth`, a frame the decoder cannot size) is
 //! exit 2. `--compare-stack-sizes` checks the decoded frames against the compiler's
-//! `.stack_sizes` (an image built by a nightly rustc with `-Z emit-stack-sizes`): exit 1 if
+//! `.stack_sizes` (an image built with `-Z emit-stack-sizes`: a nightly rustc, or the
+//! stable one under `RUSTC_BOOTSTRAP=1`): exit 1 if
 //! one is smaller than the compiler's.
 
 use benches::stack::{Analysis, Elf, EXCEPTION_FRAME};
@@ -78,7 +79,7 @@ fn main() -> ExitCode {
         let sizes = elf.stack_sizes();
         if sizes.is_empty() {
             eprintln!(
-                "stack-bound: {} has no .stack_sizes (build it with a nightly rustc and -Z emit-stack-sizes)",
+                "stack-bound: {} has no .stack_sizes (build it with RUSTFLAGS=\"-C link-arg=-Tlink.x -Z emit-stack-sizes\" and RUSTC_BOOTSTRAP=1)",
                 args.elf.display()
             );
             return ExitCode::from(2);
