@@ -241,7 +241,7 @@ pub enum StepStatus {
     TimeJump,
     /// A QP used up its budget of working-set changes ([`QpSettings::max_iter`]): its
     /// increment is the solver's last iterate made feasible, and the next tick resumes the
-    /// solve (see [`MpcStep::budget_exit`]). The command meets every limit.
+    /// solve (see [`crate::mpc::MpcStep::budget_exit`]). The command meets every limit.
     BudgetExit,
 }
 

@@ -19,12 +19,19 @@ fn target_profile_dir() -> PathBuf {
         .to_path_buf()
 }
 
-/// The `plant` binary, built once per test process with `cargo build -p plant`.
+/// The `plant` binary, built once per test process (see [`bin`]).
 pub fn plant_bin() -> &'static Path {
     bin("plant", "plant")
 }
 
 /// A binary of a workspace package, built once per test process.
+///
+/// Built as `cargo build --workspace --bins --tests`: the feature set of `cargo test
+/// --workspace`, whose dev-dependencies turn on features of shared crates (nalgebra's `std`
+/// for the tests' oracles, plotters' SVG for criterion). `cargo build -p plant --bin plant`
+/// resolves without them and so compiled the controller, the simulator and the tool a second
+/// time: 72 s of a cold run's 203 s of tests, on 2 cores. With the same features, everything
+/// but the binaries' `main` is already built by the test run, and the build takes seconds.
 pub fn bin(package: &str, name: &'static str) -> &'static Path {
     static BUILT: OnceLock<std::sync::Mutex<Vec<(&'static str, &'static Path)>>> = OnceLock::new();
     let lock = BUILT.get_or_init(Default::default);
@@ -38,13 +45,16 @@ pub fn bin(package: &str, name: &'static str) -> &'static Path {
     let release = dir.file_name().is_some_and(|n| n == "release");
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let mut cmd = Command::new(cargo);
-    cmd.args(["build", "--quiet", "-p", package, "--bin", name]);
+    cmd.args(["build", "--quiet", "--workspace", "--bins", "--tests"]);
     if release {
         cmd.arg("--release");
     }
     cmd.current_dir(env!("CARGO_MANIFEST_DIR"));
     let status = cmd.status().expect("run cargo build");
-    assert!(status.success(), "cargo build -p {package} --bin {name} failed");
+    assert!(
+        status.success(),
+        "cargo build --workspace --bins --tests (for {package}'s {name}) failed"
+    );
     let path: &'static Path = Box::leak(dir.join(name).into_boxed_path());
     assert!(path.exists(), "{} not found after the build", path.display());
     built.push((name, path));

@@ -95,7 +95,7 @@ pub fn frame(m: &Message) -> Vec<u8> {
 
 /// A fake board behind a pty: a thread that reads the plant's frames and writes what
 /// `answer` returns for each (a whole frame, or a broken one as `Err`, gets its call), and
-/// what `idle` returns whenever nothing came within [`POLL`] or after each answer (a
+/// what `idle` returns whenever nothing came within `POLL` or after each answer (a
 /// flood). It ends when dropped.
 pub struct Board {
     stop: Arc<AtomicBool>,

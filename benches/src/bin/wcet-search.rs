@@ -57,7 +57,7 @@ struct Args {
     /// The controller's float type: f32 (the Cortex-M4F's) or f64.
     #[arg(long, default_value = "f32", value_parser = ["f32", "f64"])]
     precision: String,
-    /// Directory for worst-<controller>.toml and report.json.
+    /// Directory for `worst-<controller>.toml` and report.json.
     #[arg(long, default_value = "out/wcet-search")]
     out: PathBuf,
 }

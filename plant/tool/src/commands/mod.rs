@@ -63,8 +63,8 @@ pub enum Command {
     SweepMerge(sweep_merge::Args),
     /// Open-loop plant only: replay an input CSV (t,tau_x,tau_z), zero-order hold, RK4 at 0.01 s.
     Replay(replay::Args),
-    /// Hard-loop test suites: every scenario file under the paths with its faults ([[fault]])
-    /// and expectations ([[expect]]), judged by the plant; DIR/report.md and a JUnit report
+    /// Hard-loop test suites: every scenario file under the paths with its faults (`[[fault]]`)
+    /// and expectations (`[[expect]]`), judged by the plant; DIR/report.md and a JUnit report
     /// (--junit). Exit 0 when every expectation holds, 1 when one fails, 2 for a bad file.
     Test(test::Args),
 }
