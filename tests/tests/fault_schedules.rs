@@ -83,6 +83,7 @@ fn the_shipped_suite_passes_in_process_and_its_junit_reads_back() {
         "force",
         "plant_change",
         "drop",
+        "corrupt",
         "stall",
         "kill",
     ] {
@@ -90,6 +91,33 @@ fn the_shipped_suite_passes_in_process_and_its_junit_reads_back() {
             all.contains(&format!("kind = \"{kind}\"")),
             "no `{kind}` case in suites/"
         );
+    }
+    // The corrupted commands (every 4th of 280-380 s: 250) were counted and none reached the
+    // actuators: every command the plant applied is finite.
+    for ctl in ["mbd", "smpc"] {
+        let dir = out.join("commands-dropped").join(ctl);
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+        let corrupt = s["faults_applied"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|f| f["kind"] == "corrupt")
+            .unwrap_or_else(|| panic!("{ctl}: no corrupt fault applied: {s}"));
+        assert_eq!(corrupt["messages"], 250, "{ctl}: {corrupt}");
+        assert_eq!(
+            (corrupt["first_tick"].as_u64(), corrupt["last_tick"].as_u64()),
+            (Some(2800), Some(3799))
+        );
+        let mut r = csv::Reader::from_path(dir.join("trajectory.csv")).unwrap();
+        let col = r.headers().unwrap().iter().position(|h| h == "tau_x").unwrap();
+        for (k, row) in r.records().enumerate() {
+            let v: f64 = row.unwrap()[col].parse().unwrap();
+            assert!(
+                v.is_finite() && v.abs() <= 5.0,
+                "{ctl}: tick {k} applied tau_x {v}"
+            );
+        }
     }
     // The JUnit report read by a parser no one here wrote.
     let missing = tests::tool_missing("python3", "apt-get install python3").or_else(|| {

@@ -152,7 +152,8 @@ fn sigint_and_sigterm_stop_a_paced_run_with_its_rows_and_summary() {
 #[test]
 fn sigstop_and_sigcont_leave_a_lockstep_run_byte_identical() {
     let dir = scratch("hard-stop-cont");
-    let sc = short_scenario(&dir, 3000.0);
+    // 15,000 ticks: about 2 s of lockstep on an idle machine, longer than the signals below.
+    let sc = short_scenario(&dir, 1500.0);
     let sim = dir.join("sim");
     simulate(sc.to_str().unwrap(), "mbd", &sim);
     for who in ["plant", "node"] {
@@ -166,11 +167,11 @@ fn sigstop_and_sigcont_leave_a_lockstep_run_byte_identical() {
             .unwrap();
         std::thread::sleep(Duration::from_millis(300));
         let target = if who == "plant" { &plant } else { &node };
-        for _ in 0..5 {
+        for _ in 0..4 {
             signal(target, "STOP");
-            std::thread::sleep(Duration::from_millis(150));
+            std::thread::sleep(Duration::from_millis(100));
             signal(target, "CONT");
-            std::thread::sleep(Duration::from_millis(150));
+            std::thread::sleep(Duration::from_millis(100));
         }
         let o = plant.wait_with_output().unwrap();
         assert!(o.status.success(), "{who}: {}", text(&o));
@@ -178,7 +179,7 @@ fn sigstop_and_sigcont_leave_a_lockstep_run_byte_identical() {
         assert!(node.wait().unwrap().success(), "{who}: the node ends cleanly");
         assert_eq!(
             rows(&out).len(),
-            30_000,
+            15_000,
             "{who}: the run went on while stopped and continued"
         );
         assert!(

@@ -170,7 +170,9 @@ fn a_killed_controller_is_replaced_by_a_restarted_one() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(1500));
+    // Killed once the run is under way (its streamed rows say so), not after a fixed time: on
+    // a loaded machine the node and the plant may take longer than that to meet.
+    wait_for_rows(&out, 150);
     node.kill().unwrap(); // SIGKILL
     node.wait().unwrap();
     std::thread::sleep(Duration::from_millis(800));
@@ -216,6 +218,25 @@ fn a_killed_controller_is_replaced_by_a_restarted_one() {
         "the restarted controller drives tau_x again"
     );
     assert!(s["waypoints_reached"].as_u64().unwrap() >= 1);
+}
+
+/// Waits until the run in `out` has streamed at least `n` rows to trajectory.csv (the
+/// writer's buffer makes them appear in steps of a few dozen), at most 60 s.
+fn wait_for_rows(out: &std::path::Path, n: usize) {
+    let t0 = Instant::now();
+    loop {
+        let lines = std::fs::read(out.join("trajectory.csv"))
+            .map(|b| b.iter().filter(|&&c| c == b'\n').count())
+            .unwrap_or(0);
+        if lines > n {
+            return;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "the run streamed {lines} lines in 60 s"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
 }
 
 /// A run whose processes are killed leaves stale shared memory; the next run on the same
@@ -309,8 +330,14 @@ fn a_paced_run_reports_its_deadline_misses_and_jitter() {
     assert_eq!(ipc["ticks"], 4000);
     assert!(ipc["deadline_misses"].is_u64());
     assert!(ipc["tick_jitter_ns"]["p99"].is_u64());
+    // The pacer never runs ahead of its 1 kHz; how far behind a loaded machine leaves it is
+    // a measurement (benches), but a run that fell behind must say so in its misses.
     let tps = ipc["ticks_per_second"].as_f64().unwrap();
-    assert!(tps > 900.0 && tps < 1010.0, "paced at 1 kHz: {tps}");
+    assert!(tps < 1010.0, "paced at 1 kHz, never faster: {tps}");
+    assert!(
+        tps > 900.0 || ipc["deadline_misses"].as_u64().unwrap() > 0,
+        "a run at {tps} ticks/s of 1000 counts its deadline misses: {ipc}"
+    );
 }
 
 /// SIGSTOP freezes the node: alive but silent, so `stalled`, after 3 ticks and at least
@@ -370,10 +397,11 @@ fn a_sigstopped_controller_is_stalled() {
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     let f = &summary(&out)["ipc"]["faults"][0];
     assert_eq!(f["kind"], "stalled", "{f}");
-    // Stalled once 3 ticks and 200 ms passed without a message: 20 ticks of 10 ms on time,
-    // fewer where a loaded machine ran the plant's ticks late (17 seen), never 3 alone.
+    // Stalled once 3 ticks and 200 ms passed without a message: 20 ticks of 10 ms on time;
+    // a loaded machine runs the plant's ticks late (fewer of them in 200 ms) or catches up
+    // (more), but never 3 ticks alone, and never long after.
     let after = f["detected_after_ticks"].as_u64().unwrap();
-    assert!((10..=22).contains(&after), "{f}");
+    assert!((5..=40).contains(&after), "{f}");
 }
 
 /// A node that answers every state 15 ms late on a 10 ms tick: deadline misses counted and

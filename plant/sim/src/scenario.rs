@@ -767,7 +767,11 @@ impl Scenario {
     pub fn fault_schedule(&self) -> Result<crate::faults::Schedule, PlantError> {
         let faults = crate::faults::check(&self.fault, self.ts, self.ticks())
             .map_err(|e| PlantError::usage(format!("scenario {}: {e}", self.name)))?;
-        Ok(crate::faults::Schedule::new(faults, self.ts))
+        Ok(crate::faults::Schedule::new(
+            faults,
+            self.ts,
+            (self.surge.tau_max, self.heading.tau_max),
+        ))
     }
 
     /// The controllers the file names (`controllers`), in its order.

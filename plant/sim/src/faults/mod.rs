@@ -11,7 +11,7 @@
 
 pub mod spec;
 
-pub use spec::{check, ActuatorFault, Effect, Fault, FaultSpec, LinkFault, SensorFault};
+pub use spec::{check, ActuatorFault, Effect, Fault, FaultSpec, LinkFault, Pick, SensorFault};
 
 use controller::VesselState;
 use nalgebra::Vector3;
@@ -32,6 +32,10 @@ pub struct Applied {
     pub last_tick: usize,
     pub first_t: f64,
     pub last_t: f64,
+    /// A link fault's messages: those it dropped, or corrupted (each refused by the plant's
+    /// check and the last good command held); absent for the other faults.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub messages: Option<usize>,
 }
 
 /// The environment over one tick.
@@ -75,7 +79,12 @@ pub struct Schedule {
     in_flight: VecDeque<(f64, f64)>,
     /// The force last applied per actuator (an actuator rate fault's reference).
     last_applied: (f64, f64),
+    /// The limits |tau_x|, |tau_z| of a command the plant accepts (its check of every
+    /// command received).
+    limits: (f64, f64),
     seen: Vec<Option<(usize, usize)>>,
+    /// Per fault, the messages a link fault took (dropped or corrupted).
+    taken: Vec<usize>,
 }
 
 /// The seed of fault `index` with seed `seed`: the index mixed in so that entries with the
@@ -85,8 +94,9 @@ fn mixed_seed(seed: u64, index: usize) -> u64 {
 }
 
 impl Schedule {
-    /// The schedule of checked faults (see [`check`]) for a run of sample time `ts`.
-    pub fn new(faults: Vec<Fault>, ts: f64) -> Self {
+    /// The schedule of checked faults (see [`check`]) for a run of sample time `ts` whose
+    /// commands must keep |tau_x| <= `limits.0` and |tau_z| <= `limits.1`.
+    pub fn new(faults: Vec<Fault>, ts: f64, limits: (f64, f64)) -> Self {
         let n = faults.len();
         let rngs = faults
             .iter()
@@ -111,7 +121,9 @@ impl Schedule {
             last_received: (0.0, 0.0),
             in_flight: VecDeque::new(),
             last_applied: (0.0, 0.0),
+            limits,
             seen: vec![None; n],
+            taken: vec![0; n],
         }
     }
 
@@ -246,7 +258,10 @@ impl Schedule {
                 continue;
             }
             match f.effect {
-                Effect::LinkState(l) => d.state &= !self.drops(i, k, l),
+                Effect::LinkState(l @ LinkFault::Drop(_)) => {
+                    let lost = self.picks(i, k, l);
+                    d.state &= !lost;
+                }
                 Effect::NodeStall => d.state = false,
                 Effect::NodeKill => d.restart = true,
                 _ => {}
@@ -255,13 +270,26 @@ impl Schedule {
         d
     }
 
-    /// Whether a drop fault `i` takes the message of tick k.
-    fn drops(&mut self, i: usize, k: usize, l: LinkFault) -> bool {
-        match l {
-            LinkFault::DropEvery(n) => (k - self.faults[i].first).is_multiple_of(n as usize),
-            LinkFault::DropRandom(p) => self.rngs[i].random::<f64>() < p,
+    /// Whether a drop or corrupt fault `i` takes the message of tick k (counted).
+    fn picks(&mut self, i: usize, k: usize, l: LinkFault) -> bool {
+        let taken = match l {
+            LinkFault::Drop(p) | LinkFault::Corrupt(p) => match p {
+                Pick::Every(n) => (k - self.faults[i].first).is_multiple_of(n as usize),
+                Pick::Random(p) => self.rngs[i].random::<f64>() < p,
+            },
             LinkFault::Delay(_) => false,
-        }
+        };
+        self.taken[i] += usize::from(taken);
+        taken
+    }
+
+    /// The plant's check of a received command: finite and within the limits (a corrupted
+    /// message on a link without a checksum is caught here). The limits get a relative 1e-6
+    /// of slack: an f32 controller's command at a limit is the limit rounded to f32, up to
+    /// 6e-8 above it.
+    fn acceptable(&self, c: (f64, f64)) -> bool {
+        let within = |v: f64, limit: f64| v.is_finite() && v.abs() <= limit * (1.0 + 1e-6);
+        within(c.0, self.limits.0) && within(c.1, self.limits.1)
     }
 
     /// The command the plant receives on tick k: the controller's `sent` (`None`: it was
@@ -280,13 +308,20 @@ impl Schedule {
             }
             match l {
                 LinkFault::Delay(d) => delaying = Some(d),
-                l => {
-                    if got.is_some() && self.drops(i, k, l) {
+                LinkFault::Drop(_) => {
+                    if got.is_some() && self.picks(i, k, l) {
                         got = None;
+                    }
+                }
+                LinkFault::Corrupt(_) => {
+                    if got.is_some() && self.picks(i, k, l) {
+                        got = Some((f64::NAN, f64::NAN));
                     }
                 }
             }
         }
+        // What arrived and fails the check is refused like a lost message.
+        got = got.filter(|&c| self.acceptable(c));
         match delaying {
             Some(d) => {
                 if let Some(c) = got {
@@ -346,8 +381,8 @@ impl Schedule {
     pub fn applied(&self) -> Vec<Applied> {
         self.faults
             .iter()
-            .zip(&self.seen)
-            .filter_map(|(f, s)| {
+            .zip(self.seen.iter().zip(&self.taken))
+            .filter_map(|(f, (s, &n))| {
                 s.map(|(a, b)| Applied {
                     index: f.index,
                     kind: f.kind.clone(),
@@ -356,6 +391,12 @@ impl Schedule {
                     last_tick: b,
                     first_t: a as f64 * self.ts,
                     last_t: b as f64 * self.ts,
+                    messages: matches!(
+                        f.effect,
+                        Effect::LinkState(LinkFault::Drop(_) | LinkFault::Corrupt(_))
+                            | Effect::LinkCommand(LinkFault::Drop(_) | LinkFault::Corrupt(_))
+                    )
+                    .then_some(n),
                 })
             })
             .collect()
@@ -382,7 +423,7 @@ mod tests {
             fault: Vec<FaultSpec>,
         }
         let f: F = toml::from_str(toml).unwrap();
-        Schedule::new(check(&f.fault, 0.1, ticks).unwrap(), 0.1)
+        Schedule::new(check(&f.fault, 0.1, ticks).unwrap(), 0.1, (5.0, 1.0))
     }
 
     fn state(v: f64) -> VesselState<f64> {
@@ -495,8 +536,35 @@ mod tests {
             "[[fault]]\nkind = \"delay\"\ntarget = \"command\"\nticks = 2\nfrom = 0.1\nto = 0.5\n",
             10,
         );
-        let got: Vec<f64> = (0..7).map(|k| s.receive(k, Some((k as f64, 0.0))).0).collect();
-        assert_eq!(got, [0.0, 0.0, 0.0, 1.0, 2.0, 5.0, 6.0]);
+        // (Half k: every command within |tau_x| <= 5, which the plant's check holds them to.)
+        let got: Vec<f64> = (0..7)
+            .map(|k| s.receive(k, Some((0.5 * k as f64, 0.0))).0)
+            .collect();
+        assert_eq!(got, [0.0, 0.0, 0.0, 0.5, 1.0, 2.5, 3.0]);
+    }
+
+    /// A corrupted command (garbage values) fails the plant's check and the last good one is
+    /// held, like a dropped one; the check refuses any command beyond the limits, faulted or
+    /// not, and `faults_applied` counts the corrupted messages.
+    #[test]
+    fn a_corrupted_command_is_refused_by_the_check_and_the_last_good_one_held() {
+        let mut s = schedule(
+            "[[fault]]\nkind = \"corrupt\"\ntarget = \"command\"\nevery = 2\nfrom = 0.1\nto = 0.5\n",
+            10,
+        );
+        let sent = [0.0, 1.0, 2.0, 3.0, 4.0, 9.0, 5.0];
+        let got: Vec<f64> = (0..sent.len())
+            .map(|k| {
+                s.mark(k);
+                s.receive(k, Some((sent[k], 0.0))).0
+            })
+            .collect();
+        // Ticks 1 and 3 corrupted; tick 5 beyond |tau_x| <= 5; tick 6 at the limit.
+        assert_eq!(got, [0.0, 0.0, 2.0, 2.0, 4.0, 4.0, 5.0]);
+        let applied = s.applied();
+        assert_eq!(applied.len(), 1);
+        assert_eq!(applied[0].messages, Some(2));
+        assert_eq!((applied[0].first_tick, applied[0].last_tick), (1, 4));
     }
 
     #[test]
@@ -543,6 +611,14 @@ mod tests {
             ),
             (
                 "kind = \"corrupt\"\ntarget = \"command\"\nfrom = 1.0",
+                "fault[0].every",
+            ),
+            (
+                "kind = \"corrupt\"\ntarget = \"state\"\nevery = 2\nfrom = 1.0",
+                "fault[0].kind",
+            ),
+            (
+                "kind = \"duplicate\"\ntarget = \"command\"\nevery = 2\nfrom = 1.0",
                 "fault[0].kind",
             ),
         ];

@@ -19,8 +19,8 @@ pub const PLANT_FACTOR: (f64, f64) = (0.01, 100.0);
 pub struct FaultSpec {
     /// What goes wrong: a sensor's `dropout`, `stuck`, `bias`, `noise`, `delay`, `spike`,
     /// `garbage`; an actuator's `stuck`, `limit`, `rate`, `gain`, `delay`, `reversed`; the
-    /// environment's `current`, `force`, `plant_change`; a link's `drop`, `delay`; the
-    /// node's `stall`, `kill`.
+    /// environment's `current`, `force`, `plant_change`; a link's `drop`, `delay`, `corrupt`;
+    /// the node's `stall`, `kill`.
     pub kind: String,
     /// Where: `x`, `y`, `psi`, `u`, `v`, `r` (sensors), `tau_x`, `tau_z` (actuators),
     /// `environment`, `state` or `command` (the link), `node`.
@@ -42,13 +42,14 @@ pub struct FaultSpec {
     /// A `delay`'s length, ticks.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ticks: Option<u32>,
-    /// A `drop` of every k-th message of the window (its first one, then every k-th after).
+    /// A `drop` or `corrupt` of every k-th message of the window (its first one, then every
+    /// k-th after).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub every: Option<u32>,
-    /// A `drop` of each message with this probability (seeded).
+    /// A `drop` or `corrupt` of each message with this probability (seeded).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub probability: Option<f64>,
-    /// The seed of a `noise` or a random `drop` (default 0; the entry's index is mixed in,
+    /// The seed of a `noise` or a random `drop` or `corrupt` (default 0; the entry's index is mixed in,
     /// so two entries with the same seed draw apart).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub seed: Option<u64>,
@@ -108,13 +109,23 @@ pub enum ActuatorFault {
     Reversed,
 }
 
+/// Which messages of a window a `drop` or `corrupt` takes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Pick {
+    /// Every k-th message of the window (its first one, then every k-th after).
+    Every(u32),
+    /// Each message with a probability (seeded).
+    Random(f64),
+}
+
 /// A link fault's effect on the messages of its direction.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum LinkFault {
-    /// Every k-th message of the window dropped.
-    DropEvery(u32),
-    /// Each message dropped with a probability (seeded).
-    DropRandom(f64),
+    /// The messages picked are lost.
+    Drop(Pick),
+    /// The commands picked arrive with garbage values (NaN), which the plant's check of
+    /// every received command refuses: the last good command is held.
+    Corrupt(Pick),
     /// The command applied k ticks late (the messages in flight kept in order).
     Delay(usize),
 }
@@ -240,13 +251,13 @@ fn check_one(i: usize, spec: &FaultSpec, ts: f64, ticks: usize) -> Result<Fault,
         match target {
             "environment" => &["current", "force", "plant_change"],
             "state" => &["drop"],
-            "command" => &["drop", "delay"],
+            "command" => &["drop", "delay", "corrupt"],
             _ => &["stall", "kill"],
         }
     };
     if !kinds.contains(&kind) {
         let hint = match (target, kind) {
-            ("state" | "command", "duplicate" | "corrupt") | ("state", "delay") => {
+            ("state" | "command", "duplicate") | ("state", "delay" | "corrupt") => {
                 " (not in this version: docs/hard-loop-testing.md says which link faults are)"
             }
             _ => "",
@@ -268,7 +279,7 @@ fn check_one(i: usize, spec: &FaultSpec, ts: f64, ticks: usize) -> Result<Fault,
         (_, _, "current") => &["speed", "direction", "ramp"],
         (_, _, "force") => &["force"],
         (_, _, "plant_change") => &["mass", "damping"],
-        (_, _, "drop") => &["every", "probability", "seed"],
+        (_, _, "drop" | "corrupt") => &["every", "probability", "seed"],
         _ => &[],
     };
     for (name, given) in allowed(spec) {
@@ -387,34 +398,39 @@ fn check_one(i: usize, spec: &FaultSpec, ts: f64, ticks: usize) -> Result<Fault,
                     damping: factor("damping", spec.damping)?,
                 }
             }
-            "drop" => {
-                let link = match (spec.every, spec.probability) {
-                    (Some(k), None) if k >= 1 => LinkFault::DropEvery(k),
+            "drop" | "corrupt" => {
+                let pick = match (spec.every, spec.probability) {
+                    (Some(k), None) if k >= 1 => Pick::Every(k),
                     (Some(k), None) => {
                         return Err(format!("{}: must be at least 1, got {k}", field("every")))
                     }
                     (None, Some(_)) => {
-                        LinkFault::DropRandom(in_range("probability", spec.probability, 0.0, 1.0, true)?)
+                        Pick::Random(in_range("probability", spec.probability, 0.0, 1.0, true)?)
                     }
                     (None, None) => {
                         return Err(format!(
-                            "{}: a `drop` needs `every` (k) or `probability`",
+                            "{}: a `{kind}` needs `every` (k) or `probability`",
                             field("every")
                         ))
                     }
                     (Some(_), Some(_)) => {
                         return Err(format!(
-                            "{}: a `drop` takes `every` or `probability`, not both",
+                            "{}: a `{kind}` takes `every` or `probability`, not both",
                             field("probability")
                         ))
                     }
                 };
                 if spec.seed.is_some() && spec.probability.is_none() {
                     return Err(format!(
-                        "{}: only a random `drop` (probability) draws",
+                        "{}: only a random `{kind}` (probability) draws",
                         field("seed")
                     ));
                 }
+                let link = if kind == "drop" {
+                    LinkFault::Drop(pick)
+                } else {
+                    LinkFault::Corrupt(pick)
+                };
                 if target == "state" {
                     Effect::LinkState(link)
                 } else {
