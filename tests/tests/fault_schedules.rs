@@ -161,8 +161,8 @@ fn walk(dir: &Path) -> Vec<PathBuf> {
 #[test]
 fn the_shipped_suite_is_byte_identical_in_process_over_iceoryx2_and_under_qemu() {
     let base = scratch("suite-three-ways");
-    let run = |link: &str, what: &Path, extra: &[&str]| {
-        let out = base.join(link);
+    let run_into = |name: &str, link: &str, what: &Path, extra: &[&str]| {
+        let out = base.join(name);
         let mut args = vec![
             what.to_str().unwrap().to_string(),
             "--out".into(),
@@ -176,19 +176,54 @@ fn the_shipped_suite_is_byte_identical_in_process_over_iceoryx2_and_under_qemu()
         assert!(o.status.success(), "--link {link}: {}", text(&o));
         trajectories(&out)
     };
+    let run = |link: &str, what: &Path, extra: &[&str]| run_into(link, link, what, extra);
     let inprocess = run("inprocess", &suites(), &["--precision", "f32"]);
     let shm = run("iceoryx2", &suites(), &["--precision", "f32"]);
-    // The node kill runs in-process only: that file's cases are skipped over a link, said so.
-    let linked: Vec<_> = inprocess
-        .iter()
-        .filter(|(n, _)| !n.starts_with("kill-and-stall/"))
-        .cloned()
-        .collect();
-    assert!(linked.len() >= 10, "{} cases", linked.len());
-    assert_eq!(shm.len(), linked.len());
-    for ((a, x), (b, y)) in linked.iter().zip(&shm) {
+    assert!(shm.len() >= 10, "{} cases", shm.len());
+    assert_eq!(shm.len(), inprocess.len());
+    for ((a, x), (b, y)) in inprocess.iter().zip(&shm) {
         assert_eq!(a, b);
+        if a.starts_with("kill-and-stall/") {
+            // Over iceoryx2 the plant kills the node process and starts it again: it finds the
+            // node dead on the kill's tick (the safe command, one tick) and the new node
+            // answers the next; in-process the fresh controller answers the kill's tick. The
+            // rows before the kill are the same, and the run is the same every time.
+            let kill_row = 1 + 1000; // the header, then the ticks before t = 100 s
+            let head = |t: &[u8]| {
+                t.split(|&c| c == b'\n')
+                    .take(kill_row)
+                    .map(<[u8]>::to_vec)
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(head(x), head(y), "{a}: the rows before the kill differ");
+            assert!(x != y, "{a}: a real kill over iceoryx2 left no trace");
+            let s = summary(&base.join("iceoryx2").join(a));
+            let f = &s["ipc"]["faults"][0];
+            assert_eq!(
+                (f["kind"].as_str(), f["tick"].as_u64(), f["resumed_tick"].as_u64()),
+                (Some("died"), Some(1000), Some(1001)),
+                "{a}: {f}"
+            );
+            assert_eq!(
+                s["ipc"]["node_pids"].as_array().map(Vec::len),
+                Some(2),
+                "{a}: two node processes"
+            );
+            continue;
+        }
         assert!(x == y, "{a}: in-process and iceoryx2 trajectories differ");
+    }
+    // The kill case again over iceoryx2: the same bytes (the new node's start-up, however
+    // long, costs one tick).
+    let again = run_into(
+        "iceoryx2-again",
+        "iceoryx2",
+        &suites().join("node"),
+        &["--precision", "f32"],
+    );
+    for (n, bytes) in &again {
+        let first = shm.iter().find(|(m, _)| m == n).unwrap();
+        assert!(&first.1 == bytes, "{n}: two kill runs over iceoryx2 differ");
     }
     // Under QEMU one case here (a 400 s case takes the emulated MCU about 30 s); .ci/run
     // runs the whole suite three ways (.ci/suite-three-ways).
@@ -403,4 +438,61 @@ fn sigint_stops_a_suite_and_keeps_the_report_of_the_finished_cases() {
     let finished = report.matches("| pass |").count() + report.matches("| **FAIL** |").count();
     assert!((1..8).contains(&finished), "{report}");
     assert!(report.contains(&format!("{} not run", 8 - finished)), "{report}");
+}
+
+/// `plant hil` runs a node `kill` only where the plant can kill and restart the node itself
+/// and waits for the new one (`--spawn-controller --on-fault wait`): else exit 2 naming the
+/// fault and the options, before anything runs; with them the node is found dead by the
+/// plant on the kill's tick and the new one answers the next.
+#[test]
+fn a_node_kill_over_iceoryx2_needs_a_spawned_node_and_on_fault_wait() {
+    let dir = scratch("hil-kill-options");
+    let f = dir.join("kill.toml");
+    std::fs::write(
+        &f,
+        format!("name = \"kill\"\n{PATH}[[fault]]\nkind = \"kill\"\ntarget = \"node\"\nat = 20.0\n"),
+    )
+    .unwrap();
+    node_bin();
+    let hil = |extra: &[&str], out: &str| {
+        Command::new(plant_bin())
+            .args([
+                "hil",
+                "--scenario",
+                f.to_str().unwrap(),
+                "--controller",
+                "mbd",
+                "--mode",
+                "lockstep",
+            ])
+            .args(extra)
+            .arg("--out")
+            .arg(dir.join(out))
+            .output()
+            .unwrap()
+    };
+    for (extra, out) in [
+        (vec!["--service", "hil-kill-options-by-hand"], "by-hand"),
+        (vec!["--spawn-controller"], "stop"),
+    ] {
+        let o = hil(&extra, out);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(
+            err.contains("fault[0]") && err.contains("--on-fault wait"),
+            "{extra:?}: {err}"
+        );
+        assert!(!dir.join(out).join("trajectory.csv").exists());
+    }
+    let o = hil(&["--spawn-controller", "--on-fault", "wait"], "wait");
+    assert!(o.status.success(), "{}", text(&o));
+    let s = summary(&dir.join("wait"));
+    let f = &s["ipc"]["faults"][0];
+    assert_eq!(
+        (f["kind"].as_str(), f["tick"].as_u64(), f["resumed_tick"].as_u64()),
+        (Some("died"), Some(200), Some(201)),
+        "{f}"
+    );
+    assert_eq!(s["ipc"]["node_pids"].as_array().map(Vec::len), Some(2), "{s}");
+    assert_eq!(s["ticks"], 600);
 }

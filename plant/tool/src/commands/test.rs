@@ -7,7 +7,7 @@
 use super::hil::default_firmware;
 use super::{named, stop_flag};
 use crate::figures::{write_figures, Track, FIGURES};
-use crate::hil::options::{HilMode, HilOptions, Link, NodeSource, Qemu, SharedMemory};
+use crate::hil::options::{HilMode, HilOptions, Link, NodeSource, OnFault, Qemu, SharedMemory};
 use crate::hil::{run_hil, HilSummary};
 use controller::ControllerKind;
 use plant_sim::expect::Verdict;
@@ -175,20 +175,21 @@ pub fn exec(args: Args) -> Result<(), PlantError> {
             bit_flips: None,
         })),
     };
-    // A case the link cannot run (a `kill` of the node: in-process only) is skipped, saying
-    // why; any other refusal of the link's options is the file's error.
+    // A case the link cannot run (a `kill` of the node under QEMU) is skipped, saying why;
+    // any other refusal of the link's options is the file's error.
     let mut skipped = Vec::new();
     if let Some(l) = &link {
         let mut runnable = Vec::new();
         for c in cases {
-            if let Some(i) = c.scenario.fault.iter().position(|f| f.kind == "kill") {
+            let kill = c.scenario.fault.iter().position(|f| f.kind == "kill");
+            if let (Some(i), Link::Qemu(_)) = (kill, l) {
                 skipped.push((
                     c,
-                    format!("fault[{i}] kills the node: in-process only in this version"),
+                    format!("fault[{i}] kills the node: in-process and over iceoryx2 only in this version"),
                 ));
                 continue;
             }
-            HilOptions::new(l.clone(), c.controller, HilMode::Lockstep).check(&c.scenario)?;
+            case_options(l, &c).check(&c.scenario)?;
             runnable.push(c);
         }
         cases = runnable;
@@ -300,6 +301,16 @@ fn verdict_count(o: &Outcome) -> String {
     format!("{pass}/{} expectations", o.verdicts.len())
 }
 
+/// The options a case runs with over `link`: lockstep, and where the case kills the node,
+/// `--on-fault wait` (the plant kills the node it started, starts it again and waits for it).
+fn case_options(link: &Link, c: &Case) -> HilOptions {
+    let mut opts = HilOptions::new(link.clone(), c.controller, HilMode::Lockstep);
+    if c.scenario.fault.iter().any(|f| f.kind == "kill") {
+        opts.on_fault = OnFault::Wait;
+    }
+    opts
+}
+
 /// Runs one case into DIR/<scenario>/<controller>.
 fn run_case(c: &Case, link: Option<&Link>, precision: Precision, out: &Path, stop: &dyn Stop) -> Outcome {
     let dir = out.join(&c.scenario.name).join(c.controller.name());
@@ -330,7 +341,7 @@ fn run_case(c: &Case, link: Option<&Link>, precision: Precision, out: &Path, sto
                     })
             }
             Some(l) => {
-                let opts = HilOptions::new(l.clone(), c.controller, HilMode::Lockstep);
+                let opts = case_options(l, c);
                 let ticks = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
                 run_hil(&c.scenario, &opts, &dir, stop, &ticks).and_then(|res| {
                     let mut summary =

@@ -132,7 +132,7 @@ fn serial<S: ByteStream>(
     let period = (run.opts.mode == HilMode::Paced && run.opts.link.mcu_clock())
         .then(|| Duration::from_secs_f64(run.scenario.ts / run.opts.rate_scale));
     let link = SerialPlant::new(stream, cfg_msg, period).map_err(link_error)?;
-    drive(run, link, ChildGuard(None), service)
+    drive(run, link, ChildGuard::none(), service)
 }
 
 fn run_iceoryx(run: Run<'_>, cfg_msg: &ConfigMsg) -> Result<HilResult, PlantError> {
@@ -144,27 +144,30 @@ fn run_iceoryx(run: Run<'_>, cfg_msg: &ConfigMsg) -> Result<HilResult, PlantErro
         NodeSource::Spawn(_) => fresh_service_name(),
     };
     let link = IceoryxPlant::open(&service, shm.wait, cfg_msg).map_err(link_error)?;
-    let mut child = ChildGuard(None);
+    let mut child = ChildGuard::none();
     match &shm.node {
         NodeSource::Spawn(precision) => {
             let exe = controller_node_exe()?;
-            let mut cmd = Command::new(&exe);
-            cmd.args([
-                "--service",
-                &service,
-                "--precision",
-                precision.name(),
-                "--wait",
-                shm.wait.name(),
-            ]);
-            // Its own process group: a Ctrl-C at the terminal reaches the plant only, which
-            // stops the run at a tick boundary and ends the node's run itself.
-            #[cfg(unix)]
-            std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
-            let c = cmd
-                .spawn()
-                .map_err(|e| PlantError::run(format!("cannot start {}: {e}", exe.display())))?;
-            child.0 = Some(c);
+            let shown = exe.display().to_string();
+            let args = [
+                "--service".to_string(),
+                service.clone(),
+                "--precision".into(),
+                precision.name().into(),
+                "--wait".into(),
+                shm.wait.name().into(),
+            ];
+            let spawn = move || {
+                let mut cmd = Command::new(&exe);
+                cmd.args(&args);
+                // Its own process group: a Ctrl-C at the terminal reaches the plant only, which
+                // stops the run at a tick boundary and ends the node's run itself.
+                #[cfg(unix)]
+                std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
+                cmd.spawn()
+            };
+            let c = spawn().map_err(|e| PlantError::run(format!("cannot start {shown}: {e}")))?;
+            child = ChildGuard(Some(c), Some(Box::new(spawn)));
         }
         NodeSource::Service(_) => eprintln!("plant: waiting for `controller-node --service {service}`"),
     }

@@ -5,10 +5,35 @@ use std::path::{Path, PathBuf};
 use std::process::Child;
 use std::time::{Duration, Instant};
 
+/// How to start the node again (a `kill` fault's replacement, as a supervisor would).
+pub type Respawn = Box<dyn FnMut() -> std::io::Result<Child>>;
+
 /// The spawned controller node; always reaped.
-pub struct ChildGuard(pub Option<Child>);
+pub struct ChildGuard(pub Option<Child>, pub Option<Respawn>);
 
 impl ChildGuard {
+    /// No node of the plant's own (one started by hand, or the byte link's board).
+    pub fn none() -> Self {
+        ChildGuard(None, None)
+    }
+
+    /// A `kill` fault: the node killed (SIGKILL, no cleanup of its shared memory) and, as a
+    /// supervisor would, started again at once. Whether there was a node the plant started
+    /// and knows how to start again.
+    pub fn kill_and_respawn(&mut self) -> Result<bool, PlantError> {
+        let Some(respawn) = self.1.as_mut() else {
+            return Ok(false);
+        };
+        if let Some(mut c) = self.0.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+        let c =
+            respawn().map_err(|e| PlantError::run(format!("cannot start the controller node again: {e}")))?;
+        self.0 = Some(c);
+        Ok(true)
+    }
+
     pub fn exited(&mut self) -> bool {
         match self.0.as_mut() {
             Some(c) => matches!(c.try_wait(), Ok(Some(_))),

@@ -212,10 +212,16 @@ impl HilOptions {
     pub fn check(&self, sc: &Scenario) -> Result<(), PlantError> {
         let bad = |m: String| Err(PlantError::usage(m));
         if let Some((i, _)) = sc.fault.iter().enumerate().find(|(_, f)| f.kind == "kill") {
-            return bad(format!(
-                "scenario {}: fault[{i}] kills the node, which runs in-process only in this version (plant simulate, plant test --link inprocess)",
-                sc.name
-            ));
+            // Over a link the plant kills the node it started and starts it again; it must
+            // wait for the new one rather than stop at the death it is about to see.
+            let spawned =
+                matches!(&self.link, Link::SharedMemory(s) if matches!(s.node, NodeSource::Spawn(_)));
+            if !spawned || self.on_fault != OnFault::Wait {
+                return bad(format!(
+                    "scenario {}: fault[{i}] kills the node: over a link that needs --link iceoryx2 with --spawn-controller and --on-fault wait (the plant kills the node it started and starts it again); in-process, plant simulate",
+                    sc.name
+                ));
+            }
         }
         match &self.link {
             Link::SharedMemory(s) => {

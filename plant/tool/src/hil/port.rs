@@ -73,6 +73,12 @@ pub struct HilPort<'a, L: PlantLink> {
     /// The ticks of those commands.
     pub(crate) refused_ticks: Vec<usize>,
     pub(crate) target: TargetCosts,
+    /// The plant killed the node and started it again (a `kill` fault) and no command of the
+    /// new one has come yet: a lockstep tick in the fault waits for it up to the connect
+    /// timeout, not [`FAULT_WAIT`], so that the new node's start-up (tens of milliseconds, more
+    /// on a loaded machine) costs a fixed one tick of the safe command: the run stays
+    /// deterministic.
+    pub(crate) restarting: bool,
 }
 
 impl<'a, L: PlantLink> HilPort<'a, L> {
@@ -115,6 +121,7 @@ impl<'a, L: PlantLink> HilPort<'a, L> {
             refused: 0,
             refused_ticks: Vec::new(),
             target: TargetCosts::default(),
+            restarting: false,
         }
     }
 
@@ -216,6 +223,27 @@ impl<'a, L: PlantLink> HilPort<'a, L> {
 }
 
 impl<L: PlantLink> ControlPort for HilPort<'_, L> {
+    /// A `kill` fault: the node the plant started is killed (SIGKILL) and started again at
+    /// once, as a supervisor would. The plant is not told: it finds the node gone on this
+    /// tick's exchange like any dead node, applies the safe command (`--on-fault wait`,
+    /// which [`HilOptions::check`] requires), offers the configuration, and the new node's
+    /// first answer ends the fault. In-process the fresh controller answers this very tick.
+    fn restart(&mut self, k: usize, t: f64) -> Result<(), PlantError> {
+        if self.child.kill_and_respawn()? {
+            log::warn!(
+                "plant: fault: the controller node killed at tick {k} (t = {t:.1} s) and started again"
+            );
+            // Liveness is asked afresh: the answer remembered is the killed node's.
+            self.peer_checked = None;
+            self.restarting = true;
+            Ok(())
+        } else {
+            Err(PlantError::usage(
+                "a node `kill` over a link needs a node the plant starts itself (plant test, or plant hil --spawn-controller)",
+            ))
+        }
+    }
+
     fn exchange(
         &mut self,
         k: usize,
@@ -233,24 +261,25 @@ impl<L: PlantLink> ControlPort for HilPort<'_, L> {
         }
         let sent_ns = monotonic_ns();
         let sent = Instant::now();
-        self.link
-            .send_state(&StateMsg {
-                run_id: self.run_id,
-                seq: k as u64,
-                t,
-                state: s.to_array(),
-                sent_ns,
-                status: STATE_RUN,
-                _reserved: 0,
-            })
-            .map_err(link_error)?;
+        let state = StateMsg {
+            run_id: self.run_id,
+            seq: k as u64,
+            t,
+            state: s.to_array(),
+            sent_ns,
+            status: STATE_RUN,
+            _reserved: 0,
+        };
+        self.link.send_state(&state).map_err(link_error)?;
         // Paced: the end of the tick. Lockstep: the fault timeout (shorter while in a fault,
         // where the tick only gives a restarted node the chance to answer).
         let (deadline_ns, deadline) = if paced {
             let d = self.pacer.deadline_ns(k);
             (d, instant_at(d))
         } else {
-            let wait = if self.monitor.in_fault() {
+            let wait = if self.monitor.in_fault() && self.restarting {
+                self.opts.connect_timeout
+            } else if self.monitor.in_fault() {
                 self.opts.deadline.min(FAULT_WAIT)
             } else {
                 self.opts.deadline
@@ -282,6 +311,12 @@ impl<L: PlantLink> ControlPort for HilPort<'_, L> {
                         "plant: a controller node (pid {}) joined the run at tick {k}",
                         c.node_pid
                     );
+                    if self.restarting {
+                        // The node the plant started again may have subscribed after this
+                        // tick's state went out: it gets it again (a node that has it drops
+                        // the repeat).
+                        self.link.send_state(&state).map_err(link_error)?;
+                    }
                 }
                 Some(c) if c.seq == k as u64 => {
                     self.round_trips.record(sent.elapsed().as_nanos() as u64);
@@ -314,6 +349,17 @@ impl<L: PlantLink> ControlPort for HilPort<'_, L> {
                 None => {
                     if stopped() {
                         return Ok(Exchange::default());
+                    }
+                    if self.restarting && self.monitor.in_fault() {
+                        // The new node subscribes when it is up: the configuration is offered
+                        // until it answers, not once a tick. The killed node is gone (the
+                        // liveness check would end the tick at once): only the new one's
+                        // death ends the wait early.
+                        self.link.offer_config().map_err(link_error)?;
+                        if Instant::now() >= deadline || self.child.exited() {
+                            break;
+                        }
+                        continue;
                     }
                     if Instant::now() >= deadline {
                         break;
@@ -363,6 +409,7 @@ impl<L: PlantLink> ControlPort for HilPort<'_, L> {
                         if self.monitor.answered(k) {
                             log::warn!("plant: the controller answers again at tick {k}; resuming");
                         }
+                        self.restarting = false;
                         self.applied = (c.tau_x, c.tau_z);
                         if self.node_pids.last() != Some(&c.node_pid) {
                             self.node_pids.push(c.node_pid);
@@ -551,7 +598,7 @@ mod tests {
             run_id,
             ready: false,
         };
-        let mut port = HilPort::new(link, &opts, &sc, run_id, ChildGuard(None));
+        let mut port = HilPort::new(link, &opts, &sc, run_id, ChildGuard::none());
         let stop = plant_sim::Never;
         port.connect(&stop).unwrap();
         let mut sink = RowSink::new(None, true, false).unwrap();
