@@ -496,3 +496,72 @@ fn a_node_kill_over_iceoryx2_needs_a_spawned_node_and_on_fault_wait() {
     assert_eq!(s["ipc"]["node_pids"].as_array().map(Vec::len), Some(2), "{s}");
     assert_eq!(s["ticks"], 600);
 }
+
+/// `plant test --mode paced` over iceoryx2: a tenth of the commands lost on a wall-clock tick,
+/// no controller fault (a loss is held over, not a stall), the losses and the misses counted;
+/// how many ticks a loaded machine misses is its own (a measurement, not checked here).
+/// The options that do not go together are exit 2.
+#[test]
+fn a_paced_suite_counts_its_lost_commands_and_declares_no_fault() {
+    let dir = scratch("suite-paced");
+    let f = dir.join("paced.toml");
+    std::fs::write(
+        &f,
+        format!("name = \"paced\"\n{PATH}[[fault]]\nkind = \"drop\"\ntarget = \"command\"\nevery = 10\nfrom = 0.0\n[[expect]]\nmetric = \"waypoints_reached\"\nmin = 1\n"),
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let file = f.to_str().unwrap();
+    let o = plant_test(&[
+        file,
+        "--link",
+        "iceoryx2",
+        "--mode",
+        "paced",
+        "--rate-scale",
+        "10",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("iceoryx2 paced x10"),
+        "{}",
+        text(&o)
+    );
+    let s = summary(&out.join("paced/mbd"));
+    assert_eq!(s["ipc"]["mode"], "paced");
+    assert_eq!(
+        s["ipc"]["faults"].as_array().map(Vec::len),
+        Some(0),
+        "{}",
+        s["ipc"]
+    );
+    let misses = s["ipc"]["deadline_misses"].as_u64().unwrap();
+    // Every 10th of 600 ticks picked; a picked tick whose command missed its deadline had
+    // nothing to lose.
+    let lost = s["faults_applied"][0]["messages"].as_u64().unwrap();
+    assert!(lost <= 60 && lost + misses >= 60, "lost {lost}, missed {misses}");
+    eprintln!("paced x10: {lost} commands lost, {misses} deadlines missed");
+    for (args, why) in [
+        (vec!["--mode", "paced"], "--mode paced needs a link"),
+        (
+            vec!["--link", "iceoryx2", "--rate-scale", "10"],
+            "--rate-scale goes with --mode paced",
+        ),
+        (
+            vec!["--link", "iceoryx2", "--mode", "paced", "--bless"],
+            "bless in lockstep",
+        ),
+    ] {
+        let mut a = vec![file, "--out", out.to_str().unwrap()];
+        a.extend(args.iter().copied());
+        let o = plant_test(&a);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", text(&o));
+        assert!(
+            String::from_utf8_lossy(&o.stderr).contains(why),
+            "{args:?}: {}",
+            text(&o)
+        );
+    }
+}

@@ -34,6 +34,14 @@ pub struct Args {
     /// Float type of the controller (inprocess and iceoryx2; the firmware is f32).
     #[arg(long, value_parser = named::<Precision>(), default_value = "f64")]
     precision: Precision,
+    /// Over a link: lockstep (each tick waits for its command: the trajectory is
+    /// simulate's) or paced (a wall-clock tick of Ts / --rate-scale: a command that misses
+    /// its tick is held over and counted, the trajectory depends on the machine's timing).
+    #[arg(long, default_value = "lockstep", value_parser = ["lockstep", "paced"])]
+    mode: String,
+    /// --mode paced: the 10 Hz loop at this many times real time (as plant hil's).
+    #[arg(long, value_name = "X")]
+    rate_scale: Option<f64>,
     /// --link qemu: the node firmware's ELF [default: as plant hil's].
     #[arg(long, value_name = "ELF")]
     firmware: Option<PathBuf>,
@@ -163,6 +171,28 @@ pub fn exec(args: Args) -> Result<(), PlantError> {
             });
         }
     }
+    let mode = if args.mode == "paced" {
+        HilMode::Paced
+    } else {
+        HilMode::Lockstep
+    };
+    if mode == HilMode::Paced && args.link == "inprocess" {
+        return Err(PlantError::usage(
+            "--mode paced needs a link (--link iceoryx2 or qemu): in-process there is no clock to keep",
+        ));
+    }
+    if mode == HilMode::Lockstep && args.rate_scale.is_some() {
+        return Err(PlantError::usage("--rate-scale goes with --mode paced"));
+    }
+    if mode == HilMode::Paced && args.bless {
+        return Err(PlantError::usage(
+            "--bless records a trajectory digest, and a paced run's trajectory depends on the machine's timing: bless in lockstep",
+        ));
+    }
+    let pace = Pace {
+        mode,
+        rate_scale: args.rate_scale.unwrap_or(1.0),
+    };
     let link = match args.link.as_str() {
         "inprocess" => None,
         "iceoryx2" => Some(Link::SharedMemory(SharedMemory {
@@ -189,7 +219,7 @@ pub fn exec(args: Args) -> Result<(), PlantError> {
                 ));
                 continue;
             }
-            case_options(l, &c).check(&c.scenario)?;
+            case_options(l, &c, pace).check(&c.scenario)?;
             runnable.push(c);
         }
         cases = runnable;
@@ -219,13 +249,25 @@ pub fn exec(args: Args) -> Result<(), PlantError> {
     let start = Instant::now();
     let bar = crate::progress::progress_bar(cases.len() as u64, "cases");
     let outcomes = Mutex::new(Vec::new());
-    let link_name = args.link.as_str();
+    // The link as the lines, the report and JUnit name it (with its pace when paced).
+    let link_label = match pace.mode {
+        HilMode::Paced => format!("{} paced x{}", args.link, pace.rate_scale),
+        HilMode::Lockstep => args.link.clone(),
+    };
+    let link_name = link_label.as_str();
     pool.install(|| {
         cases.par_iter().for_each(|c| {
             if stop.as_atomic().requested().is_some() {
                 return;
             }
-            let o = run_case(c, link.as_ref(), args.precision, &args.out, stop.as_atomic());
+            let o = run_case(
+                c,
+                link.as_ref(),
+                pace,
+                args.precision,
+                &args.out,
+                stop.as_atomic(),
+            );
             bar.inc(1);
             // The line above the bar (and on stdout whether or not the bar is drawn).
             bar.suspend(|| {
@@ -301,10 +343,18 @@ fn verdict_count(o: &Outcome) -> String {
     format!("{pass}/{} expectations", o.verdicts.len())
 }
 
-/// The options a case runs with over `link`: lockstep, and where the case kills the node,
+/// How the cases over a link keep time.
+#[derive(Clone, Copy)]
+struct Pace {
+    mode: HilMode,
+    rate_scale: f64,
+}
+
+/// The options a case runs with over `link`: the mode, and where the case kills the node,
 /// `--on-fault wait` (the plant kills the node it started, starts it again and waits for it).
-fn case_options(link: &Link, c: &Case) -> HilOptions {
-    let mut opts = HilOptions::new(link.clone(), c.controller, HilMode::Lockstep);
+fn case_options(link: &Link, c: &Case, pace: Pace) -> HilOptions {
+    let mut opts = HilOptions::new(link.clone(), c.controller, pace.mode);
+    opts.rate_scale = pace.rate_scale;
     if c.scenario.fault.iter().any(|f| f.kind == "kill") {
         opts.on_fault = OnFault::Wait;
     }
@@ -312,7 +362,14 @@ fn case_options(link: &Link, c: &Case) -> HilOptions {
 }
 
 /// Runs one case into DIR/<scenario>/<controller>.
-fn run_case(c: &Case, link: Option<&Link>, precision: Precision, out: &Path, stop: &dyn Stop) -> Outcome {
+fn run_case(
+    c: &Case,
+    link: Option<&Link>,
+    pace: Pace,
+    precision: Precision,
+    out: &Path,
+    stop: &dyn Stop,
+) -> Outcome {
     let dir = out.join(&c.scenario.name).join(c.controller.name());
     let t0 = Instant::now();
     let mut o = Outcome {
@@ -341,7 +398,7 @@ fn run_case(c: &Case, link: Option<&Link>, precision: Precision, out: &Path, sto
                     })
             }
             Some(l) => {
-                let opts = case_options(l, c);
+                let opts = case_options(l, c, pace);
                 let ticks = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
                 run_hil(&c.scenario, &opts, &dir, stop, &ticks).and_then(|res| {
                     let mut summary =
