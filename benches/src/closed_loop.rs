@@ -2,7 +2,8 @@
 //! benchmark can time each stage, stop at any tick and clone the controller there.
 
 use controller::real::Real;
-use controller::{Clock, ControllerKind, Measurement, NoClock, PaperController, StepOutput};
+use controller::{Clock, ControllerKind, Measurement, NoClock, PaperController, StepOutput, VesselState};
+use plant_sim::faults::Schedule;
 use plant_sim::vessel::{DisturbanceSource, Plant};
 use plant_sim::Scenario;
 use std::time::Instant;
@@ -30,9 +31,10 @@ impl Clock for WallClock {
 }
 
 /// A closed-loop run of a scenario, the controller in f64 (or in f32, [`Run::new_in`], as
-/// `plant simulate --precision f32`): the same controller, plant, disturbance draws and
-/// order of operations as `plant_sim::simulate`, so tick k here is tick k there. (The plant
-/// side is not `Clone`: a run at tick k is had by replaying it, [`Run::at`].)
+/// `plant simulate --precision f32`): the same controller, plant, disturbance draws, fault
+/// schedule (its sensor, actuator and environment faults) and order of operations as
+/// `plant_sim::simulate`, so tick k here is tick k there. (The plant side is not `Clone`: a
+/// run at tick k is had by replaying it, [`Run::at`].)
 pub struct Run<T = f64> {
     pub ctl: Box<PaperController<T>>,
     plant: PlantState,
@@ -48,6 +50,22 @@ struct PlantState {
     dist: DisturbanceSource,
     scenario: Scenario,
     method: ControllerKind,
+    faults: Schedule,
+    /// What the controller measures at the next tick (the true state through the sensor
+    /// faults), drawn once per tick when the tick before ends.
+    measured: VesselState<f64>,
+}
+
+impl PlantState {
+    /// Tick k's measurement, as `plant_sim::stepping::run_loop` makes it.
+    fn measure(&mut self, k: usize) {
+        self.measured = if self.faults.is_empty() {
+            self.plant.state
+        } else {
+            self.faults.mark(k);
+            self.faults.measure(k, &self.plant.state)
+        };
+    }
 }
 
 impl Run {
@@ -74,14 +92,26 @@ impl<T: Real> Run<T> {
             PaperController::<T>::new(config).map_err(|e| format!("controller configuration: {e:?}"))?,
         );
         let (plant, dist) = Plant::for_scenario(scenario, None).map_err(|e| e.to_string())?;
+        let faults = scenario.fault_schedule().map_err(|e| e.to_string())?;
+        if faults.has_link_faults() {
+            return Err(format!(
+                "scenario {}: a link or node fault (the controller not asked on a tick) is not in this loop; plant simulate runs it",
+                scenario.name
+            ));
+        }
+        let measured = plant.state;
+        let mut plant = PlantState {
+            plant,
+            dist,
+            scenario: scenario.clone(),
+            method,
+            faults,
+            measured,
+        };
+        plant.measure(0);
         Ok(Run {
             ctl,
-            plant: PlantState {
-                plant,
-                dist,
-                scenario: scenario.clone(),
-                method,
-            },
+            plant,
             ts: scenario.ts,
             tick: 0,
             ticks: scenario.ticks(),
@@ -108,19 +138,33 @@ impl<T: Real> Run<T> {
         self.tick as f64 * self.ts
     }
 
-    /// The measurement the controller gets at the next tick.
+    /// The measurement the controller gets at the next tick (the same however often asked).
     pub fn measurement(&self) -> Measurement<T> {
-        Measurement::of_state(T::of(self.time()), self.plant.plant.state.to_array().map(T::of))
+        Measurement::of_state(T::of(self.time()), self.plant.measured.to_array().map(T::of))
     }
 
     /// The plant integrates the command of `out` over one Ts (with this tick's disturbance
-    /// draw) and the run moves to the next tick.
+    /// draw, through the actuator and environment faults) and the run moves to the next tick.
     pub fn advance(&mut self, out: &StepOutput<T>) {
-        let f = self.plant.dist.sample();
-        self.plant
-            .plant
-            .advance(out.command.tau_x.as_f64(), out.command.tau_z.as_f64(), f, self.ts);
+        let k = self.tick;
+        let c = (out.command.tau_x.as_f64(), out.command.tau_z.as_f64());
+        let p = &mut self.plant;
+        let mut f = p.dist.sample();
+        if p.faults.is_empty() {
+            p.plant.advance(c.0, c.1, f, self.ts);
+        } else {
+            let received = p.faults.receive(k, Some(c));
+            let (ax, az) = p.faults.actuate(k, received);
+            let env = p.faults.environment(k);
+            f += plant_sim::faults::force_vector(&env);
+            // The factors were checked with the schedule (plant_sim::faults::check).
+            p.plant.set_change(env.plant).expect("a checked plant change");
+            p.plant.advance_in(ax, az, f, env.current, self.ts);
+        }
         self.tick += 1;
+        if self.tick < self.ticks {
+            self.plant.measure(self.tick);
+        }
     }
 
     /// One whole tick: controller step (timed by `clock`) and plant.
@@ -167,6 +211,92 @@ mod tests {
             let out = late.tick_with(&mut NoClock);
             assert_eq!(out.command.tau_z, reference.rows[150].tau_z);
         }
+    }
+
+    /// With a fault schedule (sensor noise and a delay, an actuator rate limit and a
+    /// reversal, a current and a heavier plant) the loop is still `plant simulate`'s, bit
+    /// for bit; a link fault is refused (the controller would not be asked on a tick).
+    #[test]
+    fn a_faulted_run_matches_plant_simulate() {
+        let mut sc = Scenario::builtin("paper-dist1").unwrap();
+        sc.duration = 60.0;
+        let f = |kind: &str, target: &str| plant_sim::faults::FaultSpec {
+            kind: kind.into(),
+            target: target.into(),
+            ..Default::default()
+        };
+        sc.fault = vec![
+            plant_sim::faults::FaultSpec {
+                sigma: Some(0.02),
+                seed: Some(4),
+                from: Some(5.0),
+                to: Some(30.0),
+                ..f("noise", "psi")
+            },
+            plant_sim::faults::FaultSpec {
+                ticks: Some(3),
+                from: Some(10.0),
+                ..f("delay", "r")
+            },
+            plant_sim::faults::FaultSpec {
+                value: Some(0.05),
+                from: Some(20.0),
+                to: Some(40.0),
+                ..f("rate", "tau_z")
+            },
+            plant_sim::faults::FaultSpec {
+                from: Some(41.0),
+                to: Some(42.0),
+                ..f("reversed", "tau_x")
+            },
+            plant_sim::faults::FaultSpec {
+                speed: Some(0.2),
+                direction: Some(90.0),
+                ramp: Some(5.0),
+                from: Some(15.0),
+                ..f("current", "environment")
+            },
+            plant_sim::faults::FaultSpec {
+                mass: Some(1.3),
+                from: Some(25.0),
+                ..f("plant_change", "environment")
+            },
+        ];
+        let reference = plant_sim::simulate(
+            &sc,
+            SimOptions {
+                method: ControllerKind::Mbd,
+                precision: Precision::F64,
+                ..SimOptions::default()
+            },
+        )
+        .unwrap();
+        let mut run = Run::new(&sc, ControllerKind::Mbd).unwrap();
+        for (k, row) in reference.rows.iter().enumerate() {
+            let m = run.measurement();
+            assert_eq!(
+                (m.x, m.y, m.u),
+                (row.x, row.y, row.u),
+                "tick {k}: the true x, y, u"
+            );
+            let out = run.tick_with(&mut NoClock);
+            assert_eq!(
+                (out.command.tau_x, out.command.tau_z),
+                (row.tau_x, row.tau_z),
+                "tick {k}"
+            );
+        }
+        assert!(run.done());
+        let mut link = sc.clone();
+        link.fault = vec![plant_sim::faults::FaultSpec {
+            every: Some(3),
+            from: Some(1.0),
+            ..f("drop", "state")
+        }];
+        assert!(Run::new(&link, ControllerKind::Mbd)
+            .err()
+            .unwrap()
+            .contains("link or node fault"));
     }
 
     /// The f32 run is `plant simulate --precision f32`'s (the Cortex-M4F's), bit for bit.

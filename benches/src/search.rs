@@ -1,12 +1,14 @@
 //! An adversarial search for the controller's worst tick (bin `wcet-search`): seeded random
 //! restarts with local moves over the scenario space (turn angles, leg lengths, the speed
-//! schedule, the initial state, the disturbance and its seed), maximizing a tick cost that
+//! schedule, the initial state, the disturbance and its seed, and a fault schedule of up to
+//! three sensor, actuator and environment faults), maximizing a tick cost that
 //! the caller counts (the bin: callgrind's instructions of the candidate ticks; a test: the
 //! QP's working-set changes). The same seed and number of evaluations give the same search.
 
 use crate::closed_loop::Run;
 use controller::real::Real;
 use controller::{ControllerKind, NoClock, Telemetry};
+use plant_sim::faults::FaultSpec;
 use plant_sim::scenario::{Disturbance, Initial};
 use plant_sim::Scenario;
 use rand::{Rng, SeedableRng};
@@ -34,6 +36,117 @@ pub struct Genome {
     pub initial: [f64; 6],
     /// Disturbance: noise power, constant surge and sway force, seed; None for none.
     pub disturbance: Option<(f64, [f64; 2], u64)>,
+    /// Faults (at most [`MAX_FAULTS`], one per target).
+    pub faults: Vec<FaultGene>,
+}
+
+/// Most faults of a point.
+pub const MAX_FAULTS: usize = 3;
+
+/// The faults a point may carry: (kind, target) of docs/hard-loop-testing.md, with the
+/// range of its parameter `a` (and `b` for a current's direction, deg). A fault that keeps
+/// the controller from being asked (a link or node fault) is not among them: the search's
+/// loop asks it every tick.
+pub const FAULT_KINDS: [(&str, &str, f64, f64); 10] = [
+    ("noise", "psi", 0.001, 0.05),
+    ("bias", "psi", -0.2, 0.2),
+    ("delay", "r", 1.0, 10.0),
+    ("dropout", "psi", 0.0, 0.0),
+    ("noise", "u", 0.001, 0.1),
+    ("limit", "tau_z", 0.2, 1.0),
+    ("rate", "tau_z", 0.02, 0.5),
+    ("gain", "tau_x", 0.3, 1.5),
+    ("current", "environment", 0.0, 0.3),
+    ("force", "environment", -1.0, 1.0),
+];
+
+/// One fault of a point: which of [`FAULT_KINDS`], its parameters, its seed, and its window
+/// as fractions of the scenario's duration.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FaultGene {
+    pub which: usize,
+    pub a: f64,
+    pub b: f64,
+    pub seed: u64,
+    pub from: f64,
+    pub length: f64,
+}
+
+impl FaultGene {
+    fn random(rng: &mut impl Rng) -> Self {
+        let which = rng.random_range(0..FAULT_KINDS.len());
+        let (_, _, lo, hi) = FAULT_KINDS[which];
+        FaultGene {
+            which,
+            a: if hi > lo { rng.random_range(lo..=hi) } else { lo },
+            b: rng.random_range(0.0..360.0),
+            seed: rng.random_range(0..1_000_000),
+            from: rng.random_range(0.05..0.9),
+            length: rng.random_range(0.01..0.5),
+        }
+    }
+
+    fn target(&self) -> &'static str {
+        FAULT_KINDS[self.which].1
+    }
+
+    /// The scenario entry of this fault in a run of `duration` s: the window within the run,
+    /// the parameters rounded so that the TOML reads back the same.
+    fn spec(&self, duration: f64) -> FaultSpec {
+        let (kind, target, _, _) = FAULT_KINDS[self.which];
+        let from = (self.from * duration * 10.0).round() / 10.0;
+        let to = ((self.from + self.length) * duration * 10.0).round() / 10.0;
+        let mut f = FaultSpec {
+            kind: kind.into(),
+            target: target.into(),
+            from: Some(from),
+            to: Some(to.min(duration - 1.0).max(from + 0.1)),
+            ..FaultSpec::default()
+        };
+        let a = round3(self.a);
+        match kind {
+            "noise" => {
+                f.sigma = Some(a.max(0.001));
+                f.seed = Some(self.seed);
+            }
+            "delay" => f.ticks = Some(a.round() as u32),
+            "dropout" => {}
+            "current" => {
+                f.speed = Some(a);
+                f.direction = Some(self.b.round());
+                f.ramp = Some(0.0);
+            }
+            "force" => f.force = Some(vec![a, round3(a * 0.3), 0.0]),
+            _ => f.value = Some(a),
+        }
+        f
+    }
+
+    /// A point's faults perturbed: one added (on a free target), one removed, or one's
+    /// parameter or window moved.
+    fn mutate_all(faults: &mut Vec<FaultGene>, rng: &mut impl Rng) {
+        match rng.random_range(0..3) {
+            0 if faults.len() < MAX_FAULTS => {
+                let g = FaultGene::random(rng);
+                if !faults.iter().any(|f| f.target() == g.target()) {
+                    faults.push(g);
+                }
+            }
+            1 if !faults.is_empty() => {
+                let i = rng.random_range(0..faults.len());
+                faults.remove(i);
+            }
+            _ if !faults.is_empty() => {
+                let i = rng.random_range(0..faults.len());
+                let g = &mut faults[i];
+                let (_, _, lo, hi) = FAULT_KINDS[g.which];
+                g.a = (g.a + rng.random_range(-0.25..0.25) * (hi - lo)).clamp(lo, hi);
+                g.from = (g.from + rng.random_range(-0.1..0.1)).clamp(0.05, 0.9);
+                g.length = (g.length * rng.random_range(0.6..1.6)).clamp(0.01, 0.5);
+            }
+            _ => {}
+        }
+    }
 }
 
 fn round3(v: f64) -> f64 {
@@ -82,15 +195,25 @@ impl Genome {
                     rng.random_range(0..1_000_000),
                 )
             }),
+            faults: {
+                let mut v: Vec<FaultGene> = Vec::new();
+                for _ in 0..rng.random_range(0..=MAX_FAULTS) {
+                    let g = FaultGene::random(rng);
+                    if !v.iter().any(|f| f.target() == g.target()) {
+                        v.push(g);
+                    }
+                }
+                v
+            },
         }
     }
 
     /// A local move: one to three genes perturbed (a turn, a leg, a speed, the initial
-    /// state, the disturbance or its seed), each kept in its range.
+    /// state, the disturbance or its seed, the faults), each kept in its range.
     pub fn mutate(&self, rng: &mut impl Rng) -> Self {
         let mut g = self.clone();
         for _ in 0..rng.random_range(1..=3) {
-            match rng.random_range(0..8) {
+            match rng.random_range(0..9) {
                 0 if !g.turns_deg.is_empty() => {
                     let i = rng.random_range(0..g.turns_deg.len());
                     let t = g.turns_deg[i] + rng.random_range(-25.0..25.0);
@@ -140,6 +263,7 @@ impl Genome {
                         d.2 = rng.random_range(0..1_000_000);
                     }
                 }
+                7 => FaultGene::mutate_all(&mut g.faults, rng),
                 _ => g.heading0 = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI),
             }
         }
@@ -200,6 +324,7 @@ impl Genome {
             speed,
             initial,
             disturbance,
+            fault: self.faults.iter().map(|f| f.spec(duration)).collect(),
             ..base
         }
     }
@@ -358,6 +483,7 @@ mod tests {
     fn every_point_of_the_space_is_a_valid_scenario_whose_toml_reads_back_the_same() {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let mut g = Genome::random(&mut rng);
+        let mut faulted = 0;
         for i in 0..60 {
             g = if i % 3 == 0 {
                 Genome::random(&mut rng)
@@ -366,12 +492,17 @@ mod tests {
             };
             let s = g.scenario("t", 400);
             s.validate().unwrap();
+            // Its faults are a schedule the plant takes (windows within the run, one fault
+            // per target, parameters in range).
+            s.fault_schedule().unwrap();
+            faulted += usize::from(!s.fault.is_empty());
             let dir = std::env::temp_dir().join(format!("benches-search-{}", std::process::id()));
             std::fs::create_dir_all(&dir).unwrap();
             let f = dir.join("t.toml");
             std::fs::write(&f, s.to_toml()).unwrap();
             assert_eq!(Scenario::load(f.to_str().unwrap()).unwrap(), s);
         }
+        assert!(faulted >= 20, "{faulted} of 60 points with faults");
     }
 
     #[test]
