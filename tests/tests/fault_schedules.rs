@@ -84,6 +84,7 @@ fn the_shipped_suite_passes_in_process_and_its_junit_reads_back() {
         "plant_change",
         "drop",
         "corrupt",
+        "duplicate",
         "stall",
         "kill",
     ] {
@@ -105,6 +106,14 @@ fn the_shipped_suite_passes_in_process_and_its_junit_reads_back() {
             .find(|f| f["kind"] == "corrupt")
             .unwrap_or_else(|| panic!("{ctl}: no corrupt fault applied: {s}"));
         assert_eq!(corrupt["messages"], 250, "{ctl}: {corrupt}");
+        // Every 3rd state of 210-250 s sent twice: ticks 2100, 2103, ..., 2499.
+        let dup = s["faults_applied"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|f| f["kind"] == "duplicate")
+            .unwrap();
+        assert_eq!(dup["messages"], 134, "{ctl}: {dup}");
         assert_eq!(
             (corrupt["first_tick"].as_u64(), corrupt["last_tick"].as_u64()),
             (Some(2800), Some(3799))

@@ -150,8 +150,17 @@ pub trait ControlPort {
     fn restart(&mut self, k: usize, t: f64) -> Result<(), PlantError> {
         let _ = (k, t);
         Err(PlantError::usage(
-            "a `node` fault (stall, kill) runs in-process only in this version (plant simulate, plant test --link inprocess)",
+            "a node `kill` needs a port that can replace the controller (in-process, or iceoryx2 with a node the plant starts)",
         ))
+    }
+
+    /// A `duplicate` of tick k's state: sent again once its command came. A link that numbers
+    /// its messages drops the repeat (a node answers at most once per tick, or answers the
+    /// repeat with the command it computed, which the plant drops as stale): nothing may
+    /// change. In-process there is no message to repeat: nothing to do.
+    fn repeat_state(&mut self, k: usize) -> Result<(), PlantError> {
+        let _ = k;
+        Ok(())
     }
 }
 
@@ -373,6 +382,9 @@ pub fn run_loop(
                 end_after: None,
             }
         };
+        if delivery.repeat && delivery.state {
+            port.repeat_state(k)?;
+        }
         let Some(sent) = ex.command else {
             match stop.requested() {
                 Some(sig) => end.stopped = Some(stopped(sig, k)),

@@ -32,8 +32,8 @@ pub struct Applied {
     pub last_tick: usize,
     pub first_t: f64,
     pub last_t: f64,
-    /// A link fault's messages: those it dropped, or corrupted (each refused by the plant's
-    /// check and the last good command held); absent for the other faults.
+    /// A link fault's messages: those it dropped, corrupted (each refused by the plant's
+    /// check and the last good command held) or sent twice; absent for the other faults.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub messages: Option<usize>,
 }
@@ -57,6 +57,8 @@ pub struct Delivery {
     pub state: bool,
     /// The controller is killed before this tick and a fresh one takes over.
     pub restart: bool,
+    /// The state is sent a second time once the tick's command came (a duplicate).
+    pub repeat: bool,
 }
 
 /// The running state of a fault schedule.
@@ -83,7 +85,7 @@ pub struct Schedule {
     /// command received).
     limits: (f64, f64),
     seen: Vec<Option<(usize, usize)>>,
-    /// Per fault, the messages a link fault took (dropped or corrupted).
+    /// Per fault, the messages a link fault took (dropped, corrupted or repeated).
     taken: Vec<usize>,
 }
 
@@ -251,6 +253,7 @@ impl Schedule {
         let mut d = Delivery {
             state: true,
             restart: false,
+            repeat: false,
         };
         for i in 0..self.faults.len() {
             let f = &self.faults[i];
@@ -262,6 +265,7 @@ impl Schedule {
                     let lost = self.picks(i, k, l);
                     d.state &= !lost;
                 }
+                Effect::LinkState(l @ LinkFault::Duplicate(_)) => d.repeat = self.picks(i, k, l),
                 Effect::NodeStall => d.state = false,
                 Effect::NodeKill => d.restart = true,
                 _ => {}
@@ -273,7 +277,7 @@ impl Schedule {
     /// Whether a drop or corrupt fault `i` takes the message of tick k (counted).
     fn picks(&mut self, i: usize, k: usize, l: LinkFault) -> bool {
         let taken = match l {
-            LinkFault::Drop(p) | LinkFault::Corrupt(p) => match p {
+            LinkFault::Drop(p) | LinkFault::Corrupt(p) | LinkFault::Duplicate(p) => match p {
                 Pick::Every(n) => (k - self.faults[i].first).is_multiple_of(n as usize),
                 Pick::Random(p) => self.rngs[i].random::<f64>() < p,
             },
@@ -318,6 +322,8 @@ impl Schedule {
                         got = Some((f64::NAN, f64::NAN));
                     }
                 }
+                // A target of states only (spec::check).
+                LinkFault::Duplicate(_) => {}
             }
         }
         // What arrived and fails the check is refused like a lost message.
@@ -393,7 +399,7 @@ impl Schedule {
                     last_t: b as f64 * self.ts,
                     messages: matches!(
                         f.effect,
-                        Effect::LinkState(LinkFault::Drop(_) | LinkFault::Corrupt(_))
+                        Effect::LinkState(LinkFault::Drop(_) | LinkFault::Duplicate(_))
                             | Effect::LinkCommand(LinkFault::Drop(_) | LinkFault::Corrupt(_))
                     )
                     .then_some(n),
@@ -620,6 +626,10 @@ mod tests {
             (
                 "kind = \"duplicate\"\ntarget = \"command\"\nevery = 2\nfrom = 1.0",
                 "fault[0].kind",
+            ),
+            (
+                "kind = \"duplicate\"\ntarget = \"state\"\nfrom = 1.0",
+                "fault[0].every",
             ),
         ];
         for (entry, field) in bad {

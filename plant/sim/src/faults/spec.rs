@@ -126,6 +126,9 @@ pub enum LinkFault {
     /// The commands picked arrive with garbage values (NaN), which the plant's check of
     /// every received command refuses: the last good command is held.
     Corrupt(Pick),
+    /// The states picked are sent twice (the second after the tick's command came): a link
+    /// that numbers its messages drops the repeat, and nothing changes.
+    Duplicate(Pick),
     /// The command applied k ticks late (the messages in flight kept in order).
     Delay(usize),
 }
@@ -250,14 +253,14 @@ fn check_one(i: usize, spec: &FaultSpec, ts: f64, ticks: usize) -> Result<Fault,
     } else {
         match target {
             "environment" => &["current", "force", "plant_change"],
-            "state" => &["drop"],
+            "state" => &["drop", "duplicate"],
             "command" => &["drop", "delay", "corrupt"],
             _ => &["stall", "kill"],
         }
     };
     if !kinds.contains(&kind) {
         let hint = match (target, kind) {
-            ("state" | "command", "duplicate") | ("state", "delay" | "corrupt") => {
+            ("command", "duplicate") | ("state", "delay" | "corrupt") => {
                 " (not in this version: docs/hard-loop-testing.md says which link faults are)"
             }
             _ => "",
@@ -279,7 +282,7 @@ fn check_one(i: usize, spec: &FaultSpec, ts: f64, ticks: usize) -> Result<Fault,
         (_, _, "current") => &["speed", "direction", "ramp"],
         (_, _, "force") => &["force"],
         (_, _, "plant_change") => &["mass", "damping"],
-        (_, _, "drop" | "corrupt") => &["every", "probability", "seed"],
+        (_, _, "drop" | "corrupt" | "duplicate") => &["every", "probability", "seed"],
         _ => &[],
     };
     for (name, given) in allowed(spec) {
@@ -398,7 +401,7 @@ fn check_one(i: usize, spec: &FaultSpec, ts: f64, ticks: usize) -> Result<Fault,
                     damping: factor("damping", spec.damping)?,
                 }
             }
-            "drop" | "corrupt" => {
+            "drop" | "corrupt" | "duplicate" => {
                 let pick = match (spec.every, spec.probability) {
                     (Some(k), None) if k >= 1 => Pick::Every(k),
                     (Some(k), None) => {
@@ -426,10 +429,10 @@ fn check_one(i: usize, spec: &FaultSpec, ts: f64, ticks: usize) -> Result<Fault,
                         field("seed")
                     ));
                 }
-                let link = if kind == "drop" {
-                    LinkFault::Drop(pick)
-                } else {
-                    LinkFault::Corrupt(pick)
+                let link = match kind {
+                    "drop" => LinkFault::Drop(pick),
+                    "corrupt" => LinkFault::Corrupt(pick),
+                    _ => LinkFault::Duplicate(pick),
                 };
                 if target == "state" {
                     Effect::LinkState(link)

@@ -79,6 +79,8 @@ pub struct HilPort<'a, L: PlantLink> {
     /// on a loaded machine) costs a fixed one tick of the safe command: the run stays
     /// deterministic.
     pub(crate) restarting: bool,
+    /// The last state sent (a `duplicate` fault sends it again).
+    pub(crate) last_state: Option<StateMsg>,
 }
 
 impl<'a, L: PlantLink> HilPort<'a, L> {
@@ -122,6 +124,7 @@ impl<'a, L: PlantLink> HilPort<'a, L> {
             refused_ticks: Vec::new(),
             target: TargetCosts::default(),
             restarting: false,
+            last_state: None,
         }
     }
 
@@ -228,6 +231,14 @@ impl<L: PlantLink> ControlPort for HilPort<'_, L> {
     /// tick's exchange like any dead node, applies the safe command (`--on-fault wait`,
     /// which [`HilOptions::check`] requires), offers the configuration, and the new node's
     /// first answer ends the fault. In-process the fresh controller answers this very tick.
+    /// A `duplicate` fault: this tick's state sent again over the link, after its command.
+    fn repeat_state(&mut self, _k: usize) -> Result<(), PlantError> {
+        match self.last_state {
+            Some(s) => self.link.send_state(&s).map_err(link_error),
+            None => Ok(()),
+        }
+    }
+
     fn restart(&mut self, k: usize, t: f64) -> Result<(), PlantError> {
         if self.child.kill_and_respawn()? {
             log::warn!(
@@ -271,6 +282,7 @@ impl<L: PlantLink> ControlPort for HilPort<'_, L> {
             _reserved: 0,
         };
         self.link.send_state(&state).map_err(link_error)?;
+        self.last_state = Some(state);
         // Paced: the end of the tick. Lockstep: the fault timeout (shorter while in a fault,
         // where the tick only gives a restarted node the chance to answer).
         let (deadline_ns, deadline) = if paced {
