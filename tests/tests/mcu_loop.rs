@@ -511,6 +511,58 @@ fn the_serial_link_to_a_board_is_byte_identical_too() {
     assert_eq!(s["ipc"]["target_cost"]["unit"], "instructions");
 }
 
+/// `plant test --link serial:PATH`: a suite on a board (QEMU's UART on a pty here), its cases
+/// one at a time, byte-identical to the same suite in-process in f32; a kill case skipped,
+/// saying so; a path that is no serial device, exit 2 before any case.
+#[test]
+fn plant_test_runs_a_suite_on_a_board_over_its_serial_line() {
+    let Some(elf) = node_elf("plant test --link serial against QEMU's UART on a pty") else {
+        return;
+    };
+    let dir = scratch("mcu-serial-suite");
+    let qemu = PtyQemu::start(&elf, &dir);
+    let suite = dir.join("suite");
+    std::fs::create_dir_all(&suite).unwrap();
+    let path = "duration = 40.0\nwaypoints = [[0.0, 0.0], [15.0, 0.0], [40.0, 25.0]]\nspeed = [[0.0, 0.8]]\ncontrollers = [\"mbd\"]\n[initial]\nu = 0.5\n";
+    std::fs::write(
+        suite.join("bias.toml"),
+        format!("name = \"bias\"\n{path}[[fault]]\nkind = \"bias\"\ntarget = \"psi\"\nvalue = 0.05\nfrom = 10.0\n[[fault]]\nkind = \"duplicate\"\ntarget = \"state\"\nevery = 4\nfrom = 5.0\nto = 20.0\n[[expect]]\nmetric = \"waypoints_reached\"\nmin = 1\n"),
+    )
+    .unwrap();
+    std::fs::write(
+        suite.join("kill.toml"),
+        format!("name = \"kill\"\n{path}[[fault]]\nkind = \"kill\"\ntarget = \"node\"\nat = 10.0\n"),
+    )
+    .unwrap();
+    let test = |link: &str, out: &str| {
+        Command::new(plant_bin())
+            .arg("test")
+            .arg(&suite)
+            .args(["--precision", "f32", "--link", link, "--out"])
+            .arg(dir.join(out))
+            .output()
+            .unwrap()
+    };
+    let inprocess = test("inprocess", "inprocess");
+    assert!(inprocess.status.success(), "{}", text(&inprocess));
+    let board = test(&format!("serial:{}", qemu.pts), "board");
+    assert!(board.status.success(), "{}", text(&board));
+    let out = String::from_utf8_lossy(&board.stdout);
+    assert!(out.contains("skip") && out.contains("kills the node"), "{out}");
+    assert_eq!(
+        std::fs::read(dir.join("inprocess/bias/mbd/trajectory.csv")).unwrap(),
+        std::fs::read(dir.join("board/bias/mbd/trajectory.csv")).unwrap(),
+        "the board's run is the in-process one"
+    );
+    let s = summary(&dir.join("board/bias/mbd"));
+    assert_eq!(s["ipc"]["link"], format!("serial {} at 115200 baud", qemu.pts));
+    // Every repeated state answered by the board and dropped by the plant (15 s, every 4th).
+    assert_eq!(s["ipc"]["stale_commands"], 38, "{}", s["ipc"]);
+    let o = test("serial:/dev/null", "null");
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(!dir.join("null/report.md").exists());
+}
+
 /// A noisy line both ways (was: a flip on the node's command and then one on the plant's
 /// retry made the node answer every retry with the NAK it kept as its last frame, and a
 /// frame whose closing zero was flipped left both ends waiting in silence: `stalled`, exit

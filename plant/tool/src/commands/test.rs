@@ -7,7 +7,7 @@
 use super::hil::default_firmware;
 use super::{named, stop_flag};
 use crate::figures::{write_figures, Track, FIGURES};
-use crate::hil::options::{HilMode, HilOptions, Link, NodeSource, OnFault, Qemu, SharedMemory};
+use crate::hil::options::{HilMode, HilOptions, Link, NodeSource, OnFault, Qemu, Serial, SharedMemory};
 use crate::hil::{run_hil, HilSummary};
 use controller::ControllerKind;
 use plant_sim::expect::Verdict;
@@ -28,8 +28,12 @@ pub struct Args {
     /// The controllers to run each file with (repeatable) [default: the file's `controllers`, else every controller].
     #[arg(long, value_parser = named::<ControllerKind>())]
     controller: Vec<ControllerKind>,
-    /// inprocess (the controller in this process), iceoryx2 (a controller-node process per case over shared memory, lockstep) or qemu (the node firmware under qemu-system-arm, lockstep).
-    #[arg(long, default_value = "inprocess", value_parser = ["inprocess", "iceoryx2", "qemu"])]
+    /// inprocess (the controller in this process), iceoryx2 (a controller-node process per case over shared memory), qemu (the node firmware under qemu-system-arm) or serial:PATH[,BAUD] (the node firmware on a board at serial device PATH: one case at a time).
+    #[arg(
+        long,
+        default_value = "inprocess",
+        value_name = "inprocess|iceoryx2|qemu|serial:PATH[,BAUD]"
+    )]
     link: String,
     /// Float type of the controller (inprocess and iceoryx2; the firmware is f32).
     #[arg(long, value_parser = named::<Precision>(), default_value = "f64")]
@@ -129,6 +133,35 @@ fn collect(paths: &[PathBuf]) -> Result<Vec<PathBuf>, PlantError> {
 }
 
 pub fn exec(args: Args) -> Result<(), PlantError> {
+    let serial = match args.link.strip_prefix("serial:") {
+        Some(rest) => Some(Link::parse_serial(rest)?),
+        None if matches!(args.link.as_str(), "inprocess" | "iceoryx2" | "qemu") => None,
+        None => {
+            return Err(PlantError::usage(format!(
+                "--link must be inprocess, iceoryx2, qemu or serial:PATH[,BAUD], got {:?}",
+                args.link
+            )))
+        }
+    };
+    // The node firmware's controller is f32, on QEMU and on a board.
+    let on_firmware = args.link == "qemu" || serial.is_some();
+    if serial.is_some() {
+        if args.firmware.is_some() {
+            return Err(PlantError::usage(
+                "--firmware goes with --link qemu: a board runs what was flashed on it",
+            ));
+        }
+        if args.jobs.is_some_and(|n| n != 1) {
+            return Err(PlantError::usage(
+                "--link serial:PATH is one board: its cases run one at a time (--jobs 1)",
+            ));
+        }
+    }
+    if let Some((path, baud)) = &serial {
+        // A path that is no serial device is the command line's error, said once, before
+        // any case (each case opens the device again).
+        drop(shm_bridge::serial::SerialDevice::open(path, *baud).map_err(crate::hil::link_error)?);
+    }
     let files = collect(&args.paths)?;
     // Every file read and checked before anything runs: a bad one is exit 2 with nothing run.
     let mut cases: Vec<Case> = Vec::new();
@@ -145,7 +178,7 @@ pub fn exec(args: Args) -> Result<(), PlantError> {
             )));
         }
         names.push((sc.name.clone(), f.clone()));
-        sc.check(if args.link == "qemu" {
+        sc.check(if on_firmware {
             Precision::F32
         } else {
             args.precision
@@ -199,20 +232,28 @@ pub fn exec(args: Args) -> Result<(), PlantError> {
             node: NodeSource::Spawn(args.precision),
             wait: shm_bridge::WaitMode::Event,
         })),
+        _ if serial.is_some() => serial.clone().map(|(path, baud)| {
+            Link::Serial(Serial {
+                path,
+                baud,
+                mcu_clock: false,
+                bit_flips: None,
+            })
+        }),
         _ => Some(Link::Qemu(Qemu {
             firmware: args.firmware.clone().unwrap_or_else(default_firmware),
             mcu_clock: false,
             bit_flips: None,
         })),
     };
-    // A case the link cannot run (a `kill` of the node under QEMU) is skipped, saying why;
+    // A case the link cannot run (a `kill` of the node firmware) is skipped, saying why;
     // any other refusal of the link's options is the file's error.
     let mut skipped = Vec::new();
     if let Some(l) = &link {
         let mut runnable = Vec::new();
         for c in cases {
             let kill = c.scenario.fault.iter().position(|f| f.kind == "kill");
-            if let (Some(i), Link::Qemu(_)) = (kill, l) {
+            if let (Some(i), Link::Qemu(_) | Link::Serial(_)) = (kill, l) {
                 skipped.push((
                     c,
                     format!("fault[{i}] kills the node: in-process and over iceoryx2 only in this version"),
@@ -239,9 +280,12 @@ pub fn exec(args: Args) -> Result<(), PlantError> {
     }
     ensure_dir(&args.out)?;
     let stop = stop_flag()?;
-    let jobs = args
-        .jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let jobs = match serial {
+        Some(_) => 1,
+        None => args
+            .jobs
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+    };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(jobs)
         .build()
