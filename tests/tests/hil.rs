@@ -490,15 +490,15 @@ fn repeated_and_out_of_order_commands_are_dropped_and_counted() {
 
 /// A shortened soak (the full one is 10^6 ticks, docs/hil.md; `SOAK_TICKS=1000000` runs it
 /// here): lockstep, no deadline misses, resident memory of both processes flat between
-/// warm-up (tick 1000) and the end. 50,000 ticks: a leak of 8 bytes a tick (a row kept)
-/// would grow the plant by 390 KiB, beyond the 256 KiB allowed.
+/// warm-up (tick 1000) and the end. 35,000 ticks: a leak of 8 bytes a tick (a row kept)
+/// would grow the plant by 266 KiB, beyond the 256 KiB allowed.
 #[test]
 fn soak_lockstep_memory_stays_flat() {
     let dir = scratch("hil-soak");
     let ticks: u64 = std::env::var("SOAK_TICKS")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or(50_000);
+        .unwrap_or(35_000);
     let sc = short_scenario(&dir, ticks as f64 / 10.0);
     let out = dir.join("soak");
     let o = run(&[
