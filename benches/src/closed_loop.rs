@@ -59,12 +59,7 @@ struct PlantState {
 impl PlantState {
     /// Tick k's measurement, as `plant_sim::stepping::run_loop` makes it.
     fn measure(&mut self, k: usize) {
-        self.measured = if self.faults.is_empty() {
-            self.plant.state
-        } else {
-            self.faults.mark(k);
-            self.faults.measure(k, &self.plant.state)
-        };
+        self.measured = self.faults.measurement(k, &self.plant.state).0;
     }
 }
 
@@ -149,18 +144,12 @@ impl<T: Real> Run<T> {
         let k = self.tick;
         let c = (out.command.tau_x.as_f64(), out.command.tau_z.as_f64());
         let p = &mut self.plant;
-        let mut f = p.dist.sample();
-        if p.faults.is_empty() {
-            p.plant.advance(c.0, c.1, f, self.ts);
-        } else {
-            let received = p.faults.receive(k, Some(c));
-            let (ax, az) = p.faults.actuate(k, received);
-            let env = p.faults.environment(k);
-            f += plant_sim::faults::force_vector(&env);
-            // The factors were checked with the schedule (plant_sim::faults::check).
-            p.plant.set_change(env.plant).expect("a checked plant change");
-            p.plant.advance_in(ax, az, f, env.current, self.ts);
-        }
+        let f = p.dist.sample();
+        let (_, applied) = p.faults.command(k, Some(c), c);
+        // The factors were checked with the schedule (plant_sim::faults::check).
+        p.faults
+            .advance_plant(&mut p.plant, k, applied, f, self.ts)
+            .expect("a checked plant change");
         self.tick += 1;
         if self.tick < self.ticks {
             self.plant.measure(self.tick);

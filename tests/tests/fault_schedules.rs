@@ -462,23 +462,20 @@ fn a_node_kill_over_iceoryx2_needs_a_spawned_node_and_on_fault_wait() {
         format!("name = \"kill\"\n{PATH}[[fault]]\nkind = \"kill\"\ntarget = \"node\"\nat = 20.0\n"),
     )
     .unwrap();
-    node_bin();
     let hil = |extra: &[&str], out: &str| {
-        Command::new(plant_bin())
-            .args([
-                "hil",
-                "--scenario",
-                f.to_str().unwrap(),
-                "--controller",
-                "mbd",
-                "--mode",
-                "lockstep",
-            ])
-            .args(extra)
-            .arg("--out")
-            .arg(dir.join(out))
-            .output()
-            .unwrap()
+        tests::hil::hil(&[
+            "--scenario",
+            f.to_str().unwrap(),
+            "--controller",
+            "mbd",
+            "--mode",
+            "lockstep",
+        ])
+        .args(extra)
+        .arg("--out")
+        .arg(dir.join(out))
+        .output()
+        .unwrap()
     };
     for (extra, out) in [
         (vec!["--service", "hil-kill-options-by-hand"], "by-hand"),

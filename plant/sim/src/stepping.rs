@@ -351,12 +351,7 @@ pub fn run_loop(
         let s = plant.state;
         // The fault schedule (none: every step below is the identity): what the controller
         // measures, whether it is asked (or a fresh one first), what reaches the plant.
-        let marks = faults.mark(k);
-        let measured = if faults.is_empty() {
-            s
-        } else {
-            faults.measure(k, &s)
-        };
+        let (measured, marks) = faults.measurement(k, &s);
         if faults.sensor_faulted(k) {
             end.sensor_faulted_ticks.push(k);
         }
@@ -392,16 +387,7 @@ pub fn run_loop(
             }
             break;
         };
-        let (tau_x, tau_z) = if faults.is_empty() {
-            sent
-        } else {
-            faults.receive(k, delivery.state.then_some(sent))
-        };
-        let (ax, az) = if faults.is_empty() {
-            (tau_x, tau_z)
-        } else {
-            faults.actuate(k, (tau_x, tau_z))
-        };
+        let ((tau_x, tau_z), (ax, az)) = faults.command(k, delivery.state.then_some(sent), sent);
         telemetry = ex.telemetry;
         let tm = ex.telemetry;
         sink.push(Row {
@@ -431,13 +417,7 @@ pub fn run_loop(
             end.failure = Some(why);
             break;
         }
-        let env = faults.environment(k);
-        let mut f = dist.sample();
-        if !faults.is_empty() {
-            f += crate::faults::force_vector(&env);
-            plant.set_change(env.plant)?;
-        }
-        plant.advance_in(ax, az, f, env.current, scenario.ts);
+        faults.advance_plant(&mut plant, k, (ax, az), dist.sample(), scenario.ts)?;
         if let Some(why) = non_finite(&plant.state, t + scenario.ts) {
             end.failure = Some(why);
             break;

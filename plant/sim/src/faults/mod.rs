@@ -408,6 +408,51 @@ impl Schedule {
             .collect()
     }
 
+    /// Tick k's measurement of the true state `s` (the sensor faults; `s` itself without a
+    /// schedule) and the tick's mark of active faults. One call per tick: it draws.
+    pub fn measurement(&mut self, k: usize, s: &VesselState<f64>) -> (VesselState<f64>, u64) {
+        if self.is_empty() {
+            return (*s, 0);
+        }
+        let marks = self.mark(k);
+        (self.measure(k, s), marks)
+    }
+
+    /// The command the plant receives on tick k (`sent`: the controller's, if it was asked)
+    /// and the force the actuators then apply: [`Self::receive`], [`Self::actuate`].
+    pub fn command(
+        &mut self,
+        k: usize,
+        sent: Option<(f64, f64)>,
+        fallback: (f64, f64),
+    ) -> ((f64, f64), (f64, f64)) {
+        if self.is_empty() {
+            let c = sent.unwrap_or(fallback);
+            return (c, c);
+        }
+        let received = self.receive(k, sent);
+        (received, self.actuate(k, received))
+    }
+
+    /// The plant moves over tick k under the forces `applied` and the scenario's disturbance
+    /// `f`, in the tick's environment (a fault's force, current and plant change).
+    pub fn advance_plant(
+        &self,
+        plant: &mut crate::vessel::Plant,
+        k: usize,
+        applied: (f64, f64),
+        mut f: Vector3<f64>,
+        ts: f64,
+    ) -> Result<(), crate::PlantError> {
+        let env = self.environment(k);
+        if !self.is_empty() {
+            f += force_vector(&env);
+            plant.set_change(env.plant)?;
+        }
+        plant.advance_in(applied.0, applied.1, f, env.current, ts);
+        Ok(())
+    }
+
     /// The faults as checked.
     pub fn faults(&self) -> &[Fault] {
         &self.faults
