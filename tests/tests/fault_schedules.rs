@@ -525,13 +525,13 @@ fn a_paced_suite_counts_its_lost_commands_and_declares_no_fault() {
         "--mode",
         "paced",
         "--rate-scale",
-        "10",
+        "20",
         "--out",
         out.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", text(&o));
     assert!(
-        String::from_utf8_lossy(&o.stdout).contains("iceoryx2 paced x10"),
+        String::from_utf8_lossy(&o.stdout).contains("iceoryx2 paced x20"),
         "{}",
         text(&o)
     );
@@ -548,7 +548,7 @@ fn a_paced_suite_counts_its_lost_commands_and_declares_no_fault() {
     // nothing to lose.
     let lost = s["faults_applied"][0]["messages"].as_u64().unwrap();
     assert!(lost <= 60 && lost + misses >= 60, "lost {lost}, missed {misses}");
-    eprintln!("paced x10: {lost} commands lost, {misses} deadlines missed");
+    eprintln!("paced x20: {lost} commands lost, {misses} deadlines missed");
     for (args, why) in [
         (vec!["--mode", "paced"], "--mode paced needs a link"),
         (

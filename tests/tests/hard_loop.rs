@@ -420,8 +420,8 @@ fn a_first_command_beyond_the_rate_limit_from_rest_is_a_bad_command() {
 fn a_replacement_for_a_stopped_node_is_refused_and_the_continued_node_resumes() {
     let dir = scratch("hard-replace-stopped");
     let svc = service("replace-stopped");
-    // 60 s at 10x: 6 s of wall time, the node stopped from 1 s to about 2 s.
-    let sc = short_scenario(&dir, 60.0);
+    // 40 s at 10x: 4 s of wall time, the node stopped from 1 s to about 2 s.
+    let sc = short_scenario(&dir, 40.0);
     let out = dir.join("run");
     let node = start_node(&svc, &[]);
     let plant = hil(&["--scenario", sc.to_str().unwrap(), "--controller", "mbd"])
@@ -533,10 +533,10 @@ fn lockstep_with_an_f32_node_is_byte_identical_to_an_f32_simulate() {
 fn a_second_run_into_a_busy_output_directory_is_refused() {
     let dir = scratch("hard-busy-out");
     let out = dir.join("same");
-    // A paced run takes its wall-clock time (100 s at 20x: 5 s): it is surely still running
-    // below. It waits out a fault (a loaded machine can deschedule its node past a deadline;
+    // A paced run takes its wall-clock time (60 s at 20x: 3 s): it is surely still running
+    // below, 1.5 s in. It waits out a fault (a loaded machine can deschedule its node past a deadline;
     // what is tested here is the directory, not the pacing).
-    let sc = short_scenario(&dir, 100.0);
+    let sc = short_scenario(&dir, 60.0);
     let first = hil(&[
         "--scenario",
         sc.to_str().unwrap(),
@@ -595,7 +595,7 @@ fn a_second_run_into_a_busy_output_directory_is_refused() {
         (s["scenario"].as_str(), s["controller"].as_str()),
         (Some("paper"), Some("mbd"))
     );
-    assert_eq!(rows(&out).len(), 1000, "the first run's rows, all of them");
+    assert_eq!(rows(&out).len(), 600, "the first run's rows, all of them");
 }
 
 /// Eight passive observers on the run's services, there before the node arrives: the node

@@ -140,7 +140,8 @@ fn a_stalled_controller_is_detected_as_stalled() {
 fn a_killed_controller_is_replaced_by_a_restarted_one() {
     let dir = scratch("hil-restart");
     let svc = service("restart");
-    let sc = short_scenario(&dir, 120.0);
+    // 80 s at 20x: 4 s of wall time, the kill at about tick 150.
+    let sc = short_scenario(&dir, 80.0);
     let out = dir.join("hil");
     node_bin();
     let mut node = start_node(&svc, &[]);
@@ -193,7 +194,7 @@ fn a_killed_controller_is_replaced_by_a_restarted_one() {
         "fault at {fault_tick}, resumed at {resumed}"
     );
     let r = rows(&out);
-    assert_eq!(r.len(), 1200, "the whole run is on disk");
+    assert_eq!(r.len(), 800, "the whole run is on disk");
     // While no controller answers, the safe command (0, 0), approached at the rate limits
     // (|dtau_x| <= 5 N, |dtau_z| <= 0.5 N per tick: a node killed in a turn leaves tau_z
     // up to 1 N, two ticks from 0).
@@ -644,7 +645,7 @@ fn a_node_killed_and_replaced_at_once_is_recorded_as_died() {
     let svc = service("replace-at-once");
     // 100 ms ticks: the abort comes right after tick 19's command, its first miss is tick
     // 20's, about 200 ms later.
-    let sc = short_scenario(&dir, 8.0);
+    let sc = short_scenario(&dir, 5.0);
     let out = dir.join("hil");
     node_bin();
     let mut node = start_node(&svc, &["--fault-after", "20", "--fault", "abort"]);
