@@ -92,6 +92,13 @@ pub trait PlantLink {
     fn frame_counts(&self) -> Option<FrameCounts> {
         None
     }
+    /// A node `kill` fault where the link owns the node (QEMU behind a byte link): the node
+    /// killed and started again, and until the new one's handshake, [`Self::node`] says the
+    /// killed one is gone. Whether the link could; a link whose node runs on its own (a
+    /// board, a process on shared memory) cannot.
+    fn restart_node(&mut self) -> Result<bool, LinkError> {
+        Ok(false)
+    }
 }
 
 /// A controller tick's cost measured on the target.

@@ -450,11 +450,11 @@ fn sigint_stops_a_suite_and_keeps_the_report_of_the_finished_cases() {
 }
 
 /// `plant hil` runs a node `kill` only where the plant can kill and restart the node itself
-/// and waits for the new one (`--spawn-controller --on-fault wait`): else exit 2 naming the
+/// (`--spawn-controller`, or QEMU) and waits for the new one (`--on-fault wait`): else exit 2 naming the
 /// fault and the options, before anything runs; with them the node is found dead by the
 /// plant on the kill's tick and the new one answers the next.
 #[test]
-fn a_node_kill_over_iceoryx2_needs_a_spawned_node_and_on_fault_wait() {
+fn a_node_kill_needs_a_node_the_plant_starts_and_on_fault_wait() {
     let dir = scratch("hil-kill-options");
     let f = dir.join("kill.toml");
     std::fs::write(
@@ -480,6 +480,10 @@ fn a_node_kill_over_iceoryx2_needs_a_spawned_node_and_on_fault_wait() {
     for (extra, out) in [
         (vec!["--service", "hil-kill-options-by-hand"], "by-hand"),
         (vec!["--spawn-controller"], "stop"),
+        // QEMU the plant starts itself, but it must wait for the new one.
+        (vec!["--link", "qemu"], "qemu-stop"),
+        // A board on a serial line is not the plant's to kill, waiting or not.
+        (vec!["--link", "serial:/dev/null", "--on-fault", "wait"], "board"),
     ] {
         let o = hil(&extra, out);
         let err = String::from_utf8_lossy(&o.stderr);

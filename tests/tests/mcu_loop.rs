@@ -513,7 +513,7 @@ fn the_serial_link_to_a_board_is_byte_identical_too() {
 
 /// `plant test --link serial:PATH`: a suite on a board (QEMU's UART on a pty here), its cases
 /// one at a time, byte-identical to the same suite in-process in f32; a kill case skipped,
-/// saying so; a path that is no serial device, exit 2 before any case.
+/// saying so (a board is not the plant's to kill); a path that is no serial device, exit 2 before any case.
 #[test]
 fn plant_test_runs_a_suite_on_a_board_over_its_serial_line() {
     let Some(elf) = node_elf("plant test --link serial against QEMU's UART on a pty") else {
@@ -561,6 +561,69 @@ fn plant_test_runs_a_suite_on_a_board_over_its_serial_line() {
     let o = test("serial:/dev/null", "null");
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(!dir.join("null/report.md").exists());
+}
+
+/// A node `kill` under QEMU: the plant kills QEMU (SIGKILL: nothing of the board's RAM kept)
+/// and starts a fresh one on the same firmware, finds the node dead on the kill's tick (the
+/// safe command) and the new one answers the next, as over iceoryx2: the same fault, the same
+/// node processes (two), the same trajectory byte for byte (was: the case skipped).
+#[test]
+fn a_node_killed_under_qemu_is_a_fresh_qemu_and_the_run_is_the_iceoryx2_one() {
+    let Some(elf) = node_elf("a node kill under QEMU") else {
+        return;
+    };
+    let dir = scratch("mcu-qemu-kill");
+    let suite = dir.join("suite");
+    std::fs::create_dir_all(&suite).unwrap();
+    std::fs::write(
+        suite.join("kill.toml"),
+        "name = \"kill\"\nduration = 40.0\nwaypoints = [[0.0, 0.0], [15.0, 0.0], [40.0, 25.0]]\nspeed = [[0.0, 0.8]]\ncontrollers = [\"mbd\"]\n[initial]\nu = 0.5\n[[fault]]\nkind = \"kill\"\ntarget = \"node\"\nat = 10.0\n[[expect]]\nmetric = \"waypoints_reached\"\nmin = 1\n",
+    )
+    .unwrap();
+    let test = |link: &str| {
+        let o = Command::new(plant_bin())
+            .arg("test")
+            .arg(&suite)
+            .args(["--precision", "f32", "--link", link, "--firmware"])
+            .arg(&elf)
+            .arg("--out")
+            .arg(dir.join(link))
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "--link {link}: {}", text(&o));
+        dir.join(link).join("kill/mbd")
+    };
+    let (shm, qemu) = (test("iceoryx2"), test("qemu"));
+    for run in [&shm, &qemu] {
+        let s = summary(run);
+        let f = &s["ipc"]["faults"];
+        assert_eq!(f.as_array().map(Vec::len), Some(1), "{}", s["ipc"]);
+        assert_eq!(
+            (
+                f[0]["kind"].as_str(),
+                f[0]["tick"].as_u64(),
+                f[0]["resumed_tick"].as_u64()
+            ),
+            (Some("died"), Some(100), Some(101)),
+            "{}",
+            s["ipc"]
+        );
+        let pids = s["ipc"]["node_pids"].as_array().unwrap();
+        assert!(
+            pids.len() == 2 && pids[0] != pids[1],
+            "two node processes: {}",
+            s["ipc"]
+        );
+    }
+    assert!(summary(&qemu)["ipc"]["link"]
+        .as_str()
+        .unwrap()
+        .starts_with("qemu"));
+    assert_eq!(
+        std::fs::read(shm.join("trajectory.csv")).unwrap(),
+        std::fs::read(qemu.join("trajectory.csv")).unwrap(),
+        "the kill under QEMU is the kill over iceoryx2"
+    );
 }
 
 /// A noisy line both ways (was: a flip on the node's command and then one on the plant's

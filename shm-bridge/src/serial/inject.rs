@@ -1,7 +1,7 @@
 //! The fault injector of the tests: bits flipped in the frames of a byte stream.
 
 use super::stream::ByteStream;
-use crate::link::Peer;
+use crate::link::{LinkError, Peer};
 use std::time::Duration;
 
 /// Fault injection for tests: flips one bit of every `every`-th frame the plant receives
@@ -80,6 +80,10 @@ impl<S: ByteStream> ByteStream for BitFlipper<S> {
 
     fn line_time(&self, bytes: usize) -> Duration {
         self.inner.line_time(bytes)
+    }
+
+    fn restart(&mut self) -> Result<bool, LinkError> {
+        self.inner.restart()
     }
 
     fn name(&self) -> String {

@@ -42,6 +42,9 @@ pub struct SerialPlant<S: ByteStream> {
     counts: FrameCounts,
     /// The stream ended or failed: the node is gone.
     gone: bool,
+    /// The node was killed and started again ([`PlantLink::restart_node`]) and the new one
+    /// has not answered the configuration yet: the killed one is gone.
+    replaced: bool,
 }
 
 impl<S: ByteStream> SerialPlant<S> {
@@ -73,6 +76,7 @@ impl<S: ByteStream> SerialPlant<S> {
             cost: None,
             counts: FrameCounts::default(),
             gone: false,
+            replaced: false,
         })
     }
 
@@ -165,6 +169,7 @@ impl<S: ByteStream> SerialPlant<S> {
                 }
                 if c.run_id == self.run_id && c.kind == COMMAND_READY {
                     self.ready = true;
+                    self.replaced = false;
                 }
                 if c.kind == COMMAND_STEP {
                     let unit = match c.cost_unit {
@@ -226,6 +231,12 @@ impl<S: ByteStream> PlantLink for SerialPlant<S> {
     fn send_state(&mut self, s: &StateMsg) -> Result<(), LinkError> {
         let frame = leading_zero_frame(&Message::State(s.to_wire()))
             .map_err(|_| LinkError::Failed("a state does not fit a frame".into()))?;
+        if self.replaced {
+            // A node started again knows no run until its handshake: the state goes again
+            // once it is ready (the plant re-sends it on the READY).
+            self.awaiting = None;
+            return Ok(());
+        }
         // A state of the run waits for its command; the end of the run for nothing.
         self.awaiting = (s.status == STATE_RUN).then_some(s.seq);
         self.send(frame)
@@ -286,9 +297,28 @@ impl<S: ByteStream> PlantLink for SerialPlant<S> {
     fn node(&mut self) -> Peer {
         match self.stream.peer() {
             Peer::Gone => Peer::Gone,
-            _ if self.gone => Peer::Gone,
+            _ if self.gone || self.replaced => Peer::Gone,
             p => p,
         }
+    }
+
+    fn restart_node(&mut self) -> Result<bool, LinkError> {
+        if !self.stream.restart()? {
+            return Ok(false);
+        }
+        // A new node on a new stream: nothing of the old one's framing, answers or wait.
+        self.config_sent = None;
+        self.ready = false;
+        self.replaced = true;
+        self.last_sent.clear();
+        self.last_write = None;
+        self.owed = false;
+        self.awaiting = None;
+        *self.decoder = Decoder::new();
+        self.pending.clear();
+        self.cost = None;
+        self.gone = false;
+        Ok(true)
     }
 
     fn name(&self) -> String {

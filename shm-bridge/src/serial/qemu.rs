@@ -19,6 +19,9 @@ pub struct QemuNode {
     socket: PathBuf,
     log: PathBuf,
     elf: PathBuf,
+    /// How it was started, for a restart.
+    timeout: Duration,
+    realtime: bool,
 }
 
 /// The QEMU binary.
@@ -114,6 +117,8 @@ impl QemuNode {
             socket,
             log,
             elf: elf.to_path_buf(),
+            timeout,
+            realtime,
         })
     }
 
@@ -235,6 +240,16 @@ impl ByteStream for QemuNode {
             tail.join(" | "),
             self.elf.display()
         )
+    }
+
+    /// QEMU killed (SIGKILL: the board's power cut, nothing of its RAM kept) and a fresh one
+    /// started on the same firmware with the same clock, the stream then going to its UART.
+    fn restart(&mut self) -> Result<bool, LinkError> {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+        // The old one's socket and log go with it (its drop).
+        *self = QemuNode::start(&self.elf, self.timeout, self.realtime)?;
+        Ok(true)
     }
 
     fn name(&self) -> String {

@@ -34,6 +34,12 @@ pub trait ByteStream {
     fn line_time(&self, _bytes: usize) -> Duration {
         Duration::ZERO
     }
+    /// A node `kill` fault: the node behind the stream killed and started again, as a
+    /// supervisor would, the stream then going to the new one. Whether it could be: QEMU can
+    /// (a fresh QEMU on the same firmware), a board on a serial line cannot.
+    fn restart(&mut self) -> Result<bool, LinkError> {
+        Ok(false)
+    }
 }
 
 /// How long a state may go without an answer before the plant sends it again, beyond the

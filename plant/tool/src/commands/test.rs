@@ -246,17 +246,17 @@ pub fn exec(args: Args) -> Result<(), PlantError> {
             bit_flips: None,
         })),
     };
-    // A case the link cannot run (a `kill` of the node firmware) is skipped, saying why;
-    // any other refusal of the link's options is the file's error.
+    // A case the link cannot run (a `kill` of a board on a serial line) is skipped, saying
+    // why; any other refusal of the link's options is the file's error.
     let mut skipped = Vec::new();
     if let Some(l) = &link {
         let mut runnable = Vec::new();
         for c in cases {
             let kill = c.scenario.fault.iter().position(|f| f.kind == "kill");
-            if let (Some(i), Link::Qemu(_) | Link::Serial(_)) = (kill, l) {
+            if let (Some(i), Link::Serial(_)) = (kill, l) {
                 skipped.push((
                     c,
-                    format!("fault[{i}] kills the node: in-process and over iceoryx2 only in this version"),
+                    format!("fault[{i}] kills the node: a board on a serial line is not the plant's to kill (in-process, over iceoryx2 and under QEMU)"),
                 ));
                 continue;
             }

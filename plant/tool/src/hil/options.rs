@@ -212,13 +212,17 @@ impl HilOptions {
     pub fn check(&self, sc: &Scenario) -> Result<(), PlantError> {
         let bad = |m: String| Err(PlantError::usage(m));
         if let Some((i, _)) = sc.fault.iter().enumerate().find(|(_, f)| f.kind == "kill") {
-            // Over a link the plant kills the node it started and starts it again; it must
-            // wait for the new one rather than stop at the death it is about to see.
-            let spawned =
-                matches!(&self.link, Link::SharedMemory(s) if matches!(s.node, NodeSource::Spawn(_)));
+            // Over a link the plant kills the node it started (the node process, or QEMU) and
+            // starts it again; it must wait for the new one rather than stop at the death it
+            // is about to see. A board on a serial line is not the plant's to kill.
+            let spawned = match &self.link {
+                Link::SharedMemory(s) => matches!(s.node, NodeSource::Spawn(_)),
+                Link::Qemu(_) => true,
+                Link::Serial(_) => false,
+            };
             if !spawned || self.on_fault != OnFault::Wait {
                 return bad(format!(
-                    "scenario {}: fault[{i}] kills the node: over a link that needs --link iceoryx2 with --spawn-controller and --on-fault wait (the plant kills the node it started and starts it again); in-process, plant simulate",
+                    "scenario {}: fault[{i}] kills the node: over a link that needs --on-fault wait and a node the plant starts itself, --link iceoryx2 with --spawn-controller or --link qemu (the plant kills the node it started and starts it again; a board on a serial line it cannot); in-process, plant simulate",
                     sc.name
                 ));
             }

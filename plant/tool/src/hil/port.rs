@@ -226,11 +226,6 @@ impl<'a, L: PlantLink> HilPort<'a, L> {
 }
 
 impl<L: PlantLink> ControlPort for HilPort<'_, L> {
-    /// A `kill` fault: the node the plant started is killed (SIGKILL) and started again at
-    /// once, as a supervisor would. The plant is not told: it finds the node gone on this
-    /// tick's exchange like any dead node, applies the safe command (`--on-fault wait`,
-    /// which [`HilOptions::check`] requires), offers the configuration, and the new node's
-    /// first answer ends the fault. In-process the fresh controller answers this very tick.
     /// A `duplicate` fault: this tick's state sent again over the link, after its command.
     fn repeat_state(&mut self, _k: usize) -> Result<(), PlantError> {
         match self.last_state {
@@ -239,8 +234,14 @@ impl<L: PlantLink> ControlPort for HilPort<'_, L> {
         }
     }
 
+    /// A `kill` fault: the node the plant started (a process on shared memory, QEMU behind a
+    /// byte link) is killed (SIGKILL) and started again at once, as a supervisor would. The
+    /// plant is not told: it finds the node gone on this tick's exchange like any dead node,
+    /// applies the safe command (`--on-fault wait`, which [`HilOptions::check`] requires),
+    /// offers the configuration, and the new node's first answer ends the fault. In-process
+    /// the fresh controller answers this very tick.
     fn restart(&mut self, k: usize, t: f64) -> Result<(), PlantError> {
-        if self.child.kill_and_respawn()? {
+        if self.child.kill_and_respawn()? || self.link.restart_node().map_err(link_error)? {
             log::warn!(
                 "plant: fault: the controller node killed at tick {k} (t = {t:.1} s) and started again"
             );
@@ -250,7 +251,7 @@ impl<L: PlantLink> ControlPort for HilPort<'_, L> {
             Ok(())
         } else {
             Err(PlantError::usage(
-                "a node `kill` over a link needs a node the plant starts itself (plant test, or plant hil --spawn-controller)",
+                "a node `kill` over a link needs a node the plant starts itself (plant test, plant hil --spawn-controller, or --link qemu)",
             ))
         }
     }
