@@ -126,6 +126,18 @@ pub fn tool_missing(program: &str, install: &str) -> Option<String> {
     }
 }
 
+/// `None` if `program` is an executable file in a directory of the PATH, else why not (for
+/// [`can_run`]): for tools whose `--version` needs more than the program (Slurm's clients
+/// read the cluster's configuration first).
+pub fn program_missing(program: &str, install: &str) -> Option<String> {
+    use std::os::unix::fs::PermissionsExt;
+    let path = std::env::var_os("PATH").unwrap_or_default();
+    let found = std::env::split_paths(&path).any(|d| {
+        std::fs::metadata(d.join(program)).is_ok_and(|m| m.is_file() && m.permissions().mode() & 0o111 != 0)
+    });
+    (!found).then(|| format!("{program} not found ({install})"))
+}
+
 /// `None` if the rustup target is installed for the toolchain in use, else why not.
 pub fn target_missing(target: &str) -> Option<String> {
     let rustc = std::env::var("RUSTC").unwrap_or_else(|_| "rustc".into());
