@@ -3,12 +3,23 @@
 #   docs/figures/{paper,paper-table1,sharp-table1}/   figures and table.md of plant compare
 #   README.md, docs/results.md                        the tables between their BEGIN/END marks
 #   docs/figures/sweep-{default,coupled}/             report.md and figures of plant sweep
-# Usage: docs/regenerate.sh [--no-sweep]   (the sweeps take a few minutes on 2 cores)
+#   docs/microcontroller.md                           instructions per tick under QEMU
+#                                                     (docs/mcu-table.sh)
+# Usage: docs/regenerate.sh [--no-sweep] [--no-mcu]   (the sweeps take a few minutes on 2
+# cores, the QEMU runs about ten; --no-mcu where qemu-system-arm or the Cortex-M target is
+# missing)
 # tests/tests/docs.rs checks the tables against the code, so a stale one fails the tests.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 sweep=1
-[ "${1:-}" = "--no-sweep" ] && sweep=0
+mcu=1
+for a in "$@"; do
+  case $a in
+    --no-sweep) sweep=0 ;;
+    --no-mcu) mcu=0 ;;
+    *) echo "usage: docs/regenerate.sh [--no-sweep] [--no-mcu]" >&2; exit 2 ;;
+  esac
+done
 cargo build --release -q -p plant
 plant=target/release/plant
 work=out/regenerate
@@ -47,4 +58,7 @@ if [ "$sweep" = 1 ]; then
     cp "$work/sweep-$spec"/report.md "$work/sweep-$spec"/*.png "docs/figures/sweep-$spec/"
   done
 fi
-echo "regenerated: docs/figures, the tables of README.md and docs/results.md (log and runs in $work)"
+if [ "$mcu" = 1 ]; then
+  docs/mcu-table.sh > "$work/mcu-table.log"
+fi
+echo "regenerated: docs/figures, the tables of README.md, docs/results.md and docs/microcontroller.md (log and runs in $work)"
