@@ -8,6 +8,7 @@
 #![allow(rustdoc::invalid_html_tags)]
 
 pub mod compare;
+pub mod fmu;
 pub mod hil;
 pub mod replay;
 pub mod scenarios;
@@ -67,6 +68,10 @@ pub enum Command {
     /// and expectations (`[[expect]]`), judged by the plant; DIR/report.md and a JUnit report
     /// (--junit). Exit 0 when every expectation holds, 1 when one fails, 2 for a bad file.
     Test(test::Args),
+    /// The vessel as an FMI 3.0 co-simulation FMU (DIR/CyberShip2.fmu): inputs tau_x, tau_z;
+    /// outputs x, y, psi, u, v, r; the initial state, the parameter set and the disturbance
+    /// as parameters; RK4 at 0.01 s inside each step. Built from this source tree with cargo.
+    Fmu(fmu::Args),
 }
 
 impl Command {
@@ -81,6 +86,7 @@ impl Command {
             Command::SweepMerge(a) => sweep_merge::exec(a),
             Command::Replay(a) => replay::exec(a),
             Command::Test(a) => test::exec(a),
+            Command::Fmu(a) => fmu::exec(a),
         }
     }
 }
