@@ -112,7 +112,9 @@ fn pack(out: &Path, library: &Path) -> Result<(), String> {
     let xml = model_description()?;
     let so = std::fs::read(library)
         .map_err(|e| format!("{}: {e} (build it: cargo build --release)", library.display()))?;
-    let tmp = out.with_extension("fmu.partial");
+    // A name of this process's own: two packs into one directory at once do not write one
+    // file together; each renames a whole FMU into place, the last one staying.
+    let tmp = out.with_extension(format!("fmu.{}.partial", std::process::id()));
     let file = std::fs::File::create(&tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
     let mut zip = zip::ZipWriter::new(file);
     // A fixed time stamp: the same inputs pack the same bytes.
