@@ -9,7 +9,7 @@
 //! It is a dense QP solver of its own, usable for any MPC (or any small dense QP): sizes
 //! at compile time (`ActiveSetQp<T, N, M>`, N variables, M general rows, T = f32 or f64),
 //! every buffer inside the value (no heap, no_std, no unsafe), a status for every failure
-//! (example: `cargo run -p dense-qp --example dense_qp`; README, "On its own"). Its
+//! (example: `cargo run -p dense-qp --example dense_qp`; its README.md, "Use"). Its
 //! limits: a positive semidefinite H only through proximal-point iterations
 //! ([`QpSettings::eps_prox`], on by default), an indefinite one refused; O(N^3) per
 //! Hessian and O(N^2) per working-set change, so it is meant for N and M up to a few
