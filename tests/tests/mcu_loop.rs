@@ -511,6 +511,11 @@ fn the_serial_link_to_a_board_is_byte_identical_too() {
     assert_eq!(s["ipc"]["target_cost"]["unit"], "instructions");
 }
 
+/// A 40 s path of one turn for the suite cases below (MBD; the rest of a scenario file).
+const SHORT_PATH: &str = "duration = 40.0\nwaypoints = [[0.0, 0.0], [15.0, 0.0], [40.0, 25.0]]\nspeed = [[0.0, 0.8]]\ncontrollers = [\"mbd\"]\n[initial]\nu = 0.5\n";
+/// The node killed 10 s in.
+const KILL_AT_10_S: &str = "[[fault]]\nkind = \"kill\"\ntarget = \"node\"\nat = 10.0\n";
+
 /// `plant test --link serial:PATH`: a suite on a board (QEMU's UART on a pty here), its cases
 /// one at a time, byte-identical to the same suite in-process in f32; a kill case skipped,
 /// saying so (a board is not the plant's to kill); a path that is no serial device, exit 2 before any case.
@@ -523,7 +528,7 @@ fn plant_test_runs_a_suite_on_a_board_over_its_serial_line() {
     let qemu = PtyQemu::start(&elf, &dir);
     let suite = dir.join("suite");
     std::fs::create_dir_all(&suite).unwrap();
-    let path = "duration = 40.0\nwaypoints = [[0.0, 0.0], [15.0, 0.0], [40.0, 25.0]]\nspeed = [[0.0, 0.8]]\ncontrollers = [\"mbd\"]\n[initial]\nu = 0.5\n";
+    let path = SHORT_PATH;
     std::fs::write(
         suite.join("bias.toml"),
         format!("name = \"bias\"\n{path}[[fault]]\nkind = \"bias\"\ntarget = \"psi\"\nvalue = 0.05\nfrom = 10.0\n[[fault]]\nkind = \"duplicate\"\ntarget = \"state\"\nevery = 4\nfrom = 5.0\nto = 20.0\n[[expect]]\nmetric = \"waypoints_reached\"\nmin = 1\n"),
@@ -531,7 +536,7 @@ fn plant_test_runs_a_suite_on_a_board_over_its_serial_line() {
     .unwrap();
     std::fs::write(
         suite.join("kill.toml"),
-        format!("name = \"kill\"\n{path}[[fault]]\nkind = \"kill\"\ntarget = \"node\"\nat = 10.0\n"),
+        format!("name = \"kill\"\n{path}{KILL_AT_10_S}"),
     )
     .unwrap();
     let test = |link: &str, out: &str| {
@@ -577,7 +582,7 @@ fn a_node_killed_under_qemu_is_a_fresh_qemu_and_the_run_is_the_iceoryx2_one() {
     std::fs::create_dir_all(&suite).unwrap();
     std::fs::write(
         suite.join("kill.toml"),
-        "name = \"kill\"\nduration = 40.0\nwaypoints = [[0.0, 0.0], [15.0, 0.0], [40.0, 25.0]]\nspeed = [[0.0, 0.8]]\ncontrollers = [\"mbd\"]\n[initial]\nu = 0.5\n[[fault]]\nkind = \"kill\"\ntarget = \"node\"\nat = 10.0\n[[expect]]\nmetric = \"waypoints_reached\"\nmin = 1\n",
+        format!("name = \"kill\"\n{SHORT_PATH}{KILL_AT_10_S}[[expect]]\nmetric = \"waypoints_reached\"\nmin = 1\n"),
     )
     .unwrap();
     let test = |link: &str| {
