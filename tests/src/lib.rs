@@ -261,3 +261,61 @@ pub mod hil {
         f
     }
 }
+
+/// `None` if libclang (which bindgen loads to build `plant/fmu`: `plant fmu`) is on this
+/// machine, else why not (for [`can_run`]). `LIBCLANG_PATH`, when set, is the only place
+/// looked in (as bindgen's clang-sys reads it first; the bare-machine check sets it to an
+/// empty directory, as a machine with only rustup has none).
+pub fn libclang_missing() -> Option<String> {
+    let has = |dir: &Path| {
+        std::fs::read_dir(dir).is_ok_and(|d| {
+            d.flatten().any(|e| {
+                e.file_name()
+                    .to_str()
+                    .is_some_and(|n| n.starts_with("libclang") && n.contains(".so"))
+            })
+        })
+    };
+    let found = match std::env::var_os("LIBCLANG_PATH") {
+        Some(p) => has(Path::new(&p)),
+        None => {
+            let llvm = std::fs::read_dir("/usr/lib")
+                .into_iter()
+                .flatten()
+                .flatten()
+                .any(|e| {
+                    e.file_name().to_str().is_some_and(|n| n.starts_with("llvm-"))
+                        && has(&e.path().join("lib"))
+                });
+            llvm || ["/usr/lib/x86_64-linux-gnu", "/usr/lib64", "/usr/local/lib"]
+                .iter()
+                .any(|d| has(Path::new(d)))
+        }
+    };
+    (!found).then(|| {
+        "libclang not found (bindgen needs it to build plant/fmu: apt-get install libclang-dev)".into()
+    })
+}
+
+/// The FMU of `plant fmu` (target/<profile>/test-scratch/fmu-built/CyberShip2.fmu), built
+/// once per test process; `None` (after one `skipped:` line) where libclang is missing.
+pub fn cybership2_fmu(check: &str) -> Option<&'static Path> {
+    if !can_run(check, libclang_missing()) {
+        return None;
+    }
+    static FMU: OnceLock<PathBuf> = OnceLock::new();
+    Some(FMU.get_or_init(|| {
+        let out = scratch("fmu-built");
+        let o = Command::new(plant_bin())
+            .args(["fmu", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(
+            o.status.success(),
+            "plant fmu: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        out.join("CyberShip2.fmu")
+    }))
+}

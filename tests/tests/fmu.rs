@@ -118,7 +118,10 @@ fn fmpy_missing() -> Option<String> {
 /// parameters that describe no plant refused; a second pack is the same bytes.
 #[test]
 fn fmpy_validates_the_fmu_and_its_states_are_the_replays() {
-    if !can_run("the FMU checked by FMPy", fmpy_missing()) {
+    if !can_run(
+        "the FMU checked by FMPy",
+        fmpy_missing().or_else(tests::libclang_missing),
+    ) {
         return;
     }
     let dir = scratch("fmu-fmpy");

@@ -205,17 +205,24 @@ impl UserModel for CyberShip2 {
         dt: f64,
         _no_set_state_prior: bool,
     ) -> Result<CSDoStepResult, Fmi3Error> {
+        let fail = |why: std::fmt::Arguments<'_>| {
+            ctx.log(Fmi3Error::Error.into(), Default::default(), why);
+            Err(Fmi3Error::Error)
+        };
         if !(dt > 0.0 && dt.is_finite() && self.tau_x.is_finite() && self.tau_z.is_finite()) {
-            return Err(Fmi3Error::Error);
+            return fail(format_args!(
+                "a step of {dt} s with tau_x = {}, tau_z = {}: needs a positive step and finite inputs",
+                self.tau_x, self.tau_z
+            ));
         }
         let Some((plant, dist)) = self.sim.as_mut().filter(|_| self.running) else {
-            return Err(Fmi3Error::Error);
+            return fail(format_args!("a step before initialization"));
         };
         let tau_ext = dist.sample();
         plant.advance(self.tau_x, self.tau_z, tau_ext, dt);
         let state = plant.state;
-        if plant_sim::vessel::non_finite(&state, t + dt).is_some() {
-            return Err(Fmi3Error::Error);
+        if let Some(why) = plant_sim::vessel::non_finite(&state, t + dt) {
+            return fail(format_args!("{why}"));
         }
         self.show(state);
         ctx.set_time(t + dt);

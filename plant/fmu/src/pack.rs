@@ -88,6 +88,21 @@ fn model_description() -> Result<String, String> {
         model_variables: variables,
         model_structure: structure,
         unit_definitions: Some(schema::UnitDefinitions { units }),
+        // fmi-export's two categories, declared so that a master can turn them on by name
+        // (its fmi3SetDebugLogging ignores the standard's "no names: all of them").
+        log_categories: Some(schema::LogCategories {
+            categories: [
+                ("logAll", "the model's errors: why a parameter set or a step was refused"),
+                ("trace", "the FMI calls"),
+            ]
+            .into_iter()
+            .map(|(name, d)| schema::Category {
+                name: name.to_string(),
+                description: Some(d.to_string()),
+                ..Default::default()
+            })
+            .collect(),
+        }),
         type_definitions: Some(schema::TypeDefinitions {
             type_definitions: types,
         }),

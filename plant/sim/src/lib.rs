@@ -11,6 +11,7 @@
 pub mod error;
 pub mod expect;
 pub mod faults;
+pub mod fmu_plant;
 pub mod inprocess;
 pub mod metrics;
 pub mod names;

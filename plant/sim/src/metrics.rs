@@ -96,6 +96,10 @@ pub struct Summary {
     /// fault schedule only).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub faults_applied: Vec<crate::faults::Applied>,
+    /// The FMU the run's plant was (the scenario's `[plant] fmu` or `--plant`), if not the
+    /// built-in CyberShip II.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub plant_fmu: Option<String>,
 }
 
 /// The rows as the plant sees them: each row's `leg` and `y_e` from the plant's own
@@ -287,6 +291,7 @@ pub fn summarize(
         stopped: result.stopped.clone(),
         timing: with_timing.then_some(result.timing),
         faults_applied: result.faults_applied.clone(),
+        plant_fmu: scenario.plant.as_ref().map(|p| p.fmu.clone()),
     }
 }
 

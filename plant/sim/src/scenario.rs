@@ -65,6 +65,10 @@ pub struct Scenario {
     /// The expectations (`[[expect]]`), judged by the plant: [`crate::expect`].
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub expect: Vec<crate::expect::ExpectSpec>,
+    /// A plant of the user's, an FMI 3.0 co-simulation FMU, in place of the built-in one:
+    /// [`crate::fmu_plant`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plant: Option<crate::fmu_plant::PlantSection>,
 }
 
 /// The most `[[fault]]` entries of a scenario (trajectory.csv marks them in a 64-bit set).
@@ -389,6 +393,7 @@ impl Scenario {
             controllers: Vec::new(),
             fault: Vec::new(),
             expect: Vec::new(),
+            plant: None,
         }
     }
 
@@ -462,7 +467,16 @@ impl Scenario {
 
     /// Parses and checks scenario TOML; `file` names it in the errors.
     pub fn load_str(text: &str, file: &str) -> Result<Self, PlantError> {
-        let s: Scenario = parse_toml(text, &format!("scenario file {file}"))?;
+        let mut s: Scenario = parse_toml(text, &format!("scenario file {file}"))?;
+        // The FMU's path as the scenario file's directory reads it.
+        if let Some(p) = &mut s.plant {
+            let fmu = Path::new(&p.fmu);
+            if fmu.is_relative() {
+                if let Some(dir) = Path::new(file).parent() {
+                    p.fmu = dir.join(fmu).display().to_string();
+                }
+            }
+        }
         s.check(Precision::F64)
             .map_err(|e| PlantError::usage(format!("scenario file {file}: {e}")))?;
         Ok(s)

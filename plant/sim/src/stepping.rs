@@ -9,10 +9,11 @@
 //! SIGINT/SIGTERM stops the loop at the next tick boundary with every row so far.
 
 use crate::error::PlantError;
+use crate::fmu_plant::FmuPlant;
 use crate::path::PathTracker;
 use crate::scenario::Scenario;
 use crate::stop::{signal_name, Stop};
-use crate::vessel::{non_finite, Plant};
+use crate::vessel::{non_finite, DisturbanceSource, Plant};
 use controller::VesselState;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -320,9 +321,37 @@ impl Drop for RowSink {
     }
 }
 
+/// The plant a run steps: the built-in CyberShip II with its seeded disturbance, or the
+/// scenario's FMU. One per run, on the loop's stack: the size of the built-in plant inline
+/// costs nothing, and its tick no indirection.
+#[allow(clippy::large_enum_variant)]
+enum LoopPlant {
+    Builtin(Plant, DisturbanceSource),
+    Fmu(Box<FmuPlant>),
+}
+
+impl LoopPlant {
+    fn for_scenario(scenario: &Scenario, seed: Option<u64>) -> Result<Self, PlantError> {
+        match &scenario.plant {
+            Some(section) => Ok(LoopPlant::Fmu(Box::new(FmuPlant::new(scenario, section)?))),
+            None => {
+                let (plant, dist) = Plant::for_scenario(scenario, seed)?;
+                Ok(LoopPlant::Builtin(plant, dist))
+            }
+        }
+    }
+
+    fn state(&self) -> VesselState<f64> {
+        match self {
+            LoopPlant::Builtin(p, _) => p.state,
+            LoopPlant::Fmu(f) => f.state,
+        }
+    }
+}
+
 /// Runs `scenario` against `port`: for each tick, the state out and the command back, a
 /// row, then the plant integrates Ts with the command held (RK4 at 0.01 s) and the seeded
-/// disturbance. Ends at the duration, on a failure (the row of the failing tick written), or
+/// disturbance (or the scenario's FMU makes one step of Ts). Ends at the duration, on a failure (the row of the failing tick written), or
 /// at the first tick boundary after a stop request.
 pub fn run_loop(
     scenario: &Scenario,
@@ -331,7 +360,7 @@ pub fn run_loop(
     sink: &mut RowSink,
     stop: &dyn Stop,
 ) -> Result<LoopEnd, PlantError> {
-    let (mut plant, mut dist) = Plant::for_scenario(scenario, seed)?;
+    let mut plant = LoopPlant::for_scenario(scenario, seed)?;
     let mut faults = scenario.fault_schedule()?;
     let mut path = PathTracker::new(&scenario.waypoints, scenario.guidance.switch_distance);
     let mut end = LoopEnd::default();
@@ -348,7 +377,7 @@ pub fn run_loop(
             break;
         }
         let t = k as f64 * scenario.ts;
-        let s = plant.state;
+        let s = plant.state();
         // The fault schedule (none: every step below is the identity): what the controller
         // measures, whether it is asked (or a fresh one first), what reaches the plant.
         let (measured, marks) = faults.measurement(k, &s);
@@ -417,13 +446,26 @@ pub fn run_loop(
             end.failure = Some(why);
             break;
         }
-        faults.advance_plant(&mut plant, k, (ax, az), dist.sample(), scenario.ts)?;
-        if let Some(why) = non_finite(&plant.state, t + scenario.ts) {
+        match &mut plant {
+            LoopPlant::Builtin(p, dist) => {
+                faults.advance_plant(p, k, (ax, az), dist.sample(), scenario.ts)?
+            }
+            // A step the FMU fails ends the run as a failure, its rows and summary written.
+            LoopPlant::Fmu(f) => match f.advance(ax, az, scenario.ts) {
+                Ok(()) => {}
+                Err(PlantError::Run(why)) => {
+                    end.failure = Some(why);
+                    break;
+                }
+                Err(e) => return Err(e),
+            },
+        }
+        if let Some(why) = non_finite(&plant.state(), t + scenario.ts) {
             end.failure = Some(why);
             break;
         }
     }
     end.faults_applied = faults.applied();
-    end.final_state = plant.state;
+    end.final_state = plant.state();
     Ok(end)
 }

@@ -125,6 +125,8 @@ pub struct Args {
     /// Output directory [default: out/<scenario>-<controller>-hil].
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
+    #[command(flatten)]
+    plant: super::PlantArgs,
 }
 
 /// Where the node firmware's ELF is by default: the firmware's own target directory in
@@ -242,7 +244,8 @@ impl Args {
 
 pub fn exec(args: Args) -> Result<(), PlantError> {
     let opts = args.options()?;
-    let sc = Scenario::load(&args.scenario)?;
+    let mut sc = Scenario::load(&args.scenario)?;
+    args.plant.apply(&mut sc)?;
     opts.check(&sc)?;
     let out = args
         .out

@@ -140,3 +140,72 @@ pub fn failed_runs(failures: Vec<String>) -> Result<(), PlantError> {
         )))
     }
 }
+
+/// `--plant FILE.fmu` and `--plant-param NAME=VALUE`, shared by `simulate` and `hil`: a
+/// plant of the user's in place of the built-in one (docs/fmu.md, "A plant of your own").
+#[derive(clap::Args, Clone, Debug, Default)]
+pub struct PlantArgs {
+    /// Run against this FMI 3.0 co-simulation FMU instead of the built-in CyberShip II
+    /// (its variables mapped by the scenario's [plant] section, else by the names of
+    /// `plant fmu`'s FMU: tau_x, tau_z in; x, y, psi, u, v, r out; x0 .. r0 the initial state).
+    #[arg(long, value_name = "FILE.fmu")]
+    pub plant: Option<std::path::PathBuf>,
+    /// Set the FMU's parameter NAME to VALUE (a number, an integer or true/false) before
+    /// its initialization; repeatable; over the scenario's [plant] parameters.
+    #[arg(long, value_name = "NAME=VALUE")]
+    pub plant_param: Vec<String>,
+}
+
+impl PlantArgs {
+    /// The scenario with the FMU of `--plant` (over its own `[plant] fmu`) and the
+    /// parameters of `--plant-param`, and its FMU opened, mapped and initialized once to
+    /// check it: a bad FMU is an error here (exit 2), before a run touches anything.
+    pub fn apply(&self, sc: &mut plant_sim::Scenario) -> Result<(), PlantError> {
+        use plant_sim::fmu_plant::{FmuPlant, PlantSection};
+        if let Some(p) = &self.plant {
+            let mut section = sc.plant.clone().unwrap_or_else(|| PlantSection {
+                fmu: String::new(),
+                inputs: Default::default(),
+                outputs: Default::default(),
+                initial: None,
+                parameters: Default::default(),
+            });
+            section.fmu = p.display().to_string();
+            sc.plant = Some(section);
+        }
+        if !self.plant_param.is_empty() {
+            let Some(section) = sc.plant.as_mut() else {
+                return Err(PlantError::usage(
+                    "--plant-param sets a parameter of an FMU plant: give --plant FILE.fmu (or a scenario with [plant])",
+                ));
+            };
+            for p in &self.plant_param {
+                let bad = |why: &str| PlantError::usage(format!("--plant-param {p:?}: {why}"));
+                let (name, value) = p.split_once('=').ok_or_else(|| bad("needs NAME=VALUE"))?;
+                let name = name.trim();
+                if name.is_empty() {
+                    return Err(bad("needs NAME=VALUE"));
+                }
+                #[derive(serde::Deserialize)]
+                struct One {
+                    v: toml::Value,
+                }
+                let v = toml::from_str::<One>(&format!("v = {}", value.trim()))
+                    .ok()
+                    .map(|o| o.v)
+                    .filter(|v| {
+                        matches!(
+                            v,
+                            toml::Value::Float(_) | toml::Value::Integer(_) | toml::Value::Boolean(_)
+                        )
+                    })
+                    .ok_or_else(|| bad("VALUE must be a number, an integer or true/false"))?;
+                section.parameters.insert(name.to_string(), v);
+            }
+        }
+        if let Some(section) = &sc.plant {
+            drop(FmuPlant::new(sc, section)?);
+        }
+        Ok(())
+    }
+}

@@ -35,10 +35,13 @@ pub struct Args {
     /// Also draw the figures of the run (PNG: path, surge, cross-track, heading, added resistance).
     #[arg(long)]
     plot: bool,
+    #[command(flatten)]
+    plant: super::PlantArgs,
 }
 
 pub fn exec(args: Args) -> Result<(), PlantError> {
-    let sc = Scenario::load(&args.scenario)?;
+    let mut sc = Scenario::load(&args.scenario)?;
+    args.plant.apply(&mut sc)?;
     let controller = args.controller;
     let out = args
         .out
