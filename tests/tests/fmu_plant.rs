@@ -404,8 +404,8 @@ fn plant_fmus_fmu_as_the_plant_is_the_built_in_plant_to_the_bit() {
 /// Over iceoryx2 in lockstep, with the FMU as the plant: the trajectory of `simulate` with
 /// it, byte for byte; an FMU that fails mid-run (its state made non-finite by a disturbance
 /// of 1e300 through its own parameters) ends the run with exit 1, its rows and summary
-/// written, the FMU's own message in the failure; an initial state the FMU does not take is
-/// exit 2.
+/// written, the failing call in the failure; an initial state the FMU does not take, and a
+/// parameter the initial state sets as well, are exit 2.
 #[test]
 fn the_fmu_plant_runs_over_iceoryx2_as_in_process_and_its_failures_are_the_runs() {
     let Some(fmu) = cybership2_fmu("the FMU plant over iceoryx2") else {
@@ -466,6 +466,19 @@ fn the_fmu_plant_runs_over_iceoryx2_as_in_process_and_its_failures_are_the_runs(
         - 1;
     assert_eq!(rows, s["ticks"].as_u64().unwrap() as usize);
     assert!((1..4000).contains(&rows), "{rows} rows");
+
+    // A parameter that the initial state sets too is refused, not overwritten silently.
+    let o = simulate(
+        "paper",
+        &dir.join("twice"),
+        &["--plant", fmu_s, "--plant-param", "x0=5"],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains("parameters.x0 is also initial.x"),
+        "{}",
+        text(&o)
+    );
 
     let swapped = dir.join("swapped.toml");
     let base = Command::new(plant_bin())

@@ -262,6 +262,17 @@ impl FmuPlant {
             }
         }
         if let Some(m) = &initial {
+            // A parameter set twice would be set to one of its values silently.
+            if let Some((c, name)) = m
+                .pairs()
+                .into_iter()
+                .find(|(_, n)| section.parameters.contains_key(*n))
+            {
+                return Err(usage(
+                    file,
+                    format!("parameters.{name} is also initial.{c}, which the scenario's [initial] sets: give it there"),
+                ));
+            }
             let s = scenario.initial_state().to_array();
             for ((c, name), value) in m.pairs().into_iter().zip(s) {
                 let role = format!("initial.{c}");
