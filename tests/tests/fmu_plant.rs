@@ -1,7 +1,8 @@
 //! A plant of the user's: `--plant FILE.fmu` and a scenario's `[plant]` section, in `plant
 //! simulate` and `plant hil`. With the FMU of `plant fmu` as the plant, every run is the
-//! built-in plant's to the bit (in process and over iceoryx2); what cannot be a plant (not an
-//! FMU, FMI 2.0, model exchange only, no binary for this machine, a variable missing, of the
+//! built-in plant's to the bit (in process and over iceoryx2), and an FMI 2.0 FMU (a C
+//! fixture) steps as its model says; what cannot be a plant (not an FMU, FMI 1.0, model
+//! exchange only, no binary for this machine, a variable missing, of the
 //! wrong causality, type or shape, a disturbance or hull fault the FMU cannot take) is exit 2
 //! naming it, before anything in --out is touched; an FMU that fails mid-run ends the run with
 //! its rows kept (exit 1). The hand-made FMUs need no build; the round trips build `plant fmu`
@@ -87,8 +88,13 @@ fn an_fmu_that_cannot_be_the_plant_is_exit_2_naming_why_and_touches_nothing() {
         std::fs::write(&not_zip, "hello").unwrap();
         let empty = dir.join("empty.fmu");
         std::fs::write(&empty, "").unwrap();
-        let fmi2 = f(
-            "fmi2.fmu",
+        let fmi1 = f(
+            "fmi1.fmu",
+            &[("modelDescription.xml", description("1.0", CS).as_bytes())],
+        );
+        // FMI 2.0's header with FMI 3.0's variables: read as FMI 2.0, refused naming why.
+        let mixed = f(
+            "mixed.fmu",
             &[("modelDescription.xml", description("2.0", CS).as_bytes())],
         );
         let me = f(
@@ -147,10 +153,16 @@ fn an_fmu_that_cannot_be_the_plant_is_exit_2_naming_why_and_touches_nothing() {
                 "cannot open",
             ),
             (
-                "FMI 2.0".into(),
-                fmi2.clone(),
-                args(&fmi2, &[]),
-                "an FMI 2.0 FMU: only FMI 3.0",
+                "FMI 1.0".into(),
+                fmi1.clone(),
+                args(&fmi1, &[]),
+                "an FMI 1.0 FMU: FMI 2.0 and 3.0",
+            ),
+            (
+                "FMI 2.0 with FMI 3.0's variables".into(),
+                mixed.clone(),
+                args(&mixed, &[]),
+                "variable \"time\" has no type element",
             ),
             (
                 "model exchange only".into(),
@@ -284,10 +296,10 @@ fn an_fmu_that_cannot_be_the_plant_is_exit_2_naming_why_and_touches_nothing() {
         ])
         .arg(&out)
         .arg("--plant")
-        .arg(dir.join("fmi2.fmu"))
+        .arg(dir.join("fmi1.fmu"))
         .output()
         .unwrap();
-    check("hil with an FMI 2.0 FMU", &o, "only FMI 3.0");
+    check("hil with an FMI 1.0 FMU", &o, "FMI 2.0 and 3.0");
 }
 
 /// A run killed with SIGKILL leaves its unpacked FMU behind; the next run that unpacks one
@@ -500,4 +512,169 @@ fn the_fmu_plant_runs_over_iceoryx2_as_in_process_and_its_failures_are_the_runs(
         "{}",
         text(&o)
     );
+}
+
+/// tests/fixtures/fmi2/vessel2.c compiled and packed as an FMI 2.0 co-simulation FMU.
+fn fmi2_fixture(dir: &Path) -> Option<PathBuf> {
+    if !tests::can_run(
+        "the FMI 2.0 FMU plant (a C fixture)",
+        tests::tool_missing("cc", "a C compiler"),
+    ) {
+        return None;
+    }
+    let Some((platform, ext)) = fmu_host::platform_for(fmu_host::FmiMajor::Fmi2) else {
+        tests::can_run(
+            "the FMI 2.0 FMU plant",
+            Some("FMI 2.0 names no platform for this machine".into()),
+        );
+        return None;
+    };
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/fmi2/vessel2.c");
+    let so = dir.join("vessel2.so");
+    // No contraction into fused multiply-adds: the test recomputes the model in Rust.
+    let o = Command::new("cc")
+        .args(["-shared", "-fPIC", "-O1", "-ffp-contract=off", "-o"])
+        .arg(&so)
+        .arg(&src)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "cc: {}", text(&o));
+    let mut vars = String::new();
+    let mut var = |name: &str, vr: u32, causality: &str, ty: &str| {
+        vars += &format!(
+            "<ScalarVariable name=\"{name}\" valueReference=\"{vr}\" causality=\"{causality}\"><{ty}/></ScalarVariable>\n"
+        );
+    };
+    var("tau_x", 1, "input", "Real start=\"0\"");
+    var("tau_z", 2, "input", "Real start=\"0\"");
+    for (i, n) in ["x", "y", "psi", "u", "v", "r"].iter().enumerate() {
+        var(n, 3 + i as u32, "output", "Real");
+        var(&format!("{n}0"), 9 + i as u32, "parameter", "Real start=\"0\"");
+    }
+    var("m", 15, "parameter", "Real start=\"25\"");
+    var("fail_at", 16, "parameter", "Real start=\"-1\"");
+    var("yaw_gain", 17, "parameter", "Integer start=\"1\"");
+    var("reverse", 18, "parameter", "Boolean start=\"false\"");
+    let md = format!(
+        r#"<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="vessel2" guid="{{vessel2-3f1c}}">
+<CoSimulation modelIdentifier="vessel2" canHandleVariableCommunicationStepSize="true"/>
+<ModelVariables>
+{vars}</ModelVariables>
+<ModelStructure/>
+</fmiModelDescription>"#
+    );
+    let binary = std::fs::read(&so).unwrap();
+    Some(archive(
+        &dir.join("vessel2.fmu"),
+        &[
+            ("modelDescription.xml", md.as_bytes()),
+            (&format!("binaries/{platform}/vessel2.{ext}"), &binary),
+        ],
+    ))
+}
+
+/// An FMI 2.0 co-simulation FMU as the plant (a C fixture): every row of trajectory.csv is
+/// the fixture's model recomputed from the row before and its command, bit for bit (its
+/// Real, Integer and Boolean parameters and the scenario's initial state reach it); over
+/// iceoryx2 the same bytes; a step the FMU fails, with the reason it logged, ends the run
+/// with its rows (exit 1).
+#[test]
+fn an_fmi2_fmu_runs_as_the_plant_with_its_parameters_and_its_log() {
+    let dir = scratch("fmu-plant-fmi2");
+    let Some(fmu) = fmi2_fixture(&dir) else {
+        return;
+    };
+    let fmu_s = fmu.to_str().unwrap();
+    let params = [
+        "--plant-param",
+        "m=30",
+        "--plant-param",
+        "yaw_gain=2",
+        "--plant-param",
+        "reverse=false",
+    ];
+    let sim = dir.join("sim");
+    let mut args = vec!["--plant", fmu_s];
+    args.extend(params);
+    let o = simulate("paper", &sim, &args);
+    assert!(o.status.success(), "{}", text(&o));
+    let mut reader = csv::Reader::from_path(sim.join("trajectory.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = reader
+        .records()
+        .map(|r| r.unwrap().iter().take(9).map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 4000);
+    assert_eq!(
+        &rows[0][1..7],
+        &[0.0, 0.0, 0.0, 0.5, 0.0, 0.0],
+        "the scenario's initial state"
+    );
+    let (h, m, gain) = (0.1, 30.0, 2.0);
+    for k in 0..rows.len() - 1 {
+        let [x, y, psi, u, v, r, tx, tz] = <[f64; 8]>::try_from(&rows[k][1..9]).unwrap();
+        let next = [
+            x + h * u,
+            y + h * v,
+            psi + h * r,
+            u + h * ((tx - 2.0 * u) / m),
+            v + h * (-v),
+            r + h * ((gain * tz - r) / 2.0),
+        ];
+        assert_eq!(
+            &rows[k + 1][1..7],
+            &next,
+            "row {}: not the model's step from row {k}",
+            k + 1
+        );
+    }
+    let hil = dir.join("hil");
+    let o = Command::new(plant_bin())
+        .args([
+            "hil",
+            "--scenario",
+            "paper",
+            "--controller",
+            "mbd",
+            "--mode",
+            "lockstep",
+            "--spawn-controller",
+        ])
+        .args(&args)
+        .arg("--out")
+        .arg(&hil)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        std::fs::read(hil.join("trajectory.csv")).unwrap()
+            == std::fs::read(sim.join("trajectory.csv")).unwrap(),
+        "hil with the FMI 2.0 plant differs from simulate with it"
+    );
+
+    let failed = dir.join("failed");
+    let o = simulate(
+        "paper",
+        &failed,
+        &["--plant", fmu_s, "--plant-param", "fail_at=4.95"],
+    );
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(failed.join("summary.json")).unwrap()).unwrap();
+    let why = s["failure"].as_str().unwrap_or_default();
+    assert!(
+        why.contains("fmi2DoStep at t = ")
+            && why.contains("returned Error")
+            && why.contains("fail_at reached"),
+        "{why}"
+    );
+    assert_eq!(s["ticks"], 51, "the rows up to the failed step");
+    // A parameter the FMU refuses at initialization: exit 2, with its reason.
+    let o = simulate(
+        "paper",
+        &dir.join("bad-m"),
+        &["--plant", fmu_s, "--plant-param", "m=-1"],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("m must be positive"), "{}", text(&o));
 }

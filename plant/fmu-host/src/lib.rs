@@ -1,4 +1,4 @@
-//! An FMI 3.0 co-simulation master's side, as small as `plant` needs it: open an .fmu, read
+//! An FMI 3.0 (and 2.0) co-simulation master's side, as small as `plant` needs it: open an .fmu, read
 //! its modelDescription.xml, load the binary for this platform, make an instance, set
 //! parameters and inputs, step it, read outputs.
 //!
@@ -8,8 +8,9 @@
 //! functions a co-simulation master calls are bound here by name from the binary
 //! (`libloading`), the description is read with `roxmltree`, the archive with `zip`.
 //!
-//! What is not here: FMI 2.0 (refused, said), model exchange, FMU state get/set, clocks,
-//! arrays, event mode, intermediate updates.
+//! FMI 2.0 co-simulation FMUs are run the same way (fmi2Instantiate, fmi2SetupExperiment,
+//! fmi2DoStep, fmi2GetReal, ...). What is not here: model exchange, FMU state get/set,
+//! clocks, arrays, event mode, intermediate updates, asynchronous steps.
 
 #![deny(unsafe_code)]
 
@@ -18,7 +19,7 @@ mod binding;
 pub mod description;
 
 pub use binding::Instance;
-pub use description::{CoSimulation, ModelDescription, VarType, Variable};
+pub use description::{CoSimulation, FmiMajor, ModelDescription, VarType, Variable};
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -65,7 +66,32 @@ pub fn platform() -> Option<(&'static str, &'static str)> {
     Some((NAME.get_or_init(|| format!("{arch}-{os}")).as_str(), ext))
 }
 
-/// An .fmu file, its description read and checked (FMI 3.0, co-simulation), its binary not
+/// This machine's binaries folder in an FMU of FMI `major` and their extension: FMI 3.0's
+/// platform tuple ([`platform`]), or FMI 2.0's names (section 2.4: linux64, linux32, win64,
+/// win32, darwin64); `None` where the standard names none.
+pub fn platform_for(major: FmiMajor) -> Option<(&'static str, &'static str)> {
+    match major {
+        FmiMajor::Fmi3 => platform(),
+        FmiMajor::Fmi2 => {
+            let (os, ext) = match std::env::consts::OS {
+                "linux" => ("linux", "so"),
+                "macos" => ("darwin", "dylib"),
+                "windows" => ("win", "dll"),
+                _ => return None,
+            };
+            Some(match (std::env::consts::ARCH, os) {
+                ("x86_64", "linux") => ("linux64", ext),
+                ("x86", "linux") => ("linux32", ext),
+                ("x86_64", "win") => ("win64", ext),
+                ("x86", "win") => ("win32", ext),
+                ("x86_64", "darwin") => ("darwin64", ext),
+                _ => return None,
+            })
+        }
+    }
+}
+
+/// An .fmu file, its description read and checked (FMI 3.0 or 2.0, co-simulation), its binary not
 /// yet loaded: what a caller checks its variables against before any of the FMU's code runs.
 pub struct FmuFile {
     path: PathBuf,
@@ -74,7 +100,7 @@ pub struct FmuFile {
 }
 
 impl FmuFile {
-    /// Reads the FMU at `path`: an FMI 3.0 archive with a co-simulation interface, or an
+    /// Reads the FMU at `path`: an FMI 3.0 or 2.0 archive with a co-simulation interface, or an
     /// [`FmuError::Unusable`] that says what it is instead.
     pub fn open(path: &Path) -> Result<Self, FmuError> {
         let mut archive = archive::Archive::open(path)?;
@@ -85,7 +111,7 @@ impl FmuFile {
                 "{}: {}",
                 path.display(),
                 if description.model_exchange.is_some() {
-                    "a model exchange FMU without co-simulation: the plant steps an FMU through fmi3DoStep, which needs <CoSimulation>"
+                    "a model exchange FMU without co-simulation: the plant steps an FMU through its DoStep, which needs <CoSimulation>"
                 } else {
                     "its modelDescription.xml offers no interface (<CoSimulation>)"
                 }
@@ -110,7 +136,7 @@ impl FmuFile {
         let Some(cs) = &self.description.co_simulation else {
             return Err(unusable("no <CoSimulation>".into()));
         };
-        let Some((platform, ext)) = platform() else {
+        let Some((platform, ext)) = platform_for(self.description.major) else {
             return Err(unusable(format!(
                 "FMI names no platform for this machine ({}-{})",
                 std::env::consts::ARCH,
@@ -131,7 +157,8 @@ impl FmuFile {
         }
         let dir = self.archive.unpack(platform)?;
         let binary = dir.path().join(&entry);
-        let loaded = binding::Loaded::open(dir, &binary).map_err(|e| unusable(e.to_string()))?;
+        let loaded = binding::Loaded::open(dir, &binary, self.description.major)
+            .map_err(|e| unusable(e.to_string()))?;
         Ok(Fmu {
             path: self.path,
             description: self.description,

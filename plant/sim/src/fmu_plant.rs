@@ -1,6 +1,6 @@
-//! A plant of the user's: an FMI 3.0 co-simulation FMU in place of the built-in CyberShip II
+//! A plant of the user's: an FMI 3.0 or 2.0 co-simulation FMU in place of the built-in CyberShip II
 //! (`[plant] fmu = "..."` in a scenario, or `--plant FILE.fmu`). The loop hands it the
-//! command held over a tick (fmi3SetFloat64 on the two inputs, one fmi3DoStep of Ts) and
+//! command held over a tick (set on the two inputs, one DoStep of Ts) and
 //! reads the state back from six outputs; everything else (the controller, the link, the
 //! faults outside the hull, the metrics) is the same run. docs/fmu.md gives the section.
 //!
@@ -338,7 +338,7 @@ impl FmuPlant {
         Ok(())
     }
 
-    /// One tick: the command held over `dt`, one fmi3DoStep, the state read back. A failed
+    /// One tick: the command held over `dt`, one DoStep, the state read back. A failed
     /// call is a run failure (exit 1; the rows so far are kept).
     pub fn advance(&mut self, tau_x: f64, tau_z: f64, dt: f64) -> Result<(), PlantError> {
         let run = |e: fmu_host::FmuError| PlantError::run(format!("the FMU plant: {e}"));

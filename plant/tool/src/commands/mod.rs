@@ -145,7 +145,7 @@ pub fn failed_runs(failures: Vec<String>) -> Result<(), PlantError> {
 /// plant of the user's in place of the built-in one (docs/fmu.md, "A plant of your own").
 #[derive(clap::Args, Clone, Debug, Default)]
 pub struct PlantArgs {
-    /// Run against this FMI 3.0 co-simulation FMU instead of the built-in CyberShip II
+    /// Run against this FMI 3.0 or 2.0 co-simulation FMU instead of the built-in CyberShip II
     /// (its variables mapped by the scenario's [plant] section, else by the names of
     /// `plant fmu`'s FMU: tau_x, tau_z in; x, y, psi, u, v, r out; x0 .. r0 the initial state).
     #[arg(long, value_name = "FILE.fmu")]
