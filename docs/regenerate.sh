@@ -8,7 +8,7 @@
 # Usage: docs/regenerate.sh [--no-sweep] [--no-mcu]   (the sweeps take a few minutes on 2
 # cores, the QEMU runs about ten; --no-mcu where qemu-system-arm or the Cortex-M target is
 # missing)
-# tests/tests/docs.rs checks the tables against the code, so a stale one fails the tests.
+# tests/tests/suite/docs.rs checks the tables against the code, so a stale one fails the tests.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 sweep=1

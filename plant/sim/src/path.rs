@@ -9,7 +9,7 @@
 //! on the current leg, computed in f64 from the true state by the guidance's own
 //! [`controller::guidance::leg_frame`]: for an f64 controller on an unfaulted run the two
 //! agree to the bit, which
-//! tests/tests/metrics.rs checks.
+//! tests/tests/suite/metrics.rs checks.
 
 /// The legs of a way-point path and where along them the vessel is.
 #[derive(Clone, Debug)]

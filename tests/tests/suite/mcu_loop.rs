@@ -5,7 +5,7 @@
 //!
 //! Needs `rustup target add thumbv7em-none-eabihf` and qemu-system-arm (`.ci/run` installs
 //! both); without them each test says on one line that it skipped (a failure under
-//! `CI=true`). The firmware is built here with cargo, as tests/tests/firmware.rs does.
+//! `CI=true`). The firmware is built here with cargo, as tests/tests/suite/firmware.rs does.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};

@@ -7,7 +7,7 @@
 //! feasibility, dual feasibility, complementarity), which is the primary check and is
 //! independent of the reference; Clarabel is a second, independent opinion on the objective
 //! value and the solution. Statistics are printed with `eprintln!` (see them with
-//! `cargo test -p tests --test qp_reference -- --nocapture`).
+//! `cargo test -p tests --test suite qp_reference:: -- --nocapture`).
 //!
 //! Every random problem comes from a seeded ChaCha8 generator: the tests are deterministic.
 //! Each test collects all its failures and prints its statistics before it fails, so a

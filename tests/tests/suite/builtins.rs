@@ -4,7 +4,7 @@
 //!   the 64-bit FNV-1a of each trajectory.csv): a change that moves any trajectory by one
 //!   bit (a refactor, a new option whose default must change nothing) fails here, naming the
 //!   run; one that means to (a new reading of an equation) records them again with
-//!   `GOLDEN_BLESS=1 cargo test -p tests --test builtins` and says why in its commit;
+//!   `GOLDEN_BLESS=1 cargo test -p tests --test suite builtins::` and says why in its commit;
 //! - the closed loop follows the paper's paths: every way-point, no violation, each leg
 //!   ended on the line, every QP optimal;
 //! - f32 closes the loop where f64 does, its metrics within 5 % of the f64 run's (with
@@ -54,7 +54,7 @@ fn every_trajectory_is_the_recorded_one_to_the_byte() {
     if std::env::var("GOLDEN_BLESS").is_ok_and(|v| v == "1") {
         let mut text = String::from(
             "# trajectory.csv digests (FNV-1a 64) of `plant simulate`: scenario controller precision digest\n\
-             # (tests/tests/builtins.rs; GOLDEN_BLESS=1 records them again)\n",
+             # (tests/tests/suite/builtins.rs; GOLDEN_BLESS=1 records them again)\n",
         );
         for (k, v) in &got {
             text += &format!("{k} {v}\n");
