@@ -8,7 +8,7 @@
 //! `cargo bench -p benches --bench controller`
 
 use benches::closed_loop::Run;
-use controller::qp::{ActiveSetQp, QpSettings, QpStatus};
+use controller::qp::{ActiveSetQp, QpSettings};
 use controller::surge::added_resistance;
 use controller::{ControllerKind, Measurement, NoClock, PaperController};
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
@@ -79,7 +79,7 @@ impl<const N: usize> Sequence<N> {
 /// A solver set up as the MPC sets up its own, from the factor `fill` writes.
 fn solver<const N: usize>(fill: impl FnOnce(&mut [[f64; N]; N])) -> ActiveSetQp<f64, N, N> {
     let mut qp = ActiveSetQp::new(QpSettings::mpc());
-    assert_eq!(qp.setup_factored_cumulative(fill), QpStatus::Optimal);
+    assert_eq!(qp.setup_factored_cumulative(fill), Ok(()));
     qp
 }
 

@@ -28,7 +28,8 @@ fn setup(qp: &mut ActiveSetQp<f64, N, N>, r: &QpRecord) {
     for (hi, ri) in h.iter_mut().zip(&r.h) {
         *hi = arr(ri);
     }
-    qp.setup(&h, &[[0.0; N]; N], RowStructure::CumulativeSum);
+    qp.setup(&h, &[[0.0; N]; N], RowStructure::CumulativeSum)
+        .expect("the heading QP's Hessian sets up");
 }
 
 static COLD: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);

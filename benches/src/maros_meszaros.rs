@@ -432,9 +432,9 @@ fn run<const N: usize, const M: usize>(p: &Problem, settings: QpSettings<f64>, r
         if timed {
             setup_ns = setup_ns.min(t_setup);
         }
-        if setup != QpStatus::Optimal {
+        if let Err(e) = setup {
             return Solution {
-                status: format!("{setup:?} (setup)"),
+                status: format!("{:?} (setup)", QpStatus::from(e)),
                 setup_ns: t_setup,
                 ..Solution::default()
             };

@@ -118,7 +118,7 @@ impl<const N: usize> SequenceSolver for Ours<N> {
             } else {
                 RowStructure::Dense
             };
-            self.ok = self.qp.setup(&h, &a, structure) == QpStatus::Optimal;
+            self.ok = self.qp.setup(&h, &a, structure).is_ok();
         }
         let (f, lb, ub, lba, uba) = (arr(&qp.f), arr(&qp.lb), arr(&qp.ub), arr(&qp.lba), arr(&qp.uba));
         let t0 = Instant::now();

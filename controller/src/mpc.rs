@@ -313,7 +313,7 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
         }
         let a = &mut self.ahead;
         #[cfg(not(feature = "no-prepare-ahead"))]
-        let status = self.qp.adopt_setup_warm(&mut a.setup);
+        let status: QpStatus = self.qp.adopt_setup_warm(&mut a.setup).into();
         // Without a second setup: the factor and the setup in the QP's own, the same
         // operations in the same order as the prepared path's (the same bits; the
         // firmware built with `no-prepare-ahead` reproduces the paper self-test's digest),
@@ -322,8 +322,10 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
         #[cfg(feature = "no-prepare-ahead")]
         let status = {
             let (sr, tuning) = (&a.step_response, &a.tuning);
-            self.qp
-                .setup_factored_cumulative_warm(|r| hessian_factor(sr, tuning, r))
+            QpStatus::from(
+                self.qp
+                    .setup_factored_cumulative_warm(|r| hessian_factor(sr, tuning, r)),
+            )
         };
         if status == QpStatus::Optimal {
             a.pending = false;

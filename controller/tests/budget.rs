@@ -41,7 +41,7 @@ fn qp(max_iter: u16) -> ActiveSetQp<f64, N, N> {
         max_iter,
         ..QpSettings::default()
     });
-    assert_eq!(q.setup(&h, &a, RowStructure::CumulativeSum), QpStatus::Optimal);
+    assert_eq!(q.setup(&h, &a, RowStructure::CumulativeSum), Ok(()));
     q
 }
 
@@ -114,10 +114,7 @@ fn a_warm_resetup_rebuilds_no_more_members_than_the_budget_and_charges_them() {
         .expect("SMPC or MBD")
         .mpc()
         .hessian_factor_into(&mut r);
-    assert_eq!(
-        q.setup_factored_cumulative_warm(|out| *out = r),
-        QpStatus::Optimal
-    );
+    assert_eq!(q.setup_factored_cumulative_warm(|out| *out = r), Ok(()));
     assert_eq!(q.working_set().count(), usize::from(budget));
     let info = q.solve(&f, &lb, &ub, &lba, &uba, true);
     assert_eq!(info.iterations, 0, "the rebuild spent the budget");

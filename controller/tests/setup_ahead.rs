@@ -3,7 +3,7 @@
 //! an unfinished or refused one never adopted.
 
 use controller::heading::HeadingMpc;
-use controller::qp::{ActiveSetQp, QpSettings, QpSetup, QpStatus, RowStructure, SetupStage};
+use controller::qp::{ActiveSetQp, QpSettings, QpSetup, QpStatus, RowStructure, SetupError, SetupStage};
 use controller::selftest::paper_config;
 use controller::{
     ControllerKind, Measurement, MpcTuning, NoClock, PaperController, ParamSet, Vessel, VesselParams,
@@ -45,7 +45,7 @@ fn turn() -> ([[f64; N]; N], [[f64; N]; N], Data) {
 /// The solver after a solve of the turn on factor `r` (a large working set to carry).
 fn solved_on(r: &[[f64; N]; N], d: &Data) -> ActiveSetQp<f64, N, N> {
     let mut q = ActiveSetQp::new(QpSettings::default());
-    assert_eq!(q.setup_factored_cumulative(|out| *out = *r), QpStatus::Optimal);
+    assert_eq!(q.setup_factored_cumulative(|out| *out = *r), Ok(()));
     let info = q.solve(&d.0, &d.1, &d.2, &d.3, &d.4, false);
     assert_eq!(info.status, QpStatus::Optimal);
     assert!(q.working_set().count() >= 4, "a working set to carry");
@@ -70,12 +70,9 @@ fn a_setup_built_ahead_and_adopted_gives_the_same_bits_as_the_warm_resetup() {
     let (r, r2, d) = turn();
     let mut at_once = solved_on(&r, &d);
     let mut swapped = at_once.clone();
-    assert_eq!(
-        at_once.setup_factored_cumulative_warm(|out| *out = r2),
-        QpStatus::Optimal
-    );
+    assert_eq!(at_once.setup_factored_cumulative_warm(|out| *out = r2), Ok(()));
     let mut next = built_ahead(&r2);
-    assert_eq!(swapped.adopt_setup_warm(&mut next), QpStatus::Optimal);
+    assert_eq!(swapped.adopt_setup_warm(&mut next), Ok(()));
     assert_eq!(
         at_once.working_set().collect::<Vec<_>>(),
         swapped.working_set().collect::<Vec<_>>(),
@@ -106,10 +103,10 @@ fn an_unfinished_or_refused_setup_is_not_adopted_and_the_solver_keeps_its_own() 
     let mut next = QpSetup::new();
     *next.begin_cumulative() = r2;
     let mut q = q0.clone();
-    assert_eq!(q.adopt_setup_warm(&mut next), QpStatus::NotSetUp);
+    assert_eq!(q.adopt_setup_warm(&mut next), Err(SetupError::Unfinished));
     assert_eq!(next.advance(), Ok(false));
     assert_eq!(next.stage(), SetupStage::Inverted);
-    assert_eq!(q.adopt_setup_warm(&mut next), QpStatus::NotSetUp);
+    assert_eq!(q.adopt_setup_warm(&mut next), Err(SetupError::Unfinished));
 
     // Refused: a zero on the factor's diagonal (not positive definite), a NaN.
     for (i, v) in [(7, 0.0), (3, f64::NAN)] {
@@ -124,7 +121,7 @@ fn an_unfinished_or_refused_setup_is_not_adopted_and_the_solver_keeps_its_own() 
         );
         assert_eq!(next.stage(), SetupStage::Failed(status));
         assert_eq!(next.advance(), Err(status), "a refused build stays refused");
-        assert_eq!(q.adopt_setup_warm(&mut next), status);
+        assert_eq!(QpStatus::from(q.adopt_setup_warm(&mut next)), status);
     }
 
     // Through all that the solver kept its setup and working set: the same warm solve.
@@ -142,14 +139,11 @@ fn a_dense_setup_is_not_adopted_as_a_cumulative_one() {
     // the cumulative one a swap assumes.
     let mut dense = ActiveSetQp::<f64, N, N>::new(QpSettings::default());
     let h: [[f64; N]; N] = core::array::from_fn(|i| core::array::from_fn(|j| if i == j { 2.0 } else { 0.0 }));
-    assert_eq!(
-        dense.setup(&h, &[[1.0; N]; N], RowStructure::Dense),
-        QpStatus::Optimal
-    );
+    assert_eq!(dense.setup(&h, &[[1.0; N]; N], RowStructure::Dense), Ok(()));
     let mut next = built_ahead(&r);
-    assert_eq!(dense.adopt_setup_warm(&mut next), QpStatus::Optimal);
+    assert_eq!(dense.adopt_setup_warm(&mut next), Ok(()));
     // `next` now holds the dense setup.
-    assert_eq!(q.adopt_setup_warm(&mut next), QpStatus::NotSetUp);
+    assert_eq!(q.adopt_setup_warm(&mut next), Err(SetupError::Unfinished));
 }
 
 #[test]

@@ -38,7 +38,7 @@ fn main() {
     // MPCs run with (budget 400).
     let mut qp = ActiveSetQp::<f64, N, M>::new(QpSettings::default());
     // Once per Hessian: the factor of H and the rows in the solver's metric.
-    assert_eq!(qp.setup(&h, &a, RowStructure::Dense), QpStatus::Optimal);
+    assert_eq!(qp.setup(&h, &a, RowStructure::Dense), Ok(()));
 
     let (mut p, mut v) = (0.0f64, 0.0f64);
     let target = 1.0;

@@ -126,6 +126,55 @@ pub enum QpStatus {
     NotSetUp,
 }
 
+/// Why a setup was refused ([`ActiveSetQp::setup`] and its variants). The solver is then
+/// not set up: a solve returns [`QpStatus::NotSetUp`] until a setup succeeds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SetupError {
+    /// A NaN or infinite entry, or cumulative-sum rows with more rows than variables (M > N).
+    InvalidInput,
+    /// H is not positive definite (its Cholesky factorization failed, with the proximal
+    /// shift too where [`QpSettings::eps_prox`] allows one).
+    NonConvex,
+    /// A setup built ahead ([`QpSetup`]) is not complete yet.
+    Unfinished,
+}
+
+impl SetupError {
+    /// The result of a setup from the status the setup computed internally (`Optimal`: set
+    /// up).
+    #[inline(always)]
+    pub(crate) fn of(status: QpStatus) -> Result<(), SetupError> {
+        match status {
+            QpStatus::Optimal => Ok(()),
+            QpStatus::NonConvex => Err(SetupError::NonConvex),
+            QpStatus::NotSetUp => Err(SetupError::Unfinished),
+            _ => Err(SetupError::InvalidInput),
+        }
+    }
+}
+
+/// A setup's result as the status a caller that reports one status keeps (`Optimal`: set
+/// up), as the controller's MPCs do.
+impl From<Result<(), SetupError>> for QpStatus {
+    #[inline(always)]
+    fn from(r: Result<(), SetupError>) -> Self {
+        match r {
+            Ok(()) => QpStatus::Optimal,
+            Err(e) => e.into(),
+        }
+    }
+}
+
+impl From<SetupError> for QpStatus {
+    fn from(e: SetupError) -> Self {
+        match e {
+            SetupError::InvalidInput => QpStatus::InvalidInput,
+            SetupError::NonConvex => QpStatus::NonConvex,
+            SetupError::Unfinished => QpStatus::NotSetUp,
+        }
+    }
+}
+
 /// The structure of the general constraint rows A.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum RowStructure {

@@ -6,7 +6,7 @@
 //! one tick.
 
 use super::linalg::dot;
-use super::{ActiveSetQp, QpStatus, RowStructure};
+use super::{ActiveSetQp, QpStatus, RowStructure, SetupError};
 use crate::real::Real;
 
 /// The data a solver derives from H and the row structure, once per Hessian: the factor R
@@ -315,7 +315,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     /// Factors H and precomputes the normalized constraint rows. Done once per Hessian.
     /// With `RowStructure::CumulativeSum`, `a` is ignored (the rows are implied) and M <= N
     /// is required. Clears the working set.
-    pub fn setup(&mut self, h: &[[T; N]; N], a: &[[T; N]; M], structure: RowStructure) -> QpStatus {
+    fn setup_status(&mut self, h: &[[T; N]; N], a: &[[T; N]; M], structure: RowStructure) -> QpStatus {
         self.begin_setup(structure);
         if structure == RowStructure::CumulativeSum && M > N {
             return QpStatus::InvalidInput;
@@ -347,7 +347,12 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     /// H = R'R directly. The MPCs build R from the square root of the Hessian by Givens
     /// rotations, which in f32 keeps the accuracy that forming H = Theta'Theta + rI and
     /// factoring it would lose (its condition number is the square of the factor's).
-    pub fn setup_factored(&mut self, r: &[[T; N]; N], a: &[[T; N]; M], structure: RowStructure) -> QpStatus {
+    fn setup_factored_status(
+        &mut self,
+        r: &[[T; N]; N],
+        a: &[[T; N]; M],
+        structure: RowStructure,
+    ) -> QpStatus {
         self.begin_setup(structure);
         if let Err(status) = self.store_rows(a) {
             return status;
@@ -359,7 +364,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     /// [`setup_factored`](Self::setup_factored) for cumulative-sum rows, with R written in
     /// place by `fill` (which gets a zeroed N x N matrix): no N x N temporary on the stack,
     /// which matters on a microcontroller whose stack is a few KiB.
-    pub fn setup_factored_cumulative(&mut self, fill: impl FnOnce(&mut [[T; N]; N])) -> QpStatus {
+    fn setup_factored_cumulative_status(&mut self, fill: impl FnOnce(&mut [[T; N]; N])) -> QpStatus {
         self.begin_setup(RowStructure::CumulativeSum);
         if M > N {
             return QpStatus::InvalidInput;
@@ -377,9 +382,9 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     /// active set instead of the empty one; over the re-linearization ticks of the worst-case
     /// sweep (heading QP) that takes far fewer working-set changes in all than a start from
     /// the empty set, and fewer than keeping the old multipliers.
-    pub fn setup_factored_cumulative_warm(&mut self, fill: impl FnOnce(&mut [[T; N]; N])) -> QpStatus {
+    fn setup_factored_cumulative_warm_status(&mut self, fill: impl FnOnce(&mut [[T; N]; N])) -> QpStatus {
         let kept = self.take_working_set();
-        let status = self.setup_factored_cumulative(fill);
+        let status = self.setup_factored_cumulative_status(fill);
         if status == QpStatus::Optimal {
             self.reappend(kept);
         }
@@ -394,7 +399,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     /// factor, at the cost of a swap and the members' re-appending instead of the setup's
     /// O(N^3). An incomplete or refused `next` is not adopted: the solver is left as it was
     /// and the status says why ([`QpStatus::NotSetUp`] for an unfinished build).
-    pub fn adopt_setup_warm(&mut self, next: &mut QpSetup<T, N, M>) -> QpStatus {
+    fn adopt_setup_warm_status(&mut self, next: &mut QpSetup<T, N, M>) -> QpStatus {
         match next.stage {
             SetupStage::Done if next.structure == RowStructure::CumulativeSum => {}
             SetupStage::Failed(status) => return status,
@@ -406,6 +411,67 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         self.cumulative_a();
         self.reappend(kept);
         QpStatus::Optimal
+    }
+
+    /// Factors H and precomputes the normalized constraint rows. Done once per Hessian.
+    /// With `RowStructure::CumulativeSum`, `a` is ignored (the rows are implied) and M <= N
+    /// is required. Clears the working set. A refused H or `a` is a [`SetupError`]; the
+    /// solver is then not set up (a solve returns [`QpStatus::NotSetUp`]).
+    #[inline]
+    pub fn setup(
+        &mut self,
+        h: &[[T; N]; N],
+        a: &[[T; N]; M],
+        structure: RowStructure,
+    ) -> Result<(), SetupError> {
+        SetupError::of(self.setup_status(h, a, structure))
+    }
+
+    /// Like [`setup`](Self::setup), but given the upper-triangular Cholesky factor R of
+    /// H = R'R directly. The MPCs build R from the square root of the Hessian by Givens
+    /// rotations, which in f32 keeps the accuracy that forming H = Theta'Theta + rI and
+    /// factoring it would lose (its condition number is the square of the factor's).
+    #[inline]
+    pub fn setup_factored(
+        &mut self,
+        r: &[[T; N]; N],
+        a: &[[T; N]; M],
+        structure: RowStructure,
+    ) -> Result<(), SetupError> {
+        SetupError::of(self.setup_factored_status(r, a, structure))
+    }
+
+    /// [`setup_factored`](Self::setup_factored) for cumulative-sum rows, R written in place
+    /// by `fill` (no N x N temporary on the stack).
+    #[inline]
+    pub fn setup_factored_cumulative(
+        &mut self,
+        fill: impl FnOnce(&mut [[T; N]; N]),
+    ) -> Result<(), SetupError> {
+        SetupError::of(self.setup_factored_cumulative_status(fill))
+    }
+
+    /// [`setup_factored_cumulative`](Self::setup_factored_cumulative) that keeps the working
+    /// set: the factor of its Gram matrix is rebuilt for the new rows (one row per member, in
+    /// the old order; a member that became dependent on the ones before it is left out), and
+    /// the multipliers start at zero. The first solve after a change of operating point then
+    /// starts from the last tick's active set instead of the empty one.
+    #[inline]
+    pub fn setup_factored_cumulative_warm(
+        &mut self,
+        fill: impl FnOnce(&mut [[T; N]; N]),
+    ) -> Result<(), SetupError> {
+        SetupError::of(self.setup_factored_cumulative_warm_status(fill))
+    }
+
+    /// Switches to `next`, a complete cumulative-sum setup built beside this one, keeping
+    /// the working set as [`setup_factored_cumulative_warm`](Self::setup_factored_cumulative_warm)
+    /// does, at the cost of a swap and the members' re-appending instead of the setup's
+    /// O(N^3); the one in use until now is left in `next`. An unfinished `next` is
+    /// [`SetupError::Unfinished`], a refused one its error, and the solver stays as it was.
+    #[inline]
+    pub fn adopt_setup_warm(&mut self, next: &mut QpSetup<T, N, M>) -> Result<(), SetupError> {
+        SetupError::of(self.adopt_setup_warm_status(next))
     }
 
     /// The working set (size, ids, signs), as it was before a re-setup clears it.

@@ -603,11 +603,7 @@ fn expect_infeasible<const N: usize, const M: usize>(
     inside_iteration: bool,
 ) -> QpInfo {
     let mut qp = Box::new(ActiveSetQp::<f64, N, M>::new(QpSettings::default()));
-    assert_eq!(
-        qp.setup(&p.h, &p.a, p.structure),
-        QpStatus::Optimal,
-        "{label}: setup"
-    );
+    assert_eq!(qp.setup(&p.h, &p.a, p.structure), Ok(()), "{label}: setup");
     let info = qp.solve(&p.f, &p.lb, &p.ub, &p.lba, &p.uba, false);
     assert_eq!(
         info.status,
@@ -742,7 +738,7 @@ fn infeasible_random_prefix_rows() {
     let mut bad = vec![];
     for n in 0..200 {
         let (p, k, delta) = prefix_row_problem(&mut r, true);
-        assert_eq!(qp.setup(&p.h, &p.a, p.structure), QpStatus::Optimal);
+        assert_eq!(qp.setup(&p.h, &p.a, p.structure), Ok(()));
         let info = qp.solve(&p.f, &p.lb, &p.ub, &p.lba, &p.uba, false);
         max_it = max_it.max(info.iterations);
         if info.status != QpStatus::Infeasible {
@@ -765,7 +761,7 @@ fn near_infeasible_prefix_rows_kkt() {
     let mut qp = Box::new(ActiveSetQp::<f64, 30, 30>::new(QpSettings::default()));
     for n in 0..200 {
         let (p, k, delta) = prefix_row_problem(&mut r, false);
-        assert_eq!(qp.setup(&p.h, &p.a, p.structure), QpStatus::Optimal);
+        assert_eq!(qp.setup(&p.h, &p.a, p.structure), Ok(()));
         let info = qp.solve(&p.f, &p.lb, &p.ub, &p.lba, &p.uba, false);
         let o = collect(&qp, info);
         check_solution(
@@ -960,9 +956,9 @@ fn warm_sequence<const N: usize>(
             s = &ss[m];
             assert_eq!(
                 warm.setup_factored_cumulative_warm(|r| cholesky_upper(&h, r)),
-                QpStatus::Optimal
+                Ok(())
             );
-            assert_eq!(cold.setup(&h, &a, RowStructure::CumulativeSum), QpStatus::Optimal);
+            assert_eq!(cold.setup(&h, &a, RowStructure::CumulativeSum), Ok(()));
             let eig = nalgebra::DMatrix::from_fn(N, N, |i, j| h[i][j]).symmetric_eigenvalues();
             cond = eig.max() / eig.min();
         }
@@ -1115,7 +1111,7 @@ fn non_convex_and_invalid_inputs() {
         let mut qp = ActiveSetQp::<f64, 3, 1>::new(QpSettings::default());
         assert_eq!(
             qp.setup(&h, &a, RowStructure::Dense),
-            QpStatus::NonConvex,
+            Err(SetupError::NonConvex),
             "H = {h:?}"
         );
         assert_eq!(
@@ -1127,9 +1123,12 @@ fn non_convex_and_invalid_inputs() {
     // iterations (the MPCs' settings), solved with them (the default).
     let mut qp = ActiveSetQp::<f64, 3, 1>::new(QpSettings::mpc());
     let h_psd = [[1.0, 1.0, 0.0], [1.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-    assert_eq!(qp.setup(&h_psd, &a, RowStructure::Dense), QpStatus::NonConvex);
+    assert_eq!(
+        qp.setup(&h_psd, &a, RowStructure::Dense),
+        Err(SetupError::NonConvex)
+    );
     let mut prox = ActiveSetQp::<f64, 3, 1>::new(QpSettings::default());
-    assert_eq!(prox.setup(&h_psd, &a, RowStructure::Dense), QpStatus::Optimal);
+    assert_eq!(prox.setup(&h_psd, &a, RowStructure::Dense), Ok(()));
     let info = prox.solve(&f, &lb, &ub, &lba, &uba, false);
     assert_eq!(info.status, QpStatus::Optimal, "{info:?}");
     // Stationarity of the original problem (H, not H + eps I): H x + f + mu_b + A' mu_a = 0.
@@ -1142,12 +1141,15 @@ fn non_convex_and_invalid_inputs() {
     }
     // A failed setup after a good one leaves the solver not set up.
     let mut qp = ActiveSetQp::<f64, 3, 1>::new(QpSettings::mpc());
-    assert_eq!(qp.setup(&ok_h, &a, RowStructure::Dense), QpStatus::Optimal);
+    assert_eq!(qp.setup(&ok_h, &a, RowStructure::Dense), Ok(()));
     assert_eq!(
         qp.solve(&f, &lb, &ub, &lba, &uba, false).status,
         QpStatus::Optimal
     );
-    assert_eq!(qp.setup(&h_psd, &a, RowStructure::Dense), QpStatus::NonConvex);
+    assert_eq!(
+        qp.setup(&h_psd, &a, RowStructure::Dense),
+        Err(SetupError::NonConvex)
+    );
     assert_eq!(
         qp.solve(&f, &lb, &ub, &lba, &uba, true).status,
         QpStatus::NotSetUp
@@ -1157,12 +1159,15 @@ fn non_convex_and_invalid_inputs() {
     let mut qp = ActiveSetQp::<f64, 3, 1>::new(QpSettings::default());
     let mut h_nan = ok_h;
     h_nan[1][2] = f64::NAN;
-    assert_eq!(qp.setup(&h_nan, &a, RowStructure::Dense), QpStatus::InvalidInput);
+    assert_eq!(
+        qp.setup(&h_nan, &a, RowStructure::Dense),
+        Err(SetupError::InvalidInput)
+    );
     assert_eq!(
         qp.setup(&ok_h, &[[1.0, f64::INFINITY, 0.0]], RowStructure::Dense),
-        QpStatus::InvalidInput
+        Err(SetupError::InvalidInput)
     );
-    assert_eq!(qp.setup(&ok_h, &a, RowStructure::Dense), QpStatus::Optimal);
+    assert_eq!(qp.setup(&ok_h, &a, RowStructure::Dense), Ok(()));
     for (i, bad) in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY]
         .into_iter()
         .enumerate()
@@ -1210,7 +1215,7 @@ fn non_convex_and_invalid_inputs() {
     let mut qp = ActiveSetQp::<f64, 3, 4>::new(QpSettings::default());
     assert_eq!(
         qp.setup(&ok_h, &[[0.0; 3]; 4], RowStructure::CumulativeSum),
-        QpStatus::InvalidInput
+        Err(SetupError::InvalidInput)
     );
 }
 
@@ -1245,7 +1250,7 @@ fn early_exit_returns_the_unconstrained_optimum() {
         let cond = eig.max() / eig.min();
         assert_eq!(
             qp.setup(&h, &[[0.0; 30]; 30], RowStructure::CumulativeSum),
-            QpStatus::Optimal
+            Ok(())
         );
         // Warm after a constrained solve, and cold: both exit early.
         let big: Vec<f64> = f.iter().map(|v| v * 1e4).collect();
@@ -1299,7 +1304,7 @@ fn early_exit_returns_the_unconstrained_optimum() {
     let mut qp = ActiveSetQp::<f64, 3, 2>::new(QpSettings::default());
     assert_eq!(
         qp.setup(&h, &[[1.0, 1.0, 1.0], [1.0, -1.0, 0.0]], RowStructure::Dense),
-        QpStatus::Optimal
+        Ok(())
     );
     let info = qp.solve(&f, &[-1.0; 3], &[1.0; 3], &[-1.0; 2], &[1.0; 2], false);
     assert!(info.early_exit && info.iterations == 0 && info.status == QpStatus::Optimal);

@@ -215,7 +215,7 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
         stages.condense_ns += t3.saturating_sub(t2);
         // eq (C10'): cumulative-sum rows in xi, the working set of the last tick kept.
         let r = &self.r;
-        let status = self.qp.setup_factored_cumulative(|into| *into = *r);
+        let status: QpStatus = self.qp.setup_factored_cumulative(|into| *into = *r).into();
         let t4 = clock.now_ns();
         stages.setup_ns = t4.saturating_sub(t3);
         let info = if status == QpStatus::Optimal {

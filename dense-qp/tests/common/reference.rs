@@ -10,6 +10,8 @@ use clarabel::solver::{
 use controller::discretize::zoh3;
 use controller::model::{ParamSet, Vessel, VesselParams};
 use dense_qp::{ActiveSetQp, QpInfo, QpSettings, QpStatus, RowStructure};
+#[allow(unused_imports)]
+use dense_qp::SetupError;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::fmt::Write as _;
@@ -117,7 +119,7 @@ fn solve_ours<const N: usize, const M: usize>(p: &Problem<N, M>) -> Ours<N, M> {
     let st = qp.setup(&p.h, &p.a, p.structure);
     assert_eq!(
         st,
-        QpStatus::Optimal,
+        Ok(()),
         "setup failed for a convex problem:\n{}",
         p.describe()
     );

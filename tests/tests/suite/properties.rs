@@ -242,11 +242,7 @@ fn check_family<const N: usize, const M: usize>(
     for k in 0..n_cases {
         let bad = rng.random_bool(0.1);
         let p = problem::<N, M>(&mut rng, structure, heading_like, bad);
-        assert_eq!(
-            qp.setup(&p.h, &p.a, structure),
-            QpStatus::Optimal,
-            "{name} #{k}: setup"
-        );
+        assert_eq!(qp.setup(&p.h, &p.a, structure), Ok(()), "{name} #{k}: setup");
         let info = qp.solve(&p.f, &p.lb, &p.ub, &p.lba, &p.uba, false);
         if bad {
             assert_eq!(
@@ -297,7 +293,8 @@ fn qp_properties_agree_with_clarabel_on_a_sample() {
     let mut worst: f64 = 0.0;
     for k in 0..n_cases {
         let p = problem::<8, 10>(&mut rng, RowStructure::Dense, false, false);
-        qp.setup(&p.h, &p.a, RowStructure::Dense);
+        qp.setup(&p.h, &p.a, RowStructure::Dense)
+            .expect("a positive definite H sets up");
         let info = qp.solve(&p.f, &p.lb, &p.ub, &p.lba, &p.uba, false);
         assert_eq!(info.status, QpStatus::Optimal);
         // clarabel: A x + s = b, s >= 0 for each finite side of each constraint.
