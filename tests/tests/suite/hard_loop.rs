@@ -458,8 +458,9 @@ fn a_replacement_for_a_stopped_node_is_refused_and_the_continued_node_resumes() 
     assert_eq!(s["constraint_violations"], 0);
 }
 
-/// kill -9 of the plant three seconds into a paced run: the rows are streamed, so the file
-/// holds all but the last buffer's worth (8 KiB, about 40 rows), the last line possibly cut.
+/// kill -9 of the plant three seconds after its first rows reached the disk, in a paced run:
+/// the rows are streamed, so the file holds all but the last buffer's worth (8 KiB, about 40
+/// rows), the last line possibly cut.
 #[test]
 fn a_killed_plant_leaves_its_streamed_rows() {
     let dir = scratch("hard-kill-plant");
@@ -469,14 +470,35 @@ fn a_killed_plant_leaves_its_streamed_rows() {
         .arg(&out)
         .spawn()
         .unwrap();
+    // The 3 s count from the run's first rows on disk, not from the spawn: the node's start
+    // and the connection take a second or more on a loaded machine (217 rows were seen when
+    // the 3 s counted from the spawn).
+    let rows = || {
+        std::fs::read_to_string(out.join("trajectory.csv"))
+            .map(|t| {
+                t.lines()
+                    .filter(|l| l.split(',').count() == 16)
+                    .count()
+                    .saturating_sub(1)
+            })
+            .unwrap_or(0)
+    };
+    let waited = std::time::Instant::now();
+    while rows() == 0 {
+        assert!(
+            waited.elapsed() < Duration::from_secs(60),
+            "no row on disk within 60 s"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let first = rows();
     std::thread::sleep(Duration::from_secs(3));
     plant.kill().unwrap();
     let _ = plant.wait();
-    let text = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
-    let complete = text.lines().filter(|l| l.split(',').count() == 16).count() - 1;
+    let complete = rows() - first;
     assert!(
         (230..=310).contains(&complete),
-        "about 300 ticks in 3 s at 100 Hz: {complete} rows"
+        "about 300 ticks in 3 s at 100 Hz after the first {first} rows were on disk: {complete} more rows"
     );
     assert!(
         !out.join("summary.json").exists(),

@@ -27,7 +27,16 @@ fn a_paused_paced_plant_counts_its_pause_as_deadline_misses() {
     .arg(&out)
     .spawn()
     .unwrap();
-    std::thread::sleep(Duration::from_millis(1500));
+    // The pause lands in the run, not in the node's start: once the first rows are on disk
+    // (the writer's first 8 KiB, about 0.8 s of the 4 s), however long the start took.
+    let waited = std::time::Instant::now();
+    while std::fs::read_to_string(out.join("trajectory.csv")).map_or(0, |t| t.lines().count()) < 2 {
+        assert!(
+            waited.elapsed() < Duration::from_secs(60),
+            "no row on disk within 60 s"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
     signal(&plant, "STOP");
     std::thread::sleep(Duration::from_secs(1));
     signal(&plant, "CONT");
