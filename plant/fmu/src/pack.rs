@@ -92,7 +92,10 @@ fn model_description() -> Result<String, String> {
         // (its fmi3SetDebugLogging ignores the standard's "no names: all of them").
         log_categories: Some(schema::LogCategories {
             categories: [
-                ("logAll", "the model's errors: why a parameter set or a step was refused"),
+                (
+                    "logAll",
+                    "the model's errors: why a parameter set or a step was refused",
+                ),
                 ("trace", "the FMI calls"),
             ]
             .into_iter()
