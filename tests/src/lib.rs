@@ -297,7 +297,7 @@ pub fn libclang_missing() -> Option<String> {
     })
 }
 
-/// The FMU of `plant fmu` (target/<profile>/test-scratch/fmu-built/CyberShip2.fmu), built
+/// The FMU of `plant fmu` (`target/<profile>/test-scratch/fmu-built/CyberShip2.fmu`), built
 /// once per test process; `None` (after one `skipped:` line) where libclang is missing.
 pub fn cybership2_fmu(check: &str) -> Option<&'static Path> {
     if !can_run(check, libclang_missing()) {

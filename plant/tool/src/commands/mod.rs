@@ -146,12 +146,12 @@ pub fn failed_runs(failures: Vec<String>) -> Result<(), PlantError> {
 #[derive(clap::Args, Clone, Debug, Default)]
 pub struct PlantArgs {
     /// Run against this FMI 3.0 or 2.0 co-simulation FMU instead of the built-in CyberShip II
-    /// (its variables mapped by the scenario's [plant] section, else by the names of
+    /// (its variables mapped by the scenario's `[plant]` section, else by the names of
     /// `plant fmu`'s FMU: tau_x, tau_z in; x, y, psi, u, v, r out; x0 .. r0 the initial state).
     #[arg(long, value_name = "FILE.fmu")]
     pub plant: Option<std::path::PathBuf>,
     /// Set the FMU's parameter NAME to VALUE (a number, an integer or true/false) before
-    /// its initialization; repeatable; over the scenario's [plant] parameters.
+    /// its initialization; repeatable; over the scenario's `[plant]` parameters.
     #[arg(long, value_name = "NAME=VALUE")]
     pub plant_param: Vec<String>,
 }
