@@ -36,13 +36,7 @@ fn plant_step(c: &mut Criterion) {
         );
         return;
     }
-    let section = PlantSection {
-        fmu: fmu.display().to_string(),
-        inputs: Default::default(),
-        outputs: Default::default(),
-        initial: None,
-        parameters: Default::default(),
-    };
+    let section = PlantSection::new(fmu.display().to_string());
     let mut f = FmuPlant::new(&sc, &section).expect("the FMU plant");
     g.bench_function("fmu", |b| {
         b.iter(|| {

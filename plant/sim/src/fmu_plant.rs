@@ -39,6 +39,20 @@ pub struct PlantSection {
     pub parameters: BTreeMap<String, toml::Value>,
 }
 
+impl PlantSection {
+    /// The section of `fmu` with every mapping at its default (the names of `plant fmu`'s
+    /// FMU) and no parameters: what `--plant FILE.fmu` means without a `[plant]` section.
+    pub fn new(fmu: impl Into<String>) -> Self {
+        PlantSection {
+            fmu: fmu.into(),
+            inputs: FmuInputs::default(),
+            outputs: FmuOutputs::default(),
+            initial: None,
+            parameters: BTreeMap::new(),
+        }
+    }
+}
+
 /// The names of the two inputs.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]

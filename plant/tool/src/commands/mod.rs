@@ -163,15 +163,11 @@ impl PlantArgs {
     pub fn apply(&self, sc: &mut plant_sim::Scenario) -> Result<(), PlantError> {
         use plant_sim::fmu_plant::{FmuPlant, PlantSection};
         if let Some(p) = &self.plant {
-            let mut section = sc.plant.clone().unwrap_or_else(|| PlantSection {
-                fmu: String::new(),
-                inputs: Default::default(),
-                outputs: Default::default(),
-                initial: None,
-                parameters: Default::default(),
+            let fmu = p.display().to_string();
+            sc.plant = Some(match sc.plant.take() {
+                Some(section) => PlantSection { fmu, ..section },
+                None => PlantSection::new(fmu),
             });
-            section.fmu = p.display().to_string();
-            sc.plant = Some(section);
         }
         if !self.plant_param.is_empty() {
             let Some(section) = sc.plant.as_mut() else {
