@@ -86,6 +86,7 @@
 pub mod real;
 pub use real::Real;
 
+mod certify;
 mod factor;
 mod linalg;
 mod primal;
@@ -119,6 +120,17 @@ pub enum QpStatus {
     Infeasible,
     /// H is not positive definite (its Cholesky factorization failed).
     NonConvex,
+    /// The objective decreases without limit along a direction the constraints allow
+    /// (possible only for a semidefinite H, solved by proximal-point iterations):
+    /// [`ActiveSetQp::unbounded_direction`] returns it, a d with H d = 0, f'd < 0 and
+    /// A d within the recession cone of the constraints.
+    Unbounded,
+    /// The iteration ended at a point whose KKT check failed (see
+    /// [`ActiveSetQp::solve`], "Certificate"), also after the working set's factor was
+    /// rebuilt: the data is beyond what this method resolves in this float type (a bound
+    /// far from the rest, a Hessian near singular). The point is returned but is not
+    /// certified optimal.
+    Inaccurate,
     /// A NaN or infinite value in the data where a finite one is required.
     InvalidInput,
     /// `solve` was called before a successful `setup`.
@@ -223,10 +235,21 @@ pub struct QpSettings<T> {
     /// and each solve is a sequence of proximal-point iterations (each a warm solve of
     /// `min 0.5 x'Hx + f'x + eps_prox/2 |x - x_k|^2`, until x stops moving; see
     /// [`solve`](ActiveSetQp::solve)); 0 refuses such an H as [`QpStatus::NonConvex`].
-    /// A Hessian that factors takes the plain path whatever this is. Default 1e-6 (f64;
-    /// 1e2 eps in f32), as DAQP's automatic proximal regularization; the MPCs 0.
+    /// A Hessian that factors takes the plain path whatever this is. Relative to the
+    /// Hessian's scale (times its largest diagonal entry). Default 1e-6 (f64; 1e2 eps in
+    /// f32), as DAQP's automatic proximal regularization; the MPCs 0.
     pub eps_prox: T,
+    /// The relative tolerance of the KKT check every `Optimal` passes (see
+    /// [`solve`](ActiveSetQp::solve), "Certificate"): 10 sqrt(eps) (1.5e-7 in f64, 3.5e-3
+    /// in f32), loose against the solver's own accuracy, tight against a wrong answer.
+    pub certify_tol: T,
 }
+
+/// Bounds of this magnitude or beyond are infinite (DAQP's `DAQP_INF` convention): a lower
+/// bound at or below -1e30 and an upper bound at or above 1e30 are absent, and a lower
+/// bound at or above 1e30 (or an upper at or below -1e30) asks for x beyond any finite
+/// value, [`QpStatus::Infeasible`].
+pub const INFINITE_BOUND: f64 = 1e30;
 
 /// The MPCs' budget of working-set changes per solve ([`QpSettings::mpc`]).
 pub const MPC_MAX_ITER: u16 = 400;
@@ -263,6 +286,7 @@ impl<T: Real> QpSettings<T> {
             bland_after: 8,
             adds_per_step: 4,
             eps_prox: T::zero(),
+            certify_tol: sqrt_eps * T::of(10.0),
         }
     }
 }
@@ -291,6 +315,9 @@ pub struct ActiveSetQp<T, const N: usize, const M: usize> {
     /// semidefinite), 0 for a positive definite H; a positive one makes `solve` run
     /// proximal-point iterations.
     prox: T,
+    /// The largest entry of the Hessian the solver factors (f_scale H, see `QpSetup`), set
+    /// by [`setup`](Self::setup): the scale of the proximal iterations' tests.
+    h_size: T,
     /// What is derived from H and the row structure once per Hessian (setup.rs).
     setup: QpSetup<T, N, M>,
     /// The general rows A (kept for A x in the dense case).
@@ -333,6 +360,8 @@ pub struct ActiveSetQp<T, const N: usize, const M: usize> {
     /// a right-hand side its members already meet): not candidates until a member leaves.
     skip_bound: [bool; N],
     skip_row: [bool; M],
+    /// The last solve was [`QpStatus::Unbounded`], its direction in `tmp_g`.
+    ray: bool,
 }
 
 impl<T: Real, const N: usize, const M: usize> Default for ActiveSetQp<T, N, M> {
@@ -348,6 +377,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         ActiveSetQp {
             settings,
             prox: z,
+            h_size: T::one(),
             setup: QpSetup::new(),
             a: [[z; N]; M],
             lb: [z; N],
@@ -373,6 +403,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             tmp_p: [z; N],
             skip_bound: [false; N],
             skip_row: [false; M],
+            ray: false,
         }
     }
 
@@ -401,9 +432,11 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     pub fn multipliers(&self, bounds: &mut [T; N], rows: &mut [T; M]) {
         *bounds = [T::zero(); N];
         *rows = [T::zero(); M];
+        // The solver's problem is f_scale times the caller's (see `QpSetup::f_scale`).
+        let unscale = T::one() / self.setup.f_scale;
         for k in 0..self.nw {
             let id = self.w_id[k] as usize;
-            let s = T::of(self.w_sign[k] as f64);
+            let s = T::of(self.w_sign[k] as f64) * unscale;
             if id < N {
                 bounds[id] = s * self.lam[k] * self.setup.bound_scale[id];
             } else if let Some(r) = rows.get_mut(id - N) {
@@ -422,6 +455,13 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             let flip = self.lam[k] < T::zero() && self.is_equality(id);
             (id as usize, if flip { -s } else { s })
         })
+    }
+
+    /// The direction of an [`Unbounded`](QpStatus::Unbounded) solve (unit infinity norm):
+    /// H d = 0, f'd < 0 and d within the constraints' recession cone, each checked before
+    /// the status was given; `None` after any other outcome.
+    pub fn unbounded_direction(&self) -> Option<&[T; N]> {
+        self.ray.then_some(&self.tmp_g)
     }
 
     /// Forgets the working set (the next warm solve starts cold).

@@ -20,12 +20,13 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         out
     }
 
-    /// R^-T f. `(R^-T f)_j = sum_{i <= j} rinv[i][j] f_i`, accumulated row by row of R^-1
-    /// (contiguous); each sum is formed in the same order as a dot product.
+    /// R^-T (c f), c = f_scale (a power of two: c f is exact). `(R^-T f)_j =
+    /// sum_{i <= j} rinv[i][j] f_i`, accumulated row by row of R^-1 (contiguous); each sum
+    /// is formed in the same order as a dot product.
     #[inline(always)]
-    pub(super) fn mul_rinv_t(&self, f: &[T; N], t: &mut [T; N]) {
+    pub(super) fn mul_rinv_t(&self, f: &[T; N], c: T, t: &mut [T; N]) {
         for i in 0..N {
-            let fi = f[i];
+            let fi = f[i] * c;
             for (tj, rij) in t[i..].iter_mut().zip(self.setup.rinv[i][i..].iter()) {
                 *tj += *rij * fi;
             }

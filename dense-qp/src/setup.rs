@@ -41,6 +41,53 @@ pub struct QpSetup<T, const N: usize, const M: usize> {
     pub(super) bound_scale: [T; N],
     /// 1 / |A_i R^-1|: the scale of row i (0 for an all-zero row).
     pub(super) row_scale: [T; M],
+    /// The power of two the problem is scaled by inside the solver: R is the factor of
+    /// f_scale H, and a solve multiplies f by it (exactly, a power of two), so that the
+    /// tolerances, written for data of unit scale, meet every problem at that scale; the
+    /// multipliers are divided by it on the way out. 1 for a Hessian whose largest entry is
+    /// within 1/4..2^40 (see `SCALE_ZONE`; the controller's MPCs: their bits are those of
+    /// the unscaled solver), else the power of four (of two for a given factor) that brings
+    /// it to about 1.
+    pub(super) f_scale: T,
+}
+
+/// Largest entries of H within 1/4..2^ZONE (of a factor R, 1/2..2^(ZONE/2)) are not
+/// rescaled (see `f_scale`). Why one-sided: the iteration's tolerances are absolute in
+/// u-space, whose magnitudes go as sqrt|H|; for a large H they are relatively tighter than
+/// at unit scale (the solution as accurate or more), for a small one looser (at |H| =
+/// 1e-11 a semidefinite problem's multipliers came out wrong by 1e-6 of the data's scale).
+const SCALE_ZONE: i32 = 40;
+
+/// The power of `base` (2 or 4) that brings `s` > 0 into [1 / base, 1), or `None` if that
+/// power is not a finite normal number of T (a scale beyond the solver's range). Exact:
+/// a product with a power of two rounds nothing.
+fn power_toward_one<T: Real>(s: T, base: T) -> Option<T> {
+    let (mut v, mut c) = (s, T::one());
+    let big = T::of(4294967296.0); // 2^32, a power of 4
+    let inv_big = T::one() / big;
+    let inv_base = T::one() / base;
+    while v >= big {
+        v *= inv_big;
+        c *= inv_big;
+    }
+    while v < inv_big {
+        v *= big;
+        c *= big;
+    }
+    while v >= T::one() {
+        v *= inv_base;
+        c *= inv_base;
+    }
+    while v < inv_base {
+        v *= base;
+        c *= base;
+    }
+    (c.is_finite() && c > T::zero()).then_some(c)
+}
+
+/// Whether `s` is within `lo`..2^zone.
+fn in_zone<T: Real>(s: T, lo: f64, zone: i32) -> bool {
+    s <= T::of((1u64 << zone) as f64) && s >= T::of(lo)
 }
 
 /// How far a [`QpSetup`] is built.
@@ -79,6 +126,7 @@ impl<T: Real, const N: usize, const M: usize> QpSetup<T, N, M> {
             xdir: [[z; N]; N],
             bound_scale: [z; N],
             row_scale: [z; M],
+            f_scale: T::one(),
         }
     }
 
@@ -93,6 +141,7 @@ impl<T: Real, const N: usize, const M: usize> QpSetup<T, N, M> {
             SetupStage::Factor
         };
         self.structure = RowStructure::CumulativeSum;
+        self.f_scale = T::one();
         for row in self.r.iter_mut() {
             *row = [T::zero(); N];
         }
@@ -111,7 +160,7 @@ impl<T: Real, const N: usize, const M: usize> QpSetup<T, N, M> {
     pub fn advance(&mut self) -> Result<bool, QpStatus> {
         match self.stage {
             SetupStage::Factor => {
-                if let Err(status) = self.check_factor() {
+                if let Err(status) = self.check_factor().and_then(|_| self.scale_factor()) {
                     self.stage = SetupStage::Failed(status);
                     return Err(status);
                 }
@@ -147,7 +196,7 @@ impl<T: Real, const N: usize, const M: usize> QpSetup<T, N, M> {
             self.stage = SetupStage::Failed(QpStatus::InvalidInput);
             return QpStatus::InvalidInput;
         }
-        if let Err(status) = self.check_factor() {
+        if let Err(status) = self.check_factor().and_then(|_| self.scale_factor()) {
             self.stage = SetupStage::Failed(status);
             return status;
         }
@@ -181,6 +230,37 @@ impl<T: Real, const N: usize, const M: usize> QpSetup<T, N, M> {
             if !(self.r[i][i] > T::zero()) {
                 return Err(QpStatus::NonConvex);
             }
+        }
+        Ok(())
+    }
+
+    /// A factor whose largest diagonal entry is outside 1/2..2^20 is brought to about 1
+    /// by a power of two c (exact), and f_scale takes c^2: the solver then meets every
+    /// problem at unit scale (scaling H and f together by any factor leaves the answer as
+    /// it was). The diagonal (R_00 = sqrt(H_00), and R_ii <= sqrt(H_ii)) stands for the
+    /// factor's scale: N entries read, not N^2, on the re-linearization tick.
+    #[inline(always)]
+    fn scale_factor(&mut self) -> Result<(), QpStatus> {
+        let big = (0..N).fold(T::zero(), |m, i| m.max(self.r[i][i]));
+        if in_zone(big, 0.5, SCALE_ZONE / 2) {
+            return Ok(());
+        }
+        self.rescale_factor(big)
+    }
+
+    /// The rescaling of [`scale_factor`](Self::scale_factor), out of line (MPC factors do
+    /// not take it).
+    #[inline(never)]
+    fn rescale_factor(&mut self, big: T) -> Result<(), QpStatus> {
+        let Some(c) = power_toward_one(big, T::of(2.0)) else {
+            return Err(QpStatus::InvalidInput);
+        };
+        for v in self.r.iter_mut().flatten() {
+            *v *= c;
+        }
+        self.f_scale *= c * c;
+        if !(self.f_scale.is_finite() && self.f_scale > T::zero()) {
+            return Err(QpStatus::InvalidInput);
         }
         Ok(())
     }
@@ -323,24 +403,64 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         if h.iter().flatten().any(|v| !v.is_finite()) {
             return QpStatus::InvalidInput;
         }
+        // The scale of H, and the power of four that brings it to about 1 (see `f_scale`).
+        let big = h.iter().flatten().fold(T::zero(), |m, v| m.max(v.abs()));
+        let big = if big > T::zero() { big } else { T::one() };
+        // Symmetric to within sqrt(eps) of its largest entry (a product formed in another
+        // order differs by rounding); only the upper triangle is read, so a non-symmetric H
+        // would be solved as another problem.
+        let asym = T::EPS.sqrt() * big;
+        for i in 0..N {
+            for j in i + 1..N {
+                if !((h[i][j] - h[j][i]).abs() <= asym) {
+                    return QpStatus::InvalidInput;
+                }
+            }
+        }
+        let c = if in_zone(big, 0.25, SCALE_ZONE) {
+            T::one()
+        } else {
+            match power_toward_one(big, T::of(4.0)) {
+                Some(c) => c,
+                None => return QpStatus::InvalidInput,
+            }
+        };
+        let scale = big * c;
+        self.h_size = scale;
         if let Err(status) = self.store_rows(a) {
             return status;
         }
-        let r = match cholesky(h, T::zero()) {
+        let r = match cholesky(h, c, T::zero()) {
             Some(r) => r,
-            // Semidefinite (or indefinite): H + eps_prox I, solved by proximal-point
-            // iterations; an indefinite H fails here too, or in the solve (no convergence).
-            None if self.settings.eps_prox > T::zero() => match cholesky(h, self.settings.eps_prox) {
-                Some(r) => {
-                    self.prox = self.settings.eps_prox;
-                    r
+            // Semidefinite or indefinite. Semidefinite to rounding if H + delta I factors,
+            // delta = 64 N eps |H| (the backward error of the factorization): then
+            // H + eps_prox |H| I is factored and solved by proximal-point iterations; if it
+            // does not, an eigenvalue is below -delta, and H is refused.
+            None if self.settings.eps_prox > T::zero() => {
+                let delta = T::of(64.0 * N as f64) * T::EPS * scale;
+                if cholesky(h, c, delta).is_none() {
+                    return QpStatus::NonConvex;
                 }
-                None => return QpStatus::NonConvex,
-            },
+                let prox = self.settings.eps_prox * scale;
+                match cholesky(h, c, prox) {
+                    Some(r) => {
+                        self.prox = prox;
+                        r
+                    }
+                    None => return QpStatus::NonConvex,
+                }
+            }
             None => return QpStatus::NonConvex,
         };
         self.setup.r = r;
-        self.setup.finish(&self.a)
+        self.setup.f_scale = c;
+        let status = self.setup.finish(&self.a);
+        // The factor may have been rescaled once more (by a power of two; see
+        // `scale_factor`): the proximal weight and the Hessian's size are in its units.
+        let more = self.setup.f_scale / c;
+        self.prox *= more;
+        self.h_size *= more;
+        status
     }
 
     /// Like [`setup`](Self::setup), but given the upper-triangular Cholesky factor R of
@@ -406,6 +526,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             _ => return QpStatus::NotSetUp,
         }
         let kept = self.take_working_set();
+        self.ray = false;
         core::mem::swap(&mut self.setup, next);
         self.nw = 0;
         self.cumulative_a();
@@ -496,6 +617,9 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     /// A new setup starts: not ready, no working set, nothing charged to the next solve.
     fn begin_setup(&mut self, structure: RowStructure) {
         self.prox = T::zero();
+        self.h_size = T::one();
+        self.ray = false;
+        self.setup.f_scale = T::one();
         self.setup.stage = SetupStage::Factor;
         self.nw = 0;
         self.charged = 0;
@@ -525,24 +649,25 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     }
 }
 
-/// Cholesky H + shift I = R'R (upper R; the upper triangle of H is used); `None` if that
-/// is not positive definite.
+/// Cholesky c H + shift I = R'R (upper R; the upper triangle of H is used; c a power of
+/// four, exact); `None` if that is not positive definite.
 #[inline(always)]
-fn cholesky<T: Real, const N: usize>(h: &[[T; N]; N], shift: T) -> Option<[[T; N]; N]> {
+fn cholesky<T: Real, const N: usize>(h: &[[T; N]; N], c: T, shift: T) -> Option<[[T; N]; N]> {
     let mut r = [[T::zero(); N]; N];
     for j in 0..N {
-        let mut s = h[j][j] + shift;
+        let hjj = h[j][j] * c;
+        let mut s = hjj + shift;
         for k in 0..j {
             s -= r[k][j] * r[k][j];
         }
         // A pivot at or below the rounding level of the diagonal: not positive definite.
-        if !(s > T::EPS * h[j][j].abs()) {
+        if !(s > T::EPS * hjj.abs()) {
             return None;
         }
         let rjj = s.sqrt();
         r[j][j] = rjj;
         for i in j + 1..N {
-            let mut s = h[j][i];
+            let mut s = h[j][i] * c;
             for k in 0..j {
                 s -= r[k][j] * r[k][i];
             }

@@ -30,10 +30,12 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         uba: &[T; M],
         warm: bool,
     ) -> QpInfo {
+        self.ray = false;
         if self.prox > T::zero() {
             return self.solve_proximal(f, lb, ub, lba, uba, warm);
         }
-        self.solve_once(f, lb, ub, lba, uba, warm, self.settings.max_iter)
+        let c = self.setup.f_scale;
+        self.solve_once(f, c, lb, ub, lba, uba, warm, self.settings.max_iter)
     }
 
     /// The proximal-point iterations of [`solve`](Self::solve) for a semidefinite H.
@@ -48,16 +50,22 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         warm: bool,
     ) -> QpInfo {
         let eps = self.prox;
+        let c = self.setup.f_scale;
         let mut xk = if warm { self.x } else { [T::zero(); N] };
         let mut fk = [T::zero(); N];
+        let mut step = [T::zero(); N];
         let mut spent: u16 = 0;
         let mut warm_k = warm;
+        // The stationarity error eps (x_k - x_{k+1}) is small against the problem's own
+        // scale: the linear term's and the multipliers' (both in the solver's scaling, so
+        // the test is the same at any scale of H and f).
+        let f_size = (0..N).fold(T::zero(), |m, i| m.max((f[i] * c).abs()));
         loop {
             for i in 0..N {
-                fk[i] = f[i] - eps * xk[i];
+                fk[i] = f[i] * c - eps * xk[i];
             }
             let left = self.settings.max_iter.saturating_sub(spent);
-            let mut info = self.solve_once(&fk, lb, ub, lba, uba, warm_k, left);
+            let mut info = self.solve_once(&fk, T::one(), lb, ub, lba, uba, warm_k, left);
             spent = spent.saturating_add(info.iterations.max(1));
             info.iterations = spent.min(self.settings.max_iter);
             info.early_exit = false;
@@ -65,7 +73,28 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
                 return info;
             }
             let dx = (0..N).fold(T::zero(), |m, i| m.max((self.x[i] - xk[i]).abs()));
-            if eps * dx <= self.settings.dual_tol {
+            // The size of the terms of H x + f + A' mu (|H x| is within the other two's sum
+            // at a stationary point), with the floor |H| (an x of unit size, as the
+            // certificate's primal floor: TAME of the Maros-Meszaros set has f = 0 and
+            // mu = 0 at its optimum). Not |H| |x|: for an x run far out along a null
+            // direction of H that let an unbounded problem's drift pass as converged.
+            let size = f_size.max(self.multiplier_terms()).max(self.h_size);
+            if eps * dx <= self.settings.dual_tol * size {
+                return info;
+            }
+            // The same step twice (to the certificate's tolerance): x runs off along a
+            // direction of H's null space; if it is a certified one, the problem is
+            // unbounded.
+            let mut same = true;
+            for i in 0..N {
+                let d = self.x[i] - xk[i];
+                if !((d - step[i]).abs() <= self.settings.certify_tol * dx) {
+                    same = false;
+                }
+                step[i] = d;
+            }
+            if same && self.certify_ray(&step, f, lb, ub, lba, uba) {
+                info.status = QpStatus::Unbounded;
                 return info;
             }
             if spent >= self.settings.max_iter {
@@ -83,6 +112,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     fn solve_once(
         &mut self,
         f: &[T; N],
+        f_scale: T,
         lb: &[T; N],
         ub: &[T; N],
         lba: &[T; M],
@@ -100,13 +130,19 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         if !warm {
             self.nw = 0;
         }
-        if let Err(status) = self.load_problem(f, lb, ub, lba, uba) {
+        if let Err(status) = self.load_problem(f, f_scale, lb, ub, lba, uba) {
             info.status = status;
             return info;
         }
-        self.unconstrained_optimum(f);
-        if self.early_exit() {
-            info.status = QpStatus::Optimal;
+        self.unconstrained_optimum(f, f_scale);
+        if let Some(certified) = self.early_exit() {
+            // The unconstrained optimum is stationary by construction (two triangular
+            // solves, backward stable); its feasibility is checked as every Optimal's is.
+            info.status = if certified {
+                QpStatus::Optimal
+            } else {
+                QpStatus::Inaccurate
+            };
             info.early_exit = true;
             return info;
         }
@@ -116,26 +152,42 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         }
 
         let mut degeneracy = Degeneracy::default();
+        // A failed certificate rebuilds the working set's factor and resumes, once.
+        let mut retried = false;
         info.status = loop {
-            if info.iterations >= budget {
-                break QpStatus::IterationLimit;
-            }
             // The dual step toward lambda*, the multipliers of the working set taken as active:
             // partial if a member's multiplier reaches zero on the way, and that member leaves;
             self.solve_lambda_star();
             let mut alpha = T::one();
             if let Some(kb) = self.blocking_member(&mut alpha) {
+                // The budget is checked where a change is to be made, so that a budget of
+                // 0 checks the warm start (Optimal if it is, with no change made).
+                if info.iterations >= budget {
+                    break QpStatus::IterationLimit;
+                }
                 self.remove_blocking(kb, alpha, &mut degeneracy);
                 info.iterations += 1;
                 continue;
             }
-            // else full, and the most violated constraint enters (none: the iterate is optimal).
+            // else full, and the most violated constraint enters (none: the iterate is optimal
+            // if the KKT check at it holds).
             self.full_step();
             degeneracy.full_step();
             let bland = degeneracy.bland(self.settings.bland_after);
             let Some((id, sign)) = self.entering_constraint(bland) else {
-                break QpStatus::Optimal;
+                if self.certified() {
+                    break QpStatus::Optimal;
+                }
+                if retried || usize::from(info.iterations) + self.nw > usize::from(budget) {
+                    break QpStatus::Inaccurate;
+                }
+                retried = true;
+                info.iterations += self.refactor();
+                continue;
             };
+            if info.iterations >= budget {
+                break QpStatus::IterationLimit;
+            }
             info.iterations += 1;
             match self.add_constraint(id, sign, false, &mut degeneracy) {
                 Err(status) => break status,
@@ -167,33 +219,38 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     fn load_problem(
         &mut self,
         f: &[T; N],
+        f_scale: T,
         lb: &[T; N],
         ub: &[T; N],
         lba: &[T; M],
         uba: &[T; M],
     ) -> Result<(), QpStatus> {
+        // A bound at INFINITE_BOUND or beyond on its own side (x >= 1e30, x <= -1e30) asks
+        // for x beyond any finite value; on the other side it is never violated, and so
+        // absent.
+        let inf = T::of(crate::INFINITE_BOUND);
+        // Folds without early exits (straight-line code on every solve); a NaN or an f
+        // that does not stay finite in the solver's scale is InvalidInput before any
+        // Infeasible.
+        let (mut invalid, mut infeasible) = (false, false);
         for i in 0..N {
-            if !f[i].is_finite() || lb[i].isnan() || ub[i].isnan() {
-                self.nw = 0;
-                return Err(QpStatus::InvalidInput);
-            }
-            if lb[i] > ub[i] {
-                self.nw = 0;
-                return Err(QpStatus::Infeasible);
-            }
+            invalid |= !(f[i] * f_scale).is_finite() | lb[i].isnan() | ub[i].isnan();
+            infeasible |= (lb[i] > ub[i]) | (lb[i] >= inf) | (ub[i] <= -inf);
         }
         for i in 0..M {
-            if lba[i].isnan() || uba[i].isnan() {
-                self.nw = 0;
-                return Err(QpStatus::InvalidInput);
-            }
+            invalid |= lba[i].isnan() | uba[i].isnan();
             // An all-zero row constrains nothing but 0 itself.
             let zero_row_bad =
-                self.setup.row_scale[i] == T::zero() && (lba[i] > T::zero() || uba[i] < T::zero());
-            if lba[i] > uba[i] || zero_row_bad {
-                self.nw = 0;
-                return Err(QpStatus::Infeasible);
-            }
+                (self.setup.row_scale[i] == T::zero()) & ((lba[i] > T::zero()) | (uba[i] < T::zero()));
+            infeasible |= (lba[i] > uba[i]) | zero_row_bad | (lba[i] >= inf) | (uba[i] <= -inf);
+        }
+        if invalid || infeasible {
+            self.nw = 0;
+            return Err(if invalid {
+                QpStatus::InvalidInput
+            } else {
+                QpStatus::Infeasible
+            });
         }
         self.lb = *lb;
         self.ub = *ub;
@@ -203,11 +260,11 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         Ok(())
     }
 
-    /// The unconstrained optimum x_unc = -R^-1 R^-T f, and v = R^-T f.
+    /// The unconstrained optimum x_unc = -R^-1 R^-T c f, and v = R^-T c f (c = f_scale).
     #[inline(always)]
-    fn unconstrained_optimum(&mut self, f: &[T; N]) {
+    fn unconstrained_optimum(&mut self, f: &[T; N], c: T) {
         let mut t = [T::zero(); N];
-        self.mul_rinv_t(f, &mut t);
+        self.mul_rinv_t(f, c, &mut t);
         let s = self.mul_rinv(&t);
         for i in 0..N {
             self.x_unc[i] = -s[i];
@@ -216,19 +273,18 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     }
 
     /// Early exit: whether the unconstrained optimum is feasible, and so the solution
-    /// (checked against every constraint, so the warm working set is set aside for the check;
-    /// if it is feasible, the working set is left empty).
+    /// (checked against every constraint, the warm working set aside; if it is feasible,
+    /// the working set is left empty), and if so whether it is certified.
     #[inline(always)]
-    fn early_exit(&mut self) -> bool {
+    fn early_exit(&mut self) -> Option<bool> {
         self.x = self.x_unc;
-        let warm_size = self.nw;
-        self.nw = 0;
-        if self.most_violated(false).is_none() {
+        let (feasible, certified) = self.unconstrained_checks();
+        if feasible {
+            self.nw = 0;
             self.u = [T::zero(); N];
-            return true;
+            return Some(certified);
         }
-        self.nw = warm_size;
-        false
+        None
     }
 
     /// Warm start: keep the working set and its factor, refresh the right-hand sides and

@@ -337,7 +337,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         let violation = combo - d_j;
         if violation <= self.settings.primal_tol * p_size + T::of(64.0) * T::EPS * size {
             Certificate::Consistent
-        } else if signs_hold {
+        } else if signs_hold && self.farkas_in_x_space(id, sign) {
             Certificate::Infeasible
         } else {
             Certificate::Spoiled

@@ -269,11 +269,8 @@ pub mod hil {
 pub fn libclang_missing() -> Option<String> {
     let has = |dir: &Path| {
         std::fs::read_dir(dir).is_ok_and(|d| {
-            d.flatten().any(|e| {
-                e.file_name()
-                    .to_str()
-                    .is_some_and(|n| n.starts_with("libclang") && n.contains(".so"))
-            })
+            d.flatten()
+                .any(|e| e.file_name().to_str().is_some_and(is_libclang))
         })
     };
     let found = match std::env::var_os("LIBCLANG_PATH") {
@@ -297,6 +294,14 @@ pub fn libclang_missing() -> Option<String> {
     })
 }
 
+/// Whether a file name is the libclang bindgen loads (`libclang.so`, `libclang.so.14`,
+/// `libclang-14.so.1`), not LLVM's C++ library beside it (`libclang-cpp.so.14`, which a
+/// machine may have alone: with it taken for libclang, the FMU tests ran and failed to
+/// build instead of saying they skipped).
+pub fn is_libclang(name: &str) -> bool {
+    name.starts_with("libclang") && name.contains(".so") && !name.starts_with("libclang-cpp")
+}
+
 /// The FMU of `plant fmu` (`target/<profile>/test-scratch/fmu-built/CyberShip2.fmu`), built
 /// once per test process; `None` (after one `skipped:` line) where libclang is missing.
 pub fn cybership2_fmu(check: &str) -> Option<&'static Path> {
@@ -318,4 +323,27 @@ pub fn cybership2_fmu(check: &str) -> Option<&'static Path> {
         );
         out.join("CyberShip2.fmu")
     }))
+}
+
+#[cfg(test)]
+mod libclang_names {
+    #[test]
+    fn libclang_is_told_from_llvm_s_cpp_library() {
+        for name in [
+            "libclang.so",
+            "libclang.so.14",
+            "libclang-14.so.1",
+            "libclang.so.14.0.6",
+        ] {
+            assert!(super::is_libclang(name), "{name}");
+        }
+        for name in [
+            "libclang-cpp.so.14",
+            "libclang-cpp.so",
+            "libLLVM-14.so",
+            "libclang.a",
+        ] {
+            assert!(!super::is_libclang(name), "{name}");
+        }
+    }
 }

@@ -16,6 +16,8 @@ pub fn status_name(s: QpStatus) -> &'static str {
         QpStatus::NonConvex => "non_convex",
         QpStatus::InvalidInput => "invalid_input",
         QpStatus::NotSetUp => "not_set_up",
+        QpStatus::Unbounded => "unbounded",
+        QpStatus::Inaccurate => "inaccurate",
     }
 }
 
