@@ -282,7 +282,10 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         let w_max = w.iter().fold(T::zero(), |m, v| m.max(v.abs()));
         let size_max = w_size.iter().fold(T::zero(), |m, v| m.max(*v));
         let rows_cancel = w_max <= self.settings.pivot_tol.sqrt() * size_max;
-        rows_cancel && g > T::of(64.0) * T::EPS * g_size
+        // The rows' residual w moves the combination by w x at a point x: at the iterate's
+        // magnitude (1 at least) that must not explain the inconsistency either.
+        let x_size = self.x.iter().fold(T::one(), |m, v| m.max(v.abs()));
+        rows_cancel && g > T::of(64.0) * T::EPS * g_size + T::of(N as f64) * w_max * x_size
     }
 
     /// Whether `d`, the step the proximal-point iterations repeat, certifies the problem

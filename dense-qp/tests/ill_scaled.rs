@@ -286,6 +286,7 @@ fn no_wrong_optimal_on_ill_scaled_problems() {
     let mut r = rng(0x1115_ca1e);
     let mut counts: BTreeMap<(Kind, String), usize> = BTreeMap::new();
     let mut limits: BTreeMap<(String, String), usize> = BTreeMap::new();
+    let (mut scale_compared, mut scale_status_differs, mut scale_dx) = (0usize, 0usize, 0.0f64);
     let mut wrong: Vec<String> = vec![];
     let (mut imprecise, mut referenced, mut ref_disagrees, mut wrong_infeasible) = (0, 0, 0, 0);
     for case in 0..cases {
@@ -340,6 +341,29 @@ fn no_wrong_optimal_on_ill_scaled_problems() {
         match status {
             QpStatus::Optimal => {
                 let mut o = collect(&qp, QpInfo::default());
+                // Scale invariance: the unscaled problem, solved as given, has the same
+                // status and, H definite (a unique minimizer), the same solution to the
+                // conditioning's rounding.
+                if kind == Kind::Definite {
+                    let mut q1 = ActiveSetQp::<f64, N, M>::new(QpSettings::default());
+                    q1.setup(&p.h, &p.a, RowStructure::Dense).expect("definite");
+                    let i1 = q1.solve(&p.f, &p.lb, &p.ub, &p.lba, &p.uba, false);
+                    scale_compared += 1;
+                    if i1.status != QpStatus::Optimal {
+                        scale_status_differs += 1;
+                        // Optimal (and certified) at one scale: never Infeasible at another.
+                        if i1.status == QpStatus::Infeasible {
+                            wrong.push(format!(
+                                "{label}: Optimal, but Infeasible unscaled\n{}",
+                                p.describe()
+                            ));
+                        }
+                    } else {
+                        let xs = o.x.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+                        let dx = (0..N).fold(0.0f64, |m, i| m.max((o.x[i] - q1.solution()[i]).abs()));
+                        scale_dx = scale_dx.max(dx / xs);
+                    }
+                }
                 // The multipliers of the scaled problem, for the unscaled one.
                 o.mu_b = o.mu_b.map(|v| v / s);
                 o.mu_a = o.mu_a.map(|v| v / s);
@@ -418,7 +442,19 @@ fn no_wrong_optimal_on_ill_scaled_problems() {
         "  Optimal with KKT between {KKT_TOL:e} and {WRONG:e}: {imprecise}; against Clarabel: {referenced} \
          ({ref_disagrees} where Clarabel did not solve what we did, {wrong_infeasible} Infeasible where Clarabel solved)"
     );
+    eprintln!(
+        "  scale invariance: {scale_compared} definite Optimal compared with the unscaled solve: \
+         {scale_status_differs} of another status, max |dx| / max(1, |x|) {scale_dx:.1e}"
+    );
     eprintln!("  wrong: {}", wrong.len());
+    assert!(
+        scale_dx <= 1e-9,
+        "scaled and unscaled solutions differ by {scale_dx:e}"
+    );
+    assert!(
+        scale_status_differs * 10_000 <= scale_compared.max(1),
+        "{scale_status_differs} of {scale_compared} of another status unscaled"
+    );
     for w in wrong.iter().take(60) {
         eprintln!("    {}", w.lines().next().unwrap_or(""));
     }
