@@ -102,46 +102,32 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
                 tol,
             );
         }
-        match self.setup.structure {
-            RowStructure::CumulativeSum => {
-                let (mut acc, mut size) = (T::zero(), T::one());
-                for i in 0..M {
+        // Row i's value and size: a prefix sum for cumulative-sum rows (the loop is
+        // unswitched on the structure, which does not change within it).
+        let (mut acc, mut acc_size) = (T::zero(), T::one());
+        for i in 0..M {
+            let (value, size) = match self.setup.structure {
+                RowStructure::CumulativeSum => {
                     acc += x[i];
-                    size += x[i].abs();
-                    let scale = self.setup.row_scale[i];
-                    verdict.judge::<T, MEMBERS>(
-                        acc,
-                        self.lba[i],
-                        self.uba[i],
-                        size,
-                        scale,
-                        side(row_side[i]),
-                        ptol,
-                        tol,
-                    );
+                    acc_size += x[i].abs();
+                    (acc, acc_size)
                 }
-            }
-            RowStructure::Dense => {
-                for i in 0..M {
-                    let (mut v, mut size) = (T::zero(), T::one());
-                    for j in 0..N {
-                        let a = self.a[i][j];
-                        v += a * x[j];
-                        size += (a * x[j]).abs();
-                    }
-                    let scale = self.setup.row_scale[i];
-                    verdict.judge::<T, MEMBERS>(
-                        v,
-                        self.lba[i],
-                        self.uba[i],
-                        size,
-                        scale,
-                        side(row_side[i]),
-                        ptol,
-                        tol,
-                    );
-                }
-            }
+                RowStructure::Dense => (0..N).fold((T::zero(), T::one()), |(v, size), j| {
+                    let ax = self.a[i][j] * x[j];
+                    (v + ax, size + ax.abs())
+                }),
+            };
+            let scale = self.setup.row_scale[i];
+            verdict.judge::<T, MEMBERS>(
+                value,
+                self.lba[i],
+                self.uba[i],
+                size,
+                scale,
+                side(row_side[i]),
+                ptol,
+                tol,
+            );
         }
         verdict
     }
