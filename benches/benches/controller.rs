@@ -8,7 +8,7 @@
 //! `cargo bench -p benches --bench controller`
 
 use benches::closed_loop::Run;
-use controller::qp::{ActiveSetQp, QpSettings};
+use controller::qp::{ActiveSetQp, QpData, QpSettings, Start};
 use controller::surge::added_resistance;
 use controller::{ControllerKind, Measurement, NoClock, PaperController};
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
@@ -50,7 +50,16 @@ impl<const N: usize> Sequence<N> {
             if q.new_setup && k > 0 {
                 seg += 1;
             }
-            let info = self.solvers[seg].solve(&q.f, &q.lb, &q.ub, &q.lba, &q.uba, true);
+            let info = self.solvers[seg].solve(
+                &QpData {
+                    f: &q.f,
+                    lb: &q.lb,
+                    ub: &q.ub,
+                    lba: &q.lba,
+                    uba: &q.uba,
+                },
+                Start::Warm,
+            );
             iters += info.iterations as u32;
         }
         iters
@@ -67,7 +76,16 @@ impl<const N: usize> Sequence<N> {
             if q.new_setup && j > 0 {
                 seg += 1;
             }
-            solvers[seg].solve(&q.f, &q.lb, &q.ub, &q.lba, &q.uba, true);
+            solvers[seg].solve(
+                &QpData {
+                    f: &q.f,
+                    lb: &q.lb,
+                    ub: &q.ub,
+                    lba: &q.lba,
+                    uba: &q.uba,
+                },
+                Start::Warm,
+            );
         }
         if self.qps[k].new_setup && k > 0 {
             seg += 1;
@@ -168,7 +186,18 @@ fn qp_benches(c: &mut Criterion) {
         g.bench_function(format!("{name}_tick{k}_{}iter", q.iterations), |b| {
             b.iter_batched_ref(
                 || warm.clone(),
-                |s| black_box(s.solve(&q.f, &q.lb, &q.ub, &q.lba, &q.uba, true)),
+                |s| {
+                    black_box(s.solve(
+                        &QpData {
+                            f: &q.f,
+                            lb: &q.lb,
+                            ub: &q.ub,
+                            lba: &q.lba,
+                            uba: &q.uba,
+                        },
+                        Start::Warm,
+                    ))
+                },
                 BatchSize::SmallInput,
             )
         });
@@ -184,7 +213,18 @@ fn qp_benches(c: &mut Criterion) {
     g.bench_function(format!("typical_paper_tick{TYPICAL_TICK}"), |b| {
         b.iter_batched_ref(
             || warm.clone(),
-            |s| black_box(s.solve(&q.f, &q.lb, &q.ub, &q.lba, &q.uba, true)),
+            |s| {
+                black_box(s.solve(
+                    &QpData {
+                        f: &q.f,
+                        lb: &q.lb,
+                        ub: &q.ub,
+                        lba: &q.lba,
+                        uba: &q.uba,
+                    },
+                    Start::Warm,
+                ))
+            },
             BatchSize::SmallInput,
         )
     });

@@ -11,7 +11,7 @@
 //! before it), or `cold` to solve every QP from the empty working set.
 
 use benches::qpdata::{self, QpRecord};
-use controller::qp::{ActiveSetQp, QpSettings, RowStructure};
+use controller::qp::{ActiveSetQp, QpData, QpSettings, RowStructure, Start};
 use controller::ControllerKind;
 use plant_sim::Scenario;
 
@@ -37,12 +37,14 @@ static COLD: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(
 fn solve(qp: &mut ActiveSetQp<f64, N, N>, r: &QpRecord) -> u16 {
     let warm = !COLD.load(std::sync::atomic::Ordering::Relaxed);
     let info = qp.solve(
-        &arr(&r.f),
-        &arr(&r.lb),
-        &arr(&r.ub),
-        &arr(&r.lba),
-        &arr(&r.uba),
-        warm,
+        &QpData {
+            f: &arr(&r.f),
+            lb: &arr(&r.lb),
+            ub: &arr(&r.ub),
+            lba: &arr(&r.lba),
+            uba: &arr(&r.uba),
+        },
+        Start::from(warm),
     );
     info.iterations
 }

@@ -30,7 +30,7 @@
 
 use clarabel::algebra::CscMatrix as ClCsc;
 use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
-use controller::qp::{ActiveSetQp, QpSettings, QpStatus, RowStructure};
+use controller::qp::{ActiveSetQp, QpData, QpSettings, QpStatus, RowStructure, Start};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -440,13 +440,21 @@ fn run<const N: usize, const M: usize>(p: &Problem, settings: QpSettings<f64>, r
             };
         }
         let t1 = Instant::now();
-        let info = qp.solve(std::hint::black_box(&f), &lb, &ub, &lba, &uba, false);
+        let info = qp.solve(
+            &QpData {
+                f: std::hint::black_box(&f),
+                lb: &lb,
+                ub: &ub,
+                lba: &lba,
+                uba: &uba,
+            },
+            Start::Cold,
+        );
         let t_solve = t1.elapsed().as_nanos() as u64;
         if timed {
             solve_ns = solve_ns.min(t_solve);
         }
-        let (mut zb, mut zr) = ([0.0; N], [0.0; M]);
-        qp.multipliers(&mut zb, &mut zr);
+        let (zb, zr) = qp.multipliers();
         sol = Solution {
             found: info.status == QpStatus::Optimal,
             status: format!("{:?}", info.status),

@@ -15,7 +15,7 @@ use clarabel::algebra::CscMatrix as ClCsc;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
-use controller::qp::{ActiveSetQp, QpSettings, QpStatus, RowStructure};
+use controller::qp::{ActiveSetQp, QpData, QpSettings, QpStatus, RowStructure, Start};
 use std::time::Instant;
 
 /// What one solve returned.
@@ -122,9 +122,16 @@ impl<const N: usize> SequenceSolver for Ours<N> {
         }
         let (f, lb, ub, lba, uba) = (arr(&qp.f), arr(&qp.lb), arr(&qp.ub), arr(&qp.lba), arr(&qp.uba));
         let t0 = Instant::now();
-        let info = self
-            .qp
-            .solve(std::hint::black_box(&f), &lb, &ub, &lba, &uba, self.warm);
+        let info = self.qp.solve(
+            &QpData {
+                f: std::hint::black_box(&f),
+                lb: &lb,
+                ub: &ub,
+                lba: &lba,
+                uba: &uba,
+            },
+            Start::from(self.warm),
+        );
         let ns = t0.elapsed().as_nanos() as u64;
         Outcome {
             x: self.qp.solution().to_vec(),

@@ -17,7 +17,7 @@
 //! acceleration) enters the state update through a gain vector e:
 //! x_{k+j+1} = Ad x_{k+j} + Bd tau_{k+j} + e w_j + d_k.
 
-use crate::qp::{ActiveSetQp, QpInfo, QpSettings, QpStatus};
+use crate::qp::{ActiveSetQp, QpData, QpInfo, QpSettings, QpStatus, Start};
 #[cfg(not(feature = "no-prepare-ahead"))]
 use crate::qp::{QpSetup, SetupStage};
 use crate::real::{wrap_angle, Real};
@@ -474,7 +474,16 @@ impl<T: Real, const NS: usize, const NP: usize, const NU: usize> IncrementalMpc<
         self.tau_prev = tau_prev;
         let (lb, ub, lba, uba) = self.bounds();
         let info = if self.configured {
-            self.qp.solve(&self.f, &lb, &ub, &lba, &uba, true)
+            self.qp.solve(
+                &QpData {
+                    f: &self.f,
+                    lb: &lb,
+                    ub: &ub,
+                    lba: &lba,
+                    uba: &uba,
+                },
+                Start::Warm,
+            )
         } else {
             QpInfo {
                 status: QpStatus::NotSetUp,

@@ -2,7 +2,7 @@
 //! its iterate meets the limits, and a warm re-setup's rebuild counts against it.
 
 use controller::mpc::{feasible_plan, MpcTuning};
-use controller::qp::{ActiveSetQp, QpSettings, QpStatus, RowStructure};
+use controller::qp::{ActiveSetQp, QpData, QpSettings, QpStatus, RowStructure, Start};
 use controller::selftest::paper_config;
 use controller::{ControllerKind, Measurement, NoClock, PaperController};
 use rand::{Rng, SeedableRng};
@@ -49,7 +49,16 @@ fn qp(max_iter: u16) -> ActiveSetQp<f64, N, N> {
 fn a_solve_stopped_by_its_budget_resumes_to_the_same_optimum() {
     let (_, f, lb, ub, lba, uba) = turn_qp();
     let mut full = qp(400);
-    let whole = full.solve(&f, &lb, &ub, &lba, &uba, false);
+    let whole = full.solve(
+        &QpData {
+            f: &f,
+            lb: &lb,
+            ub: &ub,
+            lba: &lba,
+            uba: &uba,
+        },
+        Start::Cold,
+    );
     assert_eq!(whole.status, QpStatus::Optimal);
     assert!(
         whole.iterations >= 8,
@@ -61,7 +70,16 @@ fn a_solve_stopped_by_its_budget_resumes_to_the_same_optimum() {
         let mut q = qp(budget);
         let (mut solves, mut spent) = (0, 0u32);
         let last = loop {
-            let info = q.solve(&f, &lb, &ub, &lba, &uba, solves > 0);
+            let info = q.solve(
+                &QpData {
+                    f: &f,
+                    lb: &lb,
+                    ub: &ub,
+                    lba: &lba,
+                    uba: &uba,
+                },
+                Start::from(solves > 0),
+            );
             solves += 1;
             spent += u32::from(info.iterations);
             assert!(info.iterations <= budget);
@@ -95,7 +113,16 @@ fn a_solve_stopped_by_its_budget_resumes_to_the_same_optimum() {
 fn a_warm_resetup_rebuilds_no_more_members_than_the_budget_and_charges_them() {
     let (_, f, lb, ub, lba, uba) = turn_qp();
     let mut full = qp(400);
-    full.solve(&f, &lb, &ub, &lba, &uba, false);
+    full.solve(
+        &QpData {
+            f: &f,
+            lb: &lb,
+            ub: &ub,
+            lba: &lba,
+            uba: &uba,
+        },
+        Start::Cold,
+    );
     let members = full.working_set().count();
     assert!(members >= 4, "a large working set ({members})");
 
@@ -116,11 +143,29 @@ fn a_warm_resetup_rebuilds_no_more_members_than_the_budget_and_charges_them() {
         .hessian_factor_into(&mut r);
     assert_eq!(q.setup_factored_cumulative_warm(|out| *out = r), Ok(()));
     assert_eq!(q.working_set().count(), usize::from(budget));
-    let info = q.solve(&f, &lb, &ub, &lba, &uba, true);
+    let info = q.solve(
+        &QpData {
+            f: &f,
+            lb: &lb,
+            ub: &ub,
+            lba: &lba,
+            uba: &uba,
+        },
+        Start::Warm,
+    );
     assert_eq!(info.iterations, 0, "the rebuild spent the budget");
     assert_eq!(info.status, QpStatus::IterationLimit);
     // The charge is for one solve only.
-    let info = q.solve(&f, &lb, &ub, &lba, &uba, true);
+    let info = q.solve(
+        &QpData {
+            f: &f,
+            lb: &lb,
+            ub: &ub,
+            lba: &lba,
+            uba: &uba,
+        },
+        Start::Warm,
+    );
     assert!(info.iterations > 0 && info.iterations <= budget);
 }
 

@@ -3,7 +3,9 @@
 //! an unfinished or refused one never adopted.
 
 use controller::heading::HeadingMpc;
-use controller::qp::{ActiveSetQp, QpSettings, QpSetup, QpStatus, RowStructure, SetupError, SetupStage};
+use controller::qp::{
+    ActiveSetQp, QpData, QpSettings, QpSetup, QpStatus, RowStructure, SetupError, SetupStage, Start,
+};
 use controller::selftest::paper_config;
 use controller::{
     ControllerKind, Measurement, MpcTuning, NoClock, PaperController, ParamSet, Vessel, VesselParams,
@@ -46,7 +48,16 @@ fn turn() -> ([[f64; N]; N], [[f64; N]; N], Data) {
 fn solved_on(r: &[[f64; N]; N], d: &Data) -> ActiveSetQp<f64, N, N> {
     let mut q = ActiveSetQp::new(QpSettings::default());
     assert_eq!(q.setup_factored_cumulative(|out| *out = *r), Ok(()));
-    let info = q.solve(&d.0, &d.1, &d.2, &d.3, &d.4, false);
+    let info = q.solve(
+        &QpData {
+            f: &d.0,
+            lb: &d.1,
+            ub: &d.2,
+            lba: &d.3,
+            uba: &d.4,
+        },
+        Start::Cold,
+    );
     assert_eq!(info.status, QpStatus::Optimal);
     assert!(q.working_set().count() >= 4, "a working set to carry");
     q
@@ -84,8 +95,26 @@ fn a_setup_built_ahead_and_adopted_gives_the_same_bits_as_the_warm_resetup() {
         let f: [f64; N] = core::array::from_fn(|i| d.0[i] + f_shift);
         let lba = d.3.map(|v| v - tau);
         let uba = d.4.map(|v| v - tau);
-        let a = at_once.solve(&f, &d.1, &d.2, &lba, &uba, true);
-        let b = swapped.solve(&f, &d.1, &d.2, &lba, &uba, true);
+        let a = at_once.solve(
+            &QpData {
+                f: &f,
+                lb: &d.1,
+                ub: &d.2,
+                lba: &lba,
+                uba: &uba,
+            },
+            Start::Warm,
+        );
+        let b = swapped.solve(
+            &QpData {
+                f: &f,
+                lb: &d.1,
+                ub: &d.2,
+                lba: &lba,
+                uba: &uba,
+            },
+            Start::Warm,
+        );
         assert_eq!((a.status, a.iterations), (b.status, b.iterations));
         assert_eq!(a.status, QpStatus::Optimal);
         let bits = |q: &ActiveSetQp<f64, N, N>| q.solution().map(f64::to_bits);
@@ -125,7 +154,16 @@ fn an_unfinished_or_refused_setup_is_not_adopted_and_the_solver_keeps_its_own() 
     }
 
     // Through all that the solver kept its setup and working set: the same warm solve.
-    let info = q.solve(&d.0, &d.1, &d.2, &d.3, &d.4, true);
+    let info = q.solve(
+        &QpData {
+            f: &d.0,
+            lb: &d.1,
+            ub: &d.2,
+            lba: &d.3,
+            uba: &d.4,
+        },
+        Start::Warm,
+    );
     assert_eq!(info.status, QpStatus::Optimal);
     assert_eq!(info.iterations, 0, "the working set was kept");
     assert_eq!(q.solution().map(f64::to_bits), solution.map(f64::to_bits));

@@ -9,7 +9,7 @@
 //! (a `static` cell of your RTOS or a `cortex_m::singleton!`) or on the stack if it fits
 //! (about 8 (4 N^2 + 2 M N) bytes in f64; here 5 KiB).
 
-use dense_qp::{ActiveSetQp, QpSettings, QpStatus, RowStructure};
+use dense_qp::{ActiveSetQp, QpData, QpSettings, RowStructure, Start};
 
 /// Horizon: the inputs a_0..a_9 are the variables.
 const N: usize = 10;
@@ -60,14 +60,23 @@ fn main() {
             uba[k] = 1.05 - free[k];
         }
         // Warm: from the last tick's working set and its factor.
-        let info = qp.solve(&f, &lb, &ub, &lba, &uba, true);
-        if info.status != QpStatus::Optimal {
+        let info = qp.solve(
+            &QpData {
+                f: &f,
+                lb: &lb,
+                ub: &ub,
+                lba: &lba,
+                uba: &uba,
+            },
+            Start::Warm,
+        );
+        let Some(x) = qp.optimal_solution() else {
             // A status, never a panic: hold a safe input (here: brake).
             println!("tick {tick}: {:?}, braking", info.status);
             v *= 0.5;
             continue;
-        }
-        let u = qp.solution()[0];
+        };
+        let u = x[0];
         p += TS * v + 0.5 * TS * TS * u;
         v += TS * u;
         if tick % 5 == 0 {

@@ -304,6 +304,45 @@ pub struct QpInfo {
     pub active: u16,
 }
 
+/// The data of one solve ([`ActiveSetQp::solve`]): the linear term and the bounds, by
+/// reference (the solver copies the bounds in; nothing else is copied). A side that is
+/// infinite, or at [`INFINITE_BOUND`] or beyond on its far side, is absent; `lb == ub` (or
+/// `lba == uba`) is an equality.
+#[derive(Clone, Copy, Debug)]
+pub struct QpData<'a, T, const N: usize, const M: usize> {
+    /// The linear term f.
+    pub f: &'a [T; N],
+    /// Lower bounds on x.
+    pub lb: &'a [T; N],
+    /// Upper bounds on x.
+    pub ub: &'a [T; N],
+    /// Lower bounds on A x.
+    pub lba: &'a [T; M],
+    /// Upper bounds on A x.
+    pub uba: &'a [T; M],
+}
+
+/// Where a solve starts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Start {
+    /// From the empty working set (the equalities taken in first).
+    Cold,
+    /// From the last solve's working set, its factor and its multipliers: a tick whose
+    /// active set did not change is one solve.
+    Warm,
+}
+
+impl From<bool> for Start {
+    /// `true` is [`Start::Warm`].
+    fn from(warm: bool) -> Self {
+        if warm {
+            Start::Warm
+        } else {
+            Start::Cold
+        }
+    }
+}
+
 /// A constraint of the problem: a bound on x_i (`id < N`) or general row `id - N`.
 type ConstraintId = u16;
 
@@ -362,6 +401,8 @@ pub struct ActiveSetQp<T, const N: usize, const M: usize> {
     skip_row: [bool; M],
     /// The last solve was [`QpStatus::Unbounded`], its direction in `tmp_g`.
     ray: bool,
+    /// The last solve's status (NotSetUp after a setup).
+    last: QpStatus,
 }
 
 impl<T: Real, const N: usize, const M: usize> Default for ActiveSetQp<T, N, M> {
@@ -404,6 +445,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             skip_bound: [false; N],
             skip_row: [false; M],
             ray: false,
+            last: QpStatus::NotSetUp,
         }
     }
 
@@ -417,9 +459,24 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         self.settings = settings;
     }
 
-    /// The solution (or last iterate) of the last solve.
+    /// The last solve's point, whatever its status: the solution after `Optimal`, the
+    /// last iterate otherwise (which may violate constraints: the MPCs plan from it made
+    /// feasible after `IterationLimit`). [`optimal_solution`](Self::optimal_solution) gives
+    /// it only when it is the solution.
     pub fn solution(&self) -> &[T; N] {
         &self.x
+    }
+
+    /// The solution of the last solve if it was [`QpStatus::Optimal`]; `None` after any
+    /// other outcome, or before a solve since the last setup (the point is stale).
+    pub fn optimal_solution(&self) -> Option<&[T; N]> {
+        (self.last == QpStatus::Optimal).then_some(&self.x)
+    }
+
+    /// The status of the last solve ([`QpStatus::NotSetUp`] before one since the last
+    /// setup).
+    pub fn last_status(&self) -> QpStatus {
+        self.last
     }
 
     /// The unconstrained optimum -H^-1 f of the last solve.
@@ -427,11 +484,12 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         &self.x_unc
     }
 
-    /// Signed Lagrange multipliers in the original problem's scaling: H x + f + sum
-    /// mu_i e_i + A' mu_A = 0, with mu > 0 on an active upper side and mu < 0 on a lower.
-    pub fn multipliers(&self, bounds: &mut [T; N], rows: &mut [T; M]) {
-        *bounds = [T::zero(); N];
-        *rows = [T::zero(); M];
+    /// Signed Lagrange multipliers of the bounds and the rows, in the caller's scaling:
+    /// H x + f + sum mu_i e_i + A' mu_A = 0, with mu > 0 on an active upper side and
+    /// mu < 0 on a lower; zero off the working set.
+    pub fn multipliers(&self) -> ([T; N], [T; M]) {
+        let mut bounds = [T::zero(); N];
+        let mut rows = [T::zero(); M];
         // The solver's problem is f_scale times the caller's (see `QpSetup::f_scale`).
         let unscale = T::one() / self.setup.f_scale;
         for k in 0..self.nw {
@@ -443,6 +501,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
                 *r = s * self.lam[k] * self.setup.row_scale[id - N];
             }
         }
+        (bounds, rows)
     }
 
     /// The working set: (constraint id, side) pairs, bound ids first-come.

@@ -527,6 +527,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         }
         let kept = self.take_working_set();
         self.ray = false;
+        self.last = QpStatus::NotSetUp;
         core::mem::swap(&mut self.setup, next);
         self.nw = 0;
         self.cumulative_a();
@@ -619,6 +620,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         self.prox = T::zero();
         self.h_size = T::one();
         self.ray = false;
+        self.last = QpStatus::NotSetUp;
         self.setup.f_scale = T::one();
         self.setup.stage = SetupStage::Factor;
         self.nw = 0;

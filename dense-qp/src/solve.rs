@@ -4,38 +4,50 @@
 //! until none is violated).
 
 use super::working_set::{AddOutcome, Degeneracy};
-use super::{ActiveSetQp, ConstraintId, QpInfo, QpStatus, SetupStage};
+use super::{ActiveSetQp, ConstraintId, QpData, QpInfo, QpStatus, SetupStage, Start};
 use crate::real::Real;
 
 impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
-    /// Solves for a new linear term and new bounds. `warm` starts from the working set of
-    /// the previous solve (with its factorization); otherwise from the empty set.
+    /// Solves for a new linear term and new bounds ([`QpData`]). [`Start::Warm`] starts
+    /// from the working set of the previous solve (with its factorization);
+    /// [`Start::Cold`] from the empty set.
+    ///
+    /// # Certificate
+    ///
+    /// An `Optimal` is returned only after its KKT conditions are checked in the caller's
+    /// terms, with tolerances relative to the data ([`QpSettings::certify_tol`]): every
+    /// side of every constraint met to the tolerance times 1 + |b| + sum |a_j x_j|, the
+    /// working set's members active with multipliers of the right sign, and the
+    /// stationarity residual small. A failed check rebuilds the working set's factor and
+    /// resumes once, then gives [`QpStatus::Inaccurate`].
     ///
     /// If the setup regularized a semidefinite H (see [`QpSettings::eps_prox`]), the solve
     /// is a sequence of proximal-point iterations: x_{k+1} solves the QP with H + eps I and
-    /// the linear term f - eps x_k (from x_0 = 0, or the last solution if `warm`), each
+    /// the linear term f - eps x_k (from x_0 = 0, or the last solution if warm), each
     /// warm-started from the one before (only the linear term changes, so the factor
-    /// stays), until eps |x_{k+1} - x_k|_inf <= dual_tol: the stationarity error of the
-    /// original problem at x_{k+1} with the last multipliers is exactly eps (x_k - x_{k+1}).
-    /// The working-set changes of all of them count against one budget (each iteration at
-    /// least one).
+    /// stays), until eps |x_{k+1} - x_k|_inf is within dual_tol of the size of the terms
+    /// of H x + f + A' mu: the stationarity error of the original problem at x_{k+1} with
+    /// the last multipliers is exactly eps (x_k - x_{k+1}). A step repeated exactly is
+    /// checked as a direction of unboundedness ([`QpStatus::Unbounded`]). The working-set
+    /// changes of all of them count against one budget (each iteration at least one).
     ///
     /// [`QpSettings::eps_prox`]: super::QpSettings::eps_prox
-    pub fn solve(
-        &mut self,
-        f: &[T; N],
-        lb: &[T; N],
-        ub: &[T; N],
-        lba: &[T; M],
-        uba: &[T; M],
-        warm: bool,
-    ) -> QpInfo {
+    /// [`QpSettings::certify_tol`]: super::QpSettings::certify_tol
+    /// [`QpData`]: super::QpData
+    /// [`Start::Warm`]: super::Start::Warm
+    /// [`Start::Cold`]: super::Start::Cold
+    pub fn solve(&mut self, data: &QpData<'_, T, N, M>, start: Start) -> QpInfo {
+        let QpData { f, lb, ub, lba, uba } = *data;
+        let warm = start == Start::Warm;
         self.ray = false;
-        if self.prox > T::zero() {
-            return self.solve_proximal(f, lb, ub, lba, uba, warm);
-        }
-        let c = self.setup.f_scale;
-        self.solve_once(f, c, lb, ub, lba, uba, warm, self.settings.max_iter)
+        let info = if self.prox > T::zero() {
+            self.solve_proximal(f, lb, ub, lba, uba, warm)
+        } else {
+            let c = self.setup.f_scale;
+            self.solve_once(f, c, lb, ub, lba, uba, warm, self.settings.max_iter)
+        };
+        self.last = info.status;
+        info
     }
 
     /// The proximal-point iterations of [`solve`](Self::solve) for a semidefinite H.

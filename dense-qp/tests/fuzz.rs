@@ -13,7 +13,7 @@
 // The shared oracle (common/oracle.rs) has helpers this file does not call.
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord, dead_code)]
 
-use dense_qp::{ActiveSetQp, QpInfo, QpSettings, QpStatus, RowStructure, SetupError};
+use dense_qp::{ActiveSetQp, QpData, QpInfo, QpSettings, QpStatus, RowStructure, SetupError, Start};
 use proptest::prelude::*;
 
 include!("common/oracle.rs");
@@ -163,7 +163,7 @@ fn check(c: &Case) -> Result<(), TestCaseError> {
     let setup = qp.setup(&p.h, &p.a, RowStructure::Dense);
     if let Err(e) = setup {
         prop_assert!(matches!(e, SetupError::NonConvex | SetupError::InvalidInput));
-        let info = qp.solve(&p.f, &p.lb, &p.ub, &p.lba, &p.uba, false);
+        let info = qp.solve(&p.data(), Start::Cold);
         prop_assert_eq!(info.status, QpStatus::NotSetUp);
         return Ok(());
     }
@@ -176,7 +176,7 @@ fn check(c: &Case) -> Result<(), TestCaseError> {
     }
     // Cold, then warm from the cold solve's working set.
     for warm in [false, true] {
-        let info: QpInfo = qp.solve(&p.f, &p.lb, &p.ub, &p.lba, &p.uba, warm);
+        let info: QpInfo = qp.solve(&p.data(), Start::from(warm));
         // The budget bounds every solve (restarts and proximal iterations included).
         prop_assert!(info.iterations <= c.max_iter, "{info:?}");
         match info.status {

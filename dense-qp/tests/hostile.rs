@@ -9,7 +9,7 @@
 // Index loops over matrix rows read like the formulas; `!(err <= tol)` so that a NaN fails.
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
-use dense_qp::{ActiveSetQp, QpInfo, QpSettings, QpStatus, RowStructure, SetupError};
+use dense_qp::{ActiveSetQp, QpData, QpInfo, QpSettings, QpStatus, RowStructure, SetupError, Start};
 
 include!("common/oracle.rs");
 
@@ -238,7 +238,7 @@ fn a_budget_of_zero_checks_the_warm_start() {
     let p = row_limited();
     let mut qp = ActiveSetQp::<f64, 3, 1>::new(QpSettings::default());
     qp.setup(&p.h, &p.a, RowStructure::Dense).unwrap();
-    let first = qp.solve(&p.f, &p.lb, &p.ub, &p.lba, &p.uba, false);
+    let first = qp.solve(&p.data(), Start::Cold);
     assert_eq!(first.status, QpStatus::Optimal);
     assert!(first.iterations > 0);
     let x = *qp.solution();
@@ -246,18 +246,37 @@ fn a_budget_of_zero_checks_the_warm_start() {
         max_iter: 0,
         ..QpSettings::default()
     });
-    let again = qp.solve(&p.f, &p.lb, &p.ub, &p.lba, &p.uba, true);
+    let again = qp.solve(&p.data(), Start::Warm);
     assert_eq!(again.status, QpStatus::Optimal, "{again:?}");
     assert_eq!(again.iterations, 0);
     assert_eq!(*qp.solution(), x);
+    assert_eq!(qp.optimal_solution(), Some(&x));
     // A warm start that is not optimal for new data: the budget says so, and x is left
     // where the check found it.
     let f2 = [5.0, 6.0, 5.0];
-    let moved = qp.solve(&f2, &p.lb, &p.ub, &p.lba, &p.uba, true);
+    let moved = qp.solve(
+        &QpData {
+            f: &f2,
+            lb: &p.lb,
+            ub: &p.ub,
+            lba: &p.lba,
+            uba: &p.uba,
+        },
+        Start::Warm,
+    );
     assert_eq!(moved.status, QpStatus::IterationLimit, "{moved:?}");
+    // The point is the last iterate, and it says it is not the solution.
+    assert_eq!(qp.optimal_solution(), None);
+    assert_eq!(qp.last_status(), QpStatus::IterationLimit);
     // Cold with budget 0: only an unconstrained optimum that is feasible can be Optimal.
-    let cold = qp.solve(&p.f, &p.lb, &p.ub, &p.lba, &p.uba, false);
+    let cold = qp.solve(&p.data(), Start::Cold);
     assert_eq!(cold.status, QpStatus::IterationLimit);
+    // A new setup: nothing solved since, nothing to give.
+    qp.setup(&p.h, &p.a, RowStructure::Dense).unwrap();
+    assert_eq!(
+        (qp.optimal_solution(), qp.last_status()),
+        (None, QpStatus::NotSetUp)
+    );
 }
 
 #[test]
@@ -299,8 +318,7 @@ fn a_scale_zone_edge_is_where_the_readme_says() {
         for i in 0..3 {
             assert!((qp.solution()[i] - x0[i]).abs() < 1e-12, "|H| = {target:e}");
         }
-        let (mut mb, mut ma) = ([0.0; 3], [0.0; 1]);
-        qp.multipliers(&mut mb, &mut ma);
+        let (mb, ma) = qp.multipliers();
         assert!(
             p.kkt(&qp).is_ok(),
             "multipliers scaled back at |H| = {target:e}: {mb:?} {ma:?}"

@@ -296,7 +296,19 @@ fn no_wrong_optimal_on_ill_scaled_problems() {
         let mut qp = ActiveSetQp::<f64, N, M>::new(QpSettings::default());
         let setup = qp.setup(&h_s, &p.a, RowStructure::Dense);
         let status = match setup {
-            Ok(()) => qp.solve(&f_s, &p.lb, &p.ub, &p.lba, &p.uba, false).status,
+            Ok(()) => {
+                qp.solve(
+                    &QpData {
+                        f: &f_s,
+                        lb: &p.lb,
+                        ub: &p.ub,
+                        lba: &p.lba,
+                        uba: &p.uba,
+                    },
+                    Start::Cold,
+                )
+                .status
+            }
             Err(e) => e.into(),
         };
         *counts.entry((kind, format!("{status:?}"))).or_default() += 1;
@@ -306,7 +318,16 @@ fn no_wrong_optimal_on_ill_scaled_problems() {
             .and_then(|v| v.parse::<usize>().ok())
             == Some(case)
         {
-            let info = qp.solve(&f_s, &p.lb, &p.ub, &p.lba, &p.uba, false);
+            let info = qp.solve(
+                &QpData {
+                    f: &f_s,
+                    lb: &p.lb,
+                    ub: &p.ub,
+                    lba: &p.lba,
+                    uba: &p.uba,
+                },
+                Start::Cold,
+            );
             let mut o = collect(&qp, info);
             o.mu_b = o.mu_b.map(|v| v / s);
             o.mu_a = o.mu_a.map(|v| v / s);
@@ -347,7 +368,7 @@ fn no_wrong_optimal_on_ill_scaled_problems() {
                 if kind == Kind::Definite {
                     let mut q1 = ActiveSetQp::<f64, N, M>::new(QpSettings::default());
                     q1.setup(&p.h, &p.a, RowStructure::Dense).expect("definite");
-                    let i1 = q1.solve(&p.f, &p.lb, &p.ub, &p.lba, &p.uba, false);
+                    let i1 = q1.solve(&p.data(), Start::Cold);
                     scale_compared += 1;
                     if i1.status != QpStatus::Optimal {
                         scale_status_differs += 1;

@@ -604,7 +604,7 @@ fn expect_infeasible<const N: usize, const M: usize>(
 ) -> QpInfo {
     let mut qp = Box::new(ActiveSetQp::<f64, N, M>::new(QpSettings::default()));
     assert_eq!(qp.setup(&p.h, &p.a, p.structure), Ok(()), "{label}: setup");
-    let info = qp.solve(&p.f, &p.lb, &p.ub, &p.lba, &p.uba, false);
+    let info = qp.solve(&p.data(), Start::Cold);
     assert_eq!(
         info.status,
         QpStatus::Infeasible,
@@ -618,7 +618,16 @@ fn expect_infeasible<const N: usize, const M: usize>(
         );
     }
     // The solver is usable afterwards, warm or cold, on a feasible problem.
-    let ok = qp.solve(&[0.0; N], &[-1.0; N], &[1.0; N], &[-1.0; M], &[1.0; M], true);
+    let ok = qp.solve(
+        &QpData {
+            f: &[0.0; N],
+            lb: &[-1.0; N],
+            ub: &[1.0; N],
+            lba: &[-1.0; M],
+            uba: &[1.0; M],
+        },
+        Start::Warm,
+    );
     assert_eq!(
         ok.status,
         QpStatus::Optimal,
@@ -739,7 +748,7 @@ fn infeasible_random_prefix_rows() {
     for n in 0..200 {
         let (p, k, delta) = prefix_row_problem(&mut r, true);
         assert_eq!(qp.setup(&p.h, &p.a, p.structure), Ok(()));
-        let info = qp.solve(&p.f, &p.lb, &p.ub, &p.lba, &p.uba, false);
+        let info = qp.solve(&p.data(), Start::Cold);
         max_it = max_it.max(info.iterations);
         if info.status != QpStatus::Infeasible {
             bad.push(format!("#{n} (k = {k}, delta = {delta:e}): {info:?}"));
@@ -762,7 +771,7 @@ fn near_infeasible_prefix_rows_kkt() {
     for n in 0..200 {
         let (p, k, delta) = prefix_row_problem(&mut r, false);
         assert_eq!(qp.setup(&p.h, &p.a, p.structure), Ok(()));
-        let info = qp.solve(&p.f, &p.lb, &p.ub, &p.lba, &p.uba, false);
+        let info = qp.solve(&p.data(), Start::Cold);
         let o = collect(&qp, info);
         check_solution(
             &p,
@@ -978,8 +987,8 @@ fn warm_sequence<const N: usize>(
             lba: [-tmax - t; N],
             uba: [tmax - t; N],
         };
-        let iw = warm.solve(&p.f, &p.lb, &p.ub, &p.lba, &p.uba, true);
-        let ic = cold.solve(&p.f, &p.lb, &p.ub, &p.lba, &p.uba, false);
+        let iw = warm.solve(&p.data(), Start::Warm);
+        let ic = cold.solve(&p.data(), Start::Cold);
         it_warm += iw.iterations as usize;
         it_cold += ic.iterations as usize;
         if switched && k > 0 {
@@ -1098,7 +1107,16 @@ fn non_convex_and_invalid_inputs() {
 
     // Solve before setup.
     let mut qp = ActiveSetQp::<f64, 3, 1>::new(QpSettings::default());
-    let info = qp.solve(&f, &lb, &ub, &lba, &uba, false);
+    let info = qp.solve(
+        &QpData {
+            f: &f,
+            lb: &lb,
+            ub: &ub,
+            lba: &lba,
+            uba: &uba,
+        },
+        Start::Cold,
+    );
     assert_eq!(info.status, QpStatus::NotSetUp);
     assert_eq!(info.iterations, 0);
 
@@ -1115,7 +1133,17 @@ fn non_convex_and_invalid_inputs() {
             "H = {h:?}"
         );
         assert_eq!(
-            qp.solve(&f, &lb, &ub, &lba, &uba, false).status,
+            qp.solve(
+                &QpData {
+                    f: &f,
+                    lb: &lb,
+                    ub: &ub,
+                    lba: &lba,
+                    uba: &uba
+                },
+                Start::Cold
+            )
+            .status,
             QpStatus::NotSetUp
         );
     }
@@ -1129,12 +1157,20 @@ fn non_convex_and_invalid_inputs() {
     );
     let mut prox = ActiveSetQp::<f64, 3, 1>::new(QpSettings::default());
     assert_eq!(prox.setup(&h_psd, &a, RowStructure::Dense), Ok(()));
-    let info = prox.solve(&f, &lb, &ub, &lba, &uba, false);
+    let info = prox.solve(
+        &QpData {
+            f: &f,
+            lb: &lb,
+            ub: &ub,
+            lba: &lba,
+            uba: &uba,
+        },
+        Start::Cold,
+    );
     assert_eq!(info.status, QpStatus::Optimal, "{info:?}");
     // Stationarity of the original problem (H, not H + eps I): H x + f + mu_b + A' mu_a = 0.
     let x = *prox.solution();
-    let (mut mu_b, mut mu_a) = ([0.0; 3], [0.0; 1]);
-    prox.multipliers(&mut mu_b, &mut mu_a);
+    let (mu_b, mu_a) = prox.multipliers();
     for i in 0..3 {
         let g: f64 = (0..3).map(|j| h_psd[i][j] * x[j]).sum::<f64>() + f[i] + mu_b[i] + a[0][i] * mu_a[0];
         assert!(g.abs() <= 1e-9, "stationarity {i}: {g}");
@@ -1143,7 +1179,17 @@ fn non_convex_and_invalid_inputs() {
     let mut qp = ActiveSetQp::<f64, 3, 1>::new(QpSettings::mpc());
     assert_eq!(qp.setup(&ok_h, &a, RowStructure::Dense), Ok(()));
     assert_eq!(
-        qp.solve(&f, &lb, &ub, &lba, &uba, false).status,
+        qp.solve(
+            &QpData {
+                f: &f,
+                lb: &lb,
+                ub: &ub,
+                lba: &lba,
+                uba: &uba
+            },
+            Start::Cold
+        )
+        .status,
         QpStatus::Optimal
     );
     assert_eq!(
@@ -1151,7 +1197,17 @@ fn non_convex_and_invalid_inputs() {
         Err(SetupError::NonConvex)
     );
     assert_eq!(
-        qp.solve(&f, &lb, &ub, &lba, &uba, true).status,
+        qp.solve(
+            &QpData {
+                f: &f,
+                lb: &lb,
+                ub: &ub,
+                lba: &lba,
+                uba: &uba
+            },
+            Start::Warm
+        )
+        .status,
         QpStatus::NotSetUp
     );
 
@@ -1175,7 +1231,17 @@ fn non_convex_and_invalid_inputs() {
         let mut fb = f;
         fb[i] = bad;
         assert_eq!(
-            qp.solve(&fb, &lb, &ub, &lba, &uba, false).status,
+            qp.solve(
+                &QpData {
+                    f: &fb,
+                    lb: &lb,
+                    ub: &ub,
+                    lba: &lba,
+                    uba: &uba
+                },
+                Start::Cold
+            )
+            .status,
             QpStatus::InvalidInput,
             "f = {fb:?}"
         );
@@ -1183,31 +1249,73 @@ fn non_convex_and_invalid_inputs() {
     let mut lbn = lb;
     lbn[0] = f64::NAN;
     assert_eq!(
-        qp.solve(&f, &lbn, &ub, &lba, &uba, false).status,
+        qp.solve(
+            &QpData {
+                f: &f,
+                lb: &lbn,
+                ub: &ub,
+                lba: &lba,
+                uba: &uba
+            },
+            Start::Cold
+        )
+        .status,
         QpStatus::InvalidInput
     );
     let mut ubn = ub;
     ubn[2] = f64::NAN;
     assert_eq!(
-        qp.solve(&f, &lb, &ubn, &lba, &uba, false).status,
+        qp.solve(
+            &QpData {
+                f: &f,
+                lb: &lb,
+                ub: &ubn,
+                lba: &lba,
+                uba: &uba
+            },
+            Start::Cold
+        )
+        .status,
         QpStatus::InvalidInput
     );
     assert_eq!(
-        qp.solve(&f, &lb, &ub, &[f64::NAN], &uba, false).status,
+        qp.solve(
+            &QpData {
+                f: &f,
+                lb: &lb,
+                ub: &ub,
+                lba: &[f64::NAN],
+                uba: &uba
+            },
+            Start::Cold
+        )
+        .status,
         QpStatus::InvalidInput
     );
     assert_eq!(
-        qp.solve(&f, &lb, &ub, &lba, &[f64::NAN], true).status,
+        qp.solve(
+            &QpData {
+                f: &f,
+                lb: &lb,
+                ub: &ub,
+                lba: &lba,
+                uba: &[f64::NAN]
+            },
+            Start::Warm
+        )
+        .status,
         QpStatus::InvalidInput
     );
     // Infinite bounds are valid (no constraint on that side).
     let info = qp.solve(
-        &[100.0, -100.0, 1.0],
-        &[f64::NEG_INFINITY; 3],
-        &[f64::INFINITY, 0.5, f64::INFINITY],
-        &[f64::NEG_INFINITY],
-        &[f64::INFINITY],
-        false,
+        &QpData {
+            f: &[100.0, -100.0, 1.0],
+            lb: &[f64::NEG_INFINITY; 3],
+            ub: &[f64::INFINITY, 0.5, f64::INFINITY],
+            lba: &[f64::NEG_INFINITY],
+            uba: &[f64::INFINITY],
+        },
+        Start::Cold,
     );
     assert_eq!(info.status, QpStatus::Optimal);
     assert!((qp.solution()[1] - 0.5).abs() < 1e-12, "x = {:?}", qp.solution());
@@ -1256,17 +1364,28 @@ fn early_exit_returns_the_unconstrained_optimum() {
         let big: Vec<f64> = f.iter().map(|v| v * 1e4).collect();
         let big: [f64; 30] = big.try_into().unwrap();
         let pre = qp.solve(
-            &big,
-            &[-0.5; 30],
-            &[0.5; 30],
-            &[-1.0 - t; 30],
-            &[1.0 - t; 30],
-            false,
+            &QpData {
+                f: &big,
+                lb: &[-0.5; 30],
+                ub: &[0.5; 30],
+                lba: &[-1.0 - t; 30],
+                uba: &[1.0 - t; 30],
+            },
+            Start::Cold,
         );
         assert_eq!(pre.status, QpStatus::Optimal);
         assert!(!pre.early_exit && pre.active > 0, "{pre:?}");
         for warm in [true, false] {
-            let info = qp.solve(&f, &[-0.5; 30], &[0.5; 30], &[-1.0 - t; 30], &[1.0 - t; 30], warm);
+            let info = qp.solve(
+                &QpData {
+                    f: &f,
+                    lb: &[-0.5; 30],
+                    ub: &[0.5; 30],
+                    lba: &[-1.0 - t; 30],
+                    uba: &[1.0 - t; 30],
+                },
+                Start::from(warm),
+            );
             assert_eq!(info.status, QpStatus::Optimal);
             assert!(
                 info.early_exit,
@@ -1282,9 +1401,7 @@ fn early_exit_returns_the_unconstrained_optimum() {
                 qp.unconstrained_solution(),
                 "solution is not the unconstrained optimum"
             );
-            let mut mb = [1.0; 30];
-            let mut ma = [1.0; 30];
-            qp.multipliers(&mut mb, &mut ma);
+            let (mb, ma) = qp.multipliers();
             assert!(mb.iter().chain(ma.iter()).all(|v| *v == 0.0));
             // Against nalgebra's Cholesky solve; two solutions exact to rounding differ by
             // ~eps cond(H).
@@ -1306,7 +1423,16 @@ fn early_exit_returns_the_unconstrained_optimum() {
         qp.setup(&h, &[[1.0, 1.0, 1.0], [1.0, -1.0, 0.0]], RowStructure::Dense),
         Ok(())
     );
-    let info = qp.solve(&f, &[-1.0; 3], &[1.0; 3], &[-1.0; 2], &[1.0; 2], false);
+    let info = qp.solve(
+        &QpData {
+            f: &f,
+            lb: &[-1.0; 3],
+            ub: &[1.0; 3],
+            lba: &[-1.0; 2],
+            uba: &[1.0; 2],
+        },
+        Start::Cold,
+    );
     assert!(info.early_exit && info.iterations == 0 && info.status == QpStatus::Optimal);
     let xu = unconstrained(&h, &f);
     assert!(

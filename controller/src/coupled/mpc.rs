@@ -6,7 +6,7 @@ use crate::controller::Clock;
 use crate::discretize::zoh_affine_integrator;
 use crate::model::Vessel;
 use crate::mpc::{clamped_input, feasible_plan, MpcTuning};
-use crate::qp::{ActiveSetQp, QpInfo, QpSettings, QpStatus};
+use crate::qp::{ActiveSetQp, QpData, QpInfo, QpSettings, QpStatus, Start};
 use crate::real::{wrap_angle, Real};
 
 /// The coupled MPC: heading horizons NP (psi weighted), NU (tau_z increments), surge
@@ -220,7 +220,16 @@ impl<T: Real, const NP: usize, const NU: usize, const NPU: usize, const NUU: usi
         stages.setup_ns = t4.saturating_sub(t3);
         let info = if status == QpStatus::Optimal {
             let (lb, ub, lba, uba) = self.bounds_xi();
-            self.qp.solve(&self.f, &lb, &ub, &lba, &uba, true)
+            self.qp.solve(
+                &QpData {
+                    f: &self.f,
+                    lb: &lb,
+                    ub: &ub,
+                    lba: &lba,
+                    uba: &uba,
+                },
+                Start::Warm,
+            )
         } else {
             QpInfo {
                 status,

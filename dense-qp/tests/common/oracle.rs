@@ -17,10 +17,15 @@ struct Problem<const N: usize, const M: usize> {
 }
 
 impl<const N: usize, const M: usize> Problem<N, M> {
+    /// The data of a solve of this problem.
+    fn data(&self) -> QpData<'_, f64, N, M> {
+        QpData { f: &self.f, lb: &self.lb, ub: &self.ub, lba: &self.lba, uba: &self.uba }
+    }
+
     fn solve(&self, settings: QpSettings<f64>) -> (Result<(), SetupError>, QpInfo, ActiveSetQp<f64, N, M>) {
         let mut qp = ActiveSetQp::<f64, N, M>::new(settings);
         let setup = qp.setup(&self.h, &self.a, RowStructure::Dense);
-        let info = qp.solve(&self.f, &self.lb, &self.ub, &self.lba, &self.uba, false);
+        let info = qp.solve(&self.data(), Start::Cold);
         (setup, info, qp)
     }
 
@@ -32,8 +37,7 @@ impl<const N: usize, const M: usize> Problem<N, M> {
     /// [`kkt`](Self::kkt) to the relative tolerance `rel`.
     fn kkt_within(&self, qp: &ActiveSetQp<f64, N, M>, rel: f64) -> Result<(), String> {
         let x = qp.solution();
-        let (mut mb, mut ma) = ([0.0; N], [0.0; M]);
-        qp.multipliers(&mut mb, &mut ma);
+        let (mb, ma) = qp.multipliers();
         let xs = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         // A multiplier counts as zero below rel times the largest (its sign and its side's
         // activity are then not judged: stationarity is).

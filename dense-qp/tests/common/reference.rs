@@ -9,7 +9,7 @@ use clarabel::solver::{
 };
 use controller::discretize::zoh3;
 use controller::model::{ParamSet, Vessel, VesselParams};
-use dense_qp::{ActiveSetQp, QpInfo, QpSettings, QpStatus, RowStructure};
+use dense_qp::{ActiveSetQp, QpData, QpInfo, QpSettings, QpStatus, RowStructure, Start};
 #[allow(unused_imports)]
 use dense_qp::SetupError;
 use rand::{Rng, SeedableRng};
@@ -73,6 +73,11 @@ fn cumsum_rows<const N: usize, const M: usize>() -> [[f64; N]; M] {
 }
 
 impl<const N: usize, const M: usize> Problem<N, M> {
+    /// The data of a solve of this problem.
+    fn data(&self) -> QpData<'_, f64, N, M> {
+        QpData { f: &self.f, lb: &self.lb, ub: &self.ub, lba: &self.lba, uba: &self.uba }
+    }
+
     fn objective(&self, x: &[f64]) -> f64 {
         let mut j = 0.0;
         for i in 0..N {
@@ -123,14 +128,12 @@ fn solve_ours<const N: usize, const M: usize>(p: &Problem<N, M>) -> Ours<N, M> {
         "setup failed for a convex problem:\n{}",
         p.describe()
     );
-    let info = qp.solve(&p.f, &p.lb, &p.ub, &p.lba, &p.uba, false);
+    let info = qp.solve(&p.data(), Start::Cold);
     collect(&qp, info)
 }
 
 fn collect<const N: usize, const M: usize>(qp: &ActiveSetQp<f64, N, M>, info: QpInfo) -> Ours<N, M> {
-    let mut mu_b = [0.0; N];
-    let mut mu_a = [0.0; M];
-    qp.multipliers(&mut mu_b, &mut mu_a);
+    let (mu_b, mu_a) = qp.multipliers();
     Ours {
         info,
         x: *qp.solution(),

@@ -8,7 +8,7 @@
 // Index loops over fixed-size matrices read like the equations.
 #![allow(clippy::needless_range_loop)]
 
-use controller::qp::{ActiveSetQp, QpSettings, QpStatus, RowStructure};
+use controller::qp::{ActiveSetQp, QpData, QpSettings, QpStatus, RowStructure, Start};
 use controller::selftest::paper_config;
 use controller::{ControllerKind, Measurement, NoClock, PaperController};
 use rand::{Rng, SeedableRng};
@@ -33,6 +33,17 @@ struct Problem<const N: usize, const M: usize> {
 }
 
 impl<const N: usize, const M: usize> Problem<N, M> {
+    /// The data of a solve of this problem.
+    fn data(&self) -> QpData<'_, f64, N, M> {
+        QpData {
+            f: &self.f,
+            lb: &self.lb,
+            ub: &self.ub,
+            lba: &self.lba,
+            uba: &self.uba,
+        }
+    }
+
     fn row(&self, i: usize, x: &[f64; N]) -> f64 {
         match self.structure {
             RowStructure::CumulativeSum => x[..=i].iter().sum(),
@@ -179,8 +190,7 @@ fn problem<const N: usize, const M: usize>(
 /// KKT residuals of our solution, scaled: stationarity by the largest term, primal by 1 + |x|.
 fn kkt<const N: usize, const M: usize>(p: &Problem<N, M>, qp: &ActiveSetQp<f64, N, M>) -> f64 {
     let x = qp.solution();
-    let (mut mb, mut ma) = ([0.0; N], [0.0; M]);
-    qp.multipliers(&mut mb, &mut ma);
+    let (mb, ma) = qp.multipliers();
     let mut worst: f64 = 0.0;
     let mut scale: f64 = 1.0;
     let mut r = [0.0; N];
@@ -243,7 +253,7 @@ fn check_family<const N: usize, const M: usize>(
         let bad = rng.random_bool(0.1);
         let p = problem::<N, M>(&mut rng, structure, heading_like, bad);
         assert_eq!(qp.setup(&p.h, &p.a, structure), Ok(()), "{name} #{k}: setup");
-        let info = qp.solve(&p.f, &p.lb, &p.ub, &p.lba, &p.uba, false);
+        let info = qp.solve(&p.data(), Start::Cold);
         if bad {
             assert_eq!(
                 info.status,
@@ -295,7 +305,7 @@ fn qp_properties_agree_with_clarabel_on_a_sample() {
         let p = problem::<8, 10>(&mut rng, RowStructure::Dense, false, false);
         qp.setup(&p.h, &p.a, RowStructure::Dense)
             .expect("a positive definite H sets up");
-        let info = qp.solve(&p.f, &p.lb, &p.ub, &p.lba, &p.uba, false);
+        let info = qp.solve(&p.data(), Start::Cold);
         assert_eq!(info.status, QpStatus::Optimal);
         // clarabel: A x + s = b, s >= 0 for each finite side of each constraint.
         let mut rows: Vec<(Vec<f64>, f64)> = Vec::new();
