@@ -217,7 +217,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     /// once more in the caller's terms: with y_k = p_k s_k scale_k for the members and
     /// s_j scale_j for the entering constraint j, the x-space rows combine to zero to the
     /// u-space test's own tolerance, |s_j scale_j c_j - sum y_k c_k|_inf within
-    /// sqrt(pivot_tol) of the largest sum |y_k| |c_k|, and the bounds do not, sum y_k b_k -
+    /// sqrt(pivot_tol) of sum |y_k| |c_k|_inf, and the bounds do not, sum y_k b_k -
     /// s_j scale_j b_j positive beyond the rounding of its terms (64 eps). Rows close in
     /// u-space need not be in x-space where the factor is ill-conditioned (a semidefinite
     /// H's proximal factor): the u-space test alone called 7 feasible problems of the
@@ -237,17 +237,21 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             (false, true) => self.uba[id - N],
             (false, false) => self.lba[id - N],
         };
-        let (mut w, mut w_size) = ([T::zero(); N], [T::zero(); N]);
-        let (mut g, mut g_size) = (T::zero(), T::zero());
+        // w in one array; the size of its terms as one scalar, sum |y_k| max_c |c_k| (an
+        // upper bound of the largest component's, which keeps the microcontroller's stack
+        // bound under 8 KiB: a second N-array on this deepest path took it to 8,212 B).
+        let mut w = [T::zero(); N];
+        let (mut g, mut g_size, mut size_max) = (T::zero(), T::zero(), T::zero());
         let mut add = |y: T, id: usize, side: i8| {
             let b = bound_of(id, side);
             g += y * b;
             g_size += (y * b).abs();
             if id < N {
                 w[id] += y;
-                w_size[id] += y.abs();
+                size_max += y.abs();
             } else {
                 let row = id - N;
+                let mut c_max = T::zero();
                 for c in 0..N {
                     let a = match self.setup.structure {
                         RowStructure::CumulativeSum if c <= row => T::one(),
@@ -255,8 +259,9 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
                         RowStructure::Dense => self.a[row][c],
                     };
                     w[c] += y * a;
-                    w_size[c] += (y * a).abs();
+                    c_max = c_max.max(a.abs());
                 }
+                size_max += y.abs() * c_max;
             }
         };
         for k in 0..self.nw {
@@ -266,7 +271,6 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         let id = id as usize;
         add(-T::of(sign as f64) * scale_of(id), id, sign);
         let w_max = w.iter().fold(T::zero(), |m, v| m.max(v.abs()));
-        let size_max = w_size.iter().fold(T::zero(), |m, v| m.max(*v));
         let rows_cancel = w_max <= self.settings.pivot_tol.sqrt() * size_max;
         // The rows' residual w moves the combination by w x at a point x: at the iterate's
         // magnitude (1 at least) that must not explain the inconsistency either.
@@ -274,14 +278,13 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         rows_cancel && g > T::of(64.0) * T::EPS * g_size + T::of(N as f64) * w_max * x_size
     }
 
-    /// Whether `d`, the step the proximal-point iterations repeat, certifies the problem
+    /// Whether d (`prox_step`), the step the proximal-point iterations repeat, certifies the problem
     /// unbounded: H d = 0 (relative to |H| |d|), f'd < 0 (beyond rounding), and d within
     /// the recession cone (a component, or a row's A d, that moves toward a finite side
     /// is none). On success the direction, scaled to unit infinity norm, is kept for
     /// [`unbounded_direction`](ActiveSetQp::unbounded_direction).
     pub(super) fn certify_ray(
         &mut self,
-        d: &[T; N],
         f: &[T; N],
         lb: &[T; N],
         ub: &[T; N],
@@ -290,6 +293,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
     ) -> bool {
         let tol = self.settings.certify_tol;
         let inf = T::of(crate::INFINITE_BOUND);
+        let d = &self.prox_step;
         let size = d.iter().fold(T::zero(), |m, v| m.max(v.abs()));
         if !(size > T::zero()) {
             return false;

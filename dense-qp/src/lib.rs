@@ -403,6 +403,8 @@ pub struct ActiveSetQp<T, const N: usize, const M: usize> {
     ray: bool,
     /// The last solve's status (NotSetUp after a setup).
     last: QpStatus,
+    /// The proximal iterations' last step (see `solve_proximal`).
+    prox_step: [T; N],
 }
 
 impl<T: Real, const N: usize, const M: usize> Default for ActiveSetQp<T, N, M> {
@@ -446,6 +448,7 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             skip_row: [false; M],
             ray: false,
             last: QpStatus::NotSetUp,
+            prox_step: [z; N],
         }
     }
 

@@ -65,7 +65,9 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
         let c = self.setup.f_scale;
         let mut xk = if warm { self.x } else { [T::zero(); N] };
         let mut fk = [T::zero(); N];
-        let mut step = [T::zero(); N];
+        // The last step, in the solver (not this frame: the proximal path is on the
+        // microcontroller's static stack bound, 8 KiB, even where no MPC takes it).
+        self.prox_step = [T::zero(); N];
         let mut spent: u16 = 0;
         let mut warm_k = warm;
         // The stationarity error eps (x_k - x_{k+1}) is small against the problem's own
@@ -100,12 +102,12 @@ impl<T: Real, const N: usize, const M: usize> ActiveSetQp<T, N, M> {
             let mut same = true;
             for i in 0..N {
                 let d = self.x[i] - xk[i];
-                if !((d - step[i]).abs() <= self.settings.certify_tol * dx) {
+                if !((d - self.prox_step[i]).abs() <= self.settings.certify_tol * dx) {
                     same = false;
                 }
-                step[i] = d;
+                self.prox_step[i] = d;
             }
-            if same && self.certify_ray(&step, f, lb, ub, lba, uba) {
+            if same && self.certify_ray(f, lb, ub, lba, uba) {
                 info.status = QpStatus::Unbounded;
                 return info;
             }
