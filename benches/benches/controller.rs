@@ -29,6 +29,19 @@ struct QpInput<const N: usize> {
     iterations: u16,
 }
 
+impl<const N: usize> QpInput<N> {
+    /// The data of this QP's solve.
+    fn data(&self) -> QpData<'_, f64, N, N> {
+        QpData {
+            f: &self.f,
+            lb: &self.lb,
+            ub: &self.ub,
+            lba: &self.lba,
+            uba: &self.uba,
+        }
+    }
+}
+
 /// A recorded sequence with a solver per operating point, set up from the controller's own
 /// Hessian factor (so the solves are the loop's, iteration for iteration, but for the first
 /// after a re-linearization: the loop's solver carries its working set over, these start
@@ -50,16 +63,7 @@ impl<const N: usize> Sequence<N> {
             if q.new_setup && k > 0 {
                 seg += 1;
             }
-            let info = self.solvers[seg].solve(
-                &QpData {
-                    f: &q.f,
-                    lb: &q.lb,
-                    ub: &q.ub,
-                    lba: &q.lba,
-                    uba: &q.uba,
-                },
-                Start::Warm,
-            );
+            let info = self.solvers[seg].solve(&q.data(), Start::Warm);
             iters += info.iterations as u32;
         }
         iters
@@ -76,16 +80,7 @@ impl<const N: usize> Sequence<N> {
             if q.new_setup && j > 0 {
                 seg += 1;
             }
-            solvers[seg].solve(
-                &QpData {
-                    f: &q.f,
-                    lb: &q.lb,
-                    ub: &q.ub,
-                    lba: &q.lba,
-                    uba: &q.uba,
-                },
-                Start::Warm,
-            );
+            solvers[seg].solve(&q.data(), Start::Warm);
         }
         if self.qps[k].new_setup && k > 0 {
             seg += 1;
@@ -186,18 +181,7 @@ fn qp_benches(c: &mut Criterion) {
         g.bench_function(format!("{name}_tick{k}_{}iter", q.iterations), |b| {
             b.iter_batched_ref(
                 || warm.clone(),
-                |s| {
-                    black_box(s.solve(
-                        &QpData {
-                            f: &q.f,
-                            lb: &q.lb,
-                            ub: &q.ub,
-                            lba: &q.lba,
-                            uba: &q.uba,
-                        },
-                        Start::Warm,
-                    ))
-                },
+                |s| black_box(s.solve(&q.data(), Start::Warm)),
                 BatchSize::SmallInput,
             )
         });
@@ -213,18 +197,7 @@ fn qp_benches(c: &mut Criterion) {
     g.bench_function(format!("typical_paper_tick{TYPICAL_TICK}"), |b| {
         b.iter_batched_ref(
             || warm.clone(),
-            |s| {
-                black_box(s.solve(
-                    &QpData {
-                        f: &q.f,
-                        lb: &q.lb,
-                        ub: &q.ub,
-                        lba: &q.lba,
-                        uba: &q.uba,
-                    },
-                    Start::Warm,
-                ))
-            },
+            |s| black_box(s.solve(&q.data(), Start::Warm)),
             BatchSize::SmallInput,
         )
     });

@@ -48,17 +48,15 @@ fn qp(max_iter: u16) -> ActiveSetQp<f64, N, N> {
 #[test]
 fn a_solve_stopped_by_its_budget_resumes_to_the_same_optimum() {
     let (_, f, lb, ub, lba, uba) = turn_qp();
+    let data = QpData {
+        f: &f,
+        lb: &lb,
+        ub: &ub,
+        lba: &lba,
+        uba: &uba,
+    };
     let mut full = qp(400);
-    let whole = full.solve(
-        &QpData {
-            f: &f,
-            lb: &lb,
-            ub: &ub,
-            lba: &lba,
-            uba: &uba,
-        },
-        Start::Cold,
-    );
+    let whole = full.solve(&data, Start::Cold);
     assert_eq!(whole.status, QpStatus::Optimal);
     assert!(
         whole.iterations >= 8,
@@ -70,16 +68,7 @@ fn a_solve_stopped_by_its_budget_resumes_to_the_same_optimum() {
         let mut q = qp(budget);
         let (mut solves, mut spent) = (0, 0u32);
         let last = loop {
-            let info = q.solve(
-                &QpData {
-                    f: &f,
-                    lb: &lb,
-                    ub: &ub,
-                    lba: &lba,
-                    uba: &uba,
-                },
-                Start::from(solves > 0),
-            );
+            let info = q.solve(&data, Start::from(solves > 0));
             solves += 1;
             spent += u32::from(info.iterations);
             assert!(info.iterations <= budget);
@@ -112,17 +101,15 @@ fn a_solve_stopped_by_its_budget_resumes_to_the_same_optimum() {
 #[test]
 fn a_warm_resetup_rebuilds_no_more_members_than_the_budget_and_charges_them() {
     let (_, f, lb, ub, lba, uba) = turn_qp();
+    let data = QpData {
+        f: &f,
+        lb: &lb,
+        ub: &ub,
+        lba: &lba,
+        uba: &uba,
+    };
     let mut full = qp(400);
-    full.solve(
-        &QpData {
-            f: &f,
-            lb: &lb,
-            ub: &ub,
-            lba: &lba,
-            uba: &uba,
-        },
-        Start::Cold,
-    );
+    full.solve(&data, Start::Cold);
     let members = full.working_set().count();
     assert!(members >= 4, "a large working set ({members})");
 
@@ -143,29 +130,11 @@ fn a_warm_resetup_rebuilds_no_more_members_than_the_budget_and_charges_them() {
         .hessian_factor_into(&mut r);
     assert_eq!(q.setup_factored_cumulative_warm(|out| *out = r), Ok(()));
     assert_eq!(q.working_set().count(), usize::from(budget));
-    let info = q.solve(
-        &QpData {
-            f: &f,
-            lb: &lb,
-            ub: &ub,
-            lba: &lba,
-            uba: &uba,
-        },
-        Start::Warm,
-    );
+    let info = q.solve(&data, Start::Warm);
     assert_eq!(info.iterations, 0, "the rebuild spent the budget");
     assert_eq!(info.status, QpStatus::IterationLimit);
     // The charge is for one solve only.
-    let info = q.solve(
-        &QpData {
-            f: &f,
-            lb: &lb,
-            ub: &ub,
-            lba: &lba,
-            uba: &uba,
-        },
-        Start::Warm,
-    );
+    let info = q.solve(&data, Start::Warm);
     assert!(info.iterations > 0 && info.iterations <= budget);
 }
 

@@ -95,26 +95,15 @@ fn a_setup_built_ahead_and_adopted_gives_the_same_bits_as_the_warm_resetup() {
         let f: [f64; N] = core::array::from_fn(|i| d.0[i] + f_shift);
         let lba = d.3.map(|v| v - tau);
         let uba = d.4.map(|v| v - tau);
-        let a = at_once.solve(
-            &QpData {
-                f: &f,
-                lb: &d.1,
-                ub: &d.2,
-                lba: &lba,
-                uba: &uba,
-            },
-            Start::Warm,
-        );
-        let b = swapped.solve(
-            &QpData {
-                f: &f,
-                lb: &d.1,
-                ub: &d.2,
-                lba: &lba,
-                uba: &uba,
-            },
-            Start::Warm,
-        );
+        let data = QpData {
+            f: &f,
+            lb: &d.1,
+            ub: &d.2,
+            lba: &lba,
+            uba: &uba,
+        };
+        let a = at_once.solve(&data, Start::Warm);
+        let b = swapped.solve(&data, Start::Warm);
         assert_eq!((a.status, a.iterations), (b.status, b.iterations));
         assert_eq!(a.status, QpStatus::Optimal);
         let bits = |q: &ActiveSetQp<f64, N, N>| q.solution().map(f64::to_bits);

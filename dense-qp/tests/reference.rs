@@ -1104,19 +1104,17 @@ fn non_convex_and_invalid_inputs() {
     let ok_h = [[4.0, 1.0, 0.0], [1.0, 3.0, 0.5], [0.0, 0.5, 2.0]];
     let (lb, ub, lba, uba) = ([-1.0; 3], [1.0; 3], [-1.0], [1.0]);
     let f = [1.0, -2.0, 0.5];
+    let data = QpData {
+        f: &f,
+        lb: &lb,
+        ub: &ub,
+        lba: &lba,
+        uba: &uba,
+    };
 
     // Solve before setup.
     let mut qp = ActiveSetQp::<f64, 3, 1>::new(QpSettings::default());
-    let info = qp.solve(
-        &QpData {
-            f: &f,
-            lb: &lb,
-            ub: &ub,
-            lba: &lba,
-            uba: &uba,
-        },
-        Start::Cold,
-    );
+    let info = qp.solve(&data, Start::Cold);
     assert_eq!(info.status, QpStatus::NotSetUp);
     assert_eq!(info.iterations, 0);
 
@@ -1132,20 +1130,7 @@ fn non_convex_and_invalid_inputs() {
             Err(SetupError::NonConvex),
             "H = {h:?}"
         );
-        assert_eq!(
-            qp.solve(
-                &QpData {
-                    f: &f,
-                    lb: &lb,
-                    ub: &ub,
-                    lba: &lba,
-                    uba: &uba
-                },
-                Start::Cold
-            )
-            .status,
-            QpStatus::NotSetUp
-        );
+        assert_eq!(qp.solve(&data, Start::Cold).status, QpStatus::NotSetUp);
     }
     // Singular (positive semidefinite, not strictly convex): refused without proximal
     // iterations (the MPCs' settings), solved with them (the default).
@@ -1157,16 +1142,7 @@ fn non_convex_and_invalid_inputs() {
     );
     let mut prox = ActiveSetQp::<f64, 3, 1>::new(QpSettings::default());
     assert_eq!(prox.setup(&h_psd, &a, RowStructure::Dense), Ok(()));
-    let info = prox.solve(
-        &QpData {
-            f: &f,
-            lb: &lb,
-            ub: &ub,
-            lba: &lba,
-            uba: &uba,
-        },
-        Start::Cold,
-    );
+    let info = prox.solve(&data, Start::Cold);
     assert_eq!(info.status, QpStatus::Optimal, "{info:?}");
     // Stationarity of the original problem (H, not H + eps I): H x + f + mu_b + A' mu_a = 0.
     let x = *prox.solution();
@@ -1178,38 +1154,12 @@ fn non_convex_and_invalid_inputs() {
     // A failed setup after a good one leaves the solver not set up.
     let mut qp = ActiveSetQp::<f64, 3, 1>::new(QpSettings::mpc());
     assert_eq!(qp.setup(&ok_h, &a, RowStructure::Dense), Ok(()));
-    assert_eq!(
-        qp.solve(
-            &QpData {
-                f: &f,
-                lb: &lb,
-                ub: &ub,
-                lba: &lba,
-                uba: &uba
-            },
-            Start::Cold
-        )
-        .status,
-        QpStatus::Optimal
-    );
+    assert_eq!(qp.solve(&data, Start::Cold).status, QpStatus::Optimal);
     assert_eq!(
         qp.setup(&h_psd, &a, RowStructure::Dense),
         Err(SetupError::NonConvex)
     );
-    assert_eq!(
-        qp.solve(
-            &QpData {
-                f: &f,
-                lb: &lb,
-                ub: &ub,
-                lba: &lba,
-                uba: &uba
-            },
-            Start::Warm
-        )
-        .status,
-        QpStatus::NotSetUp
-    );
+    assert_eq!(qp.solve(&data, Start::Warm).status, QpStatus::NotSetUp);
 
     // Non-finite data.
     let mut qp = ActiveSetQp::<f64, 3, 1>::new(QpSettings::default());
